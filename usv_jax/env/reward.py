@@ -1,0 +1,69 @@
+"""The paper's multi-term reward, each term returned on its own (DESIGN §4).
+
+R = sum_k w_k R_k with, per step:
+- ``end``: 1 on reaching the goal (within ``success_radius``);
+- ``distance``: progress towards the goal d_{t-1} - d_t [m] (potential-based, the
+  default); with ``distance_mode="inverse"`` the literal reading 1 / max(d_t, 1 m);
+- ``proximity``: -(1 - c / proximity_range)^2 while the hull clearance c to the nearest
+  obstacle is below ``proximity_range`` (35 m in the paper), 0 beyond;
+- ``collision``: -1 on hull contact or on leaving the area (both end the episode);
+- ``direction``: cos of the angle between heading and the bearing to the goal;
+- ``drift``: -1 when |v| > |u| (sway exceeds surge);
+- ``time``: -1 per step.
+Weights are pytree leaves, so they can be swept or scheduled (the paper's staged
+schedule: a high collision weight early, a higher path weight later).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from flax import struct
+
+from usv_jax import _validation as V
+
+TERMS = ("end", "distance", "proximity", "collision", "direction", "drift", "time")
+_OWNER = "RewardParams"
+
+
+@struct.dataclass
+class RewardParams:
+    end: float = 100.0
+    distance: float = 1.0
+    proximity: float = 0.5
+    collision: float = 100.0
+    direction: float = 0.05
+    drift: float = 0.1
+    time: float = 0.05
+    proximity_range: float = 35.0  # [m]
+    distance_mode: str = struct.field(pytree_node=False, default="progress")
+
+    def __post_init__(self):
+        for name in TERMS:
+            V.finite(_OWNER, name, getattr(self, name))
+        V.positive(_OWNER, "proximity_range", self.proximity_range)
+        if self.distance_mode not in ("progress", "inverse"):
+            raise ValueError(f"{_OWNER}.distance_mode={self.distance_mode!r} is invalid: "
+                             "choose 'progress' or 'inverse'")
+
+
+def reward_terms(prev_goal_distance, goal_distance, clearance, heading_error, u, v,
+                 success, failure, params: RewardParams) -> dict:
+    """Unweighted terms (see module docstring); all scalars."""
+    if params.distance_mode == "progress":
+        distance = prev_goal_distance - goal_distance
+    else:
+        distance = 1.0 / jnp.maximum(goal_distance, 1.0)
+    closeness = jnp.clip(1.0 - jnp.maximum(clearance, 0.0) / params.proximity_range, 0.0, 1.0)
+    return {
+        "end": success.astype(jnp.float32),
+        "distance": distance,
+        "proximity": -closeness**2,
+        "collision": -failure.astype(jnp.float32),
+        "direction": jnp.cos(heading_error),
+        "drift": -(jnp.abs(v) > jnp.abs(u)).astype(jnp.float32),
+        "time": -jnp.ones_like(goal_distance),
+    }
+
+
+def total_reward(terms: dict, params: RewardParams):
+    return sum(getattr(params, k) * terms[k] for k in TERMS)

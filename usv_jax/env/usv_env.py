@@ -1,0 +1,258 @@
+"""USVEnv: a gymnax-1.0-style, pure, ``jit``/``vmap``-able obstacle-avoidance environment.
+
+API (DESIGN §3)::
+
+    env = USVEnv("paper_complex")
+    params = env.default_params
+    obs, state = env.reset(key, params)
+    obs, state, reward, terminated, truncated, info = env.step(key, state, action, params)
+
+- ``action`` in [-1, 1]^2: propeller command (+1 full ahead, -1 full astern) and rudder
+  command (+1 hard to starboard); the actuators follow with their rate limits.
+- ``terminated``: goal reached (within ``success_radius``), hull contact, or leaving the
+  area.  ``truncated``: the time limit ``max_steps`` was reached without termination.
+- Auto-reset inside ``step``: when an episode ends the returned ``obs`` and ``state``
+  belong to a fresh episode, and ``info["final_obs"]`` holds the observation of the
+  state the episode ended in (bootstrap from it on truncation).
+- ``info``: ``success``, ``collision``, ``out_of_area``, ``reward_terms`` (every term of
+  :mod:`usv_jax.env.reward`, unweighted), ``final_obs``, and the episode's running
+  ``episode_return``, ``episode_length`` (steps), ``path_length`` [m] and
+  ``straight_line`` [m] (start to goal) as of this step.
+
+Design choices:
+- Resets are cheap: scenarios come from a pool generated once per env (host side, feasible
+  by check), and the lidar reading at each pool start is precomputed, so an auto-reset is a
+  gather, not a scenario generation or a second lidar scan.  That is why the lidar's
+  ``n_rays``, ``fov_deg`` and ``max_range`` are fixed when the env is built (constructor
+  arguments) rather than ``EnvParams`` leaves.
+- Everything else numeric is an ``EnvParams`` leaf: vessel coefficients, disturbances
+  (so each boat can get its own current and wind by ``vmap`` over params), reward weights,
+  time step, time limit, success radius and obstacle drift.
+- Episodes start at rest (propeller stopped, rudder amidships) at the pool's start pose.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from usv_jax import _validation as V
+from usv_jax.dynamics import presets
+from usv_jax.dynamics.disturbances import Disturbance
+from usv_jax.dynamics.integrate import VesselState, vessel_step
+from usv_jax.dynamics.mmg import MMGParams
+from usv_jax.env import observation as obs_lib
+from usv_jax.env.reward import RewardParams, reward_terms, total_reward
+from usv_jax.sensors import lidar
+from usv_jax.world import scenarios as scn
+from usv_jax.world.obstacles import Obstacles, hull_clearance, move_obstacles, stack_obstacles
+
+_OWNER = "EnvParams"
+
+
+@struct.dataclass
+class EnvParams:
+    """Numeric environment parameters (all leaves but ``substeps``)."""
+
+    vessel: MMGParams = dataclasses.field(default_factory=presets.small_usv)
+    disturbance: Disturbance = dataclasses.field(default_factory=Disturbance)
+    reward: RewardParams = dataclasses.field(default_factory=RewardParams)
+    dt: float = 0.5  # control period [s]
+    max_steps: int = 400  # time limit [steps]
+    success_radius: float = 8.0  # [m]
+    drift_sigma: float = 0.05  # random-walk intensity of drifting floats [m/s^1.5]
+    drift_max_speed: float = 0.3  # [m/s]
+    drift_radius: float = 8.0  # [m]
+    substeps: int = struct.field(pytree_node=False, default=2)  # RK4 steps per control period
+
+    def __post_init__(self):
+        V.positive(_OWNER, "dt", self.dt)
+        V.positive(_OWNER, "max_steps", self.max_steps)
+        V.positive(_OWNER, "success_radius", self.success_radius)
+        for name in ("drift_sigma", "drift_max_speed", "drift_radius"):
+            V.non_negative(_OWNER, name, getattr(self, name))
+        if not isinstance(self.substeps, int) or self.substeps < 1:
+            raise ValueError(f"{_OWNER}.substeps={self.substeps!r} is invalid: must be an integer >= 1")
+
+
+@struct.dataclass
+class EnvState:
+    vessel: VesselState
+    obstacles: Obstacles
+    drift_offset: jax.Array  # [C, 2] random-walk displacement of drifting floats [m]
+    drift_velocity: jax.Array  # [C, 2] [m/s]
+    goal: jax.Array  # [2]
+    start: jax.Array  # [3]
+    area: jax.Array  # [4] x_min, x_max, y_min, y_max
+    goal_distance: jax.Array  # [] m
+    step: jax.Array  # [] int32
+    episode_return: jax.Array  # []
+    path_length: jax.Array  # [] m
+    scenario_index: jax.Array  # [] int32, index into the env's pool
+
+
+@dataclasses.dataclass(frozen=True)
+class Box:
+    low: float
+    high: float
+    shape: tuple
+    dtype: type = jnp.float32
+
+
+class USVEnv:
+    """USV obstacle-avoidance environment over a pool of scenarios of one family.
+
+    Args:
+        scenario: family name (``open_water``, ``paper_simple``, ``paper_complex``,
+            ``random``, ``random_low|medium|high``).
+        vessel: preset name or ``MMGParams`` used by ``default_params``.
+        pool_size: number of training scenarios (seeds ``pool_seed * pool_size + i``).
+        scenario_seeds: explicit seeds instead (e.g. ``EVAL_SUITES[...]``).
+        obs_mode: ``"ego"`` (default) or ``"paper"``; see :mod:`usv_jax.env.observation`.
+        ray_velocity: add each ray's closing speed to the ego observation.
+        n_rays, fov_deg, max_range: lidar (180 rays over 180 deg, 50 m by default).
+        distance_mode: ``"progress"`` or ``"inverse"`` reward distance term.
+        substeps: RK4 sub-steps per control period.
+        allow_eval_seeds: permit seeds of the held-out range (evaluation only).
+    """
+
+    action_size = 2
+
+    def __init__(self, scenario: str = "paper_simple", vessel="small_usv", *, pool_size: int = 64,
+                 pool_seed: int = 0, scenario_seeds=None, obs_mode: str = "ego",
+                 ray_velocity: bool = False, n_rays: int = 180, fov_deg: float = 180.0,
+                 max_range: float = 50.0, distance_mode: str = "progress", substeps: int = 2,
+                 allow_eval_seeds: bool = False):
+        scn.family_of(scenario)  # validates the name
+        if obs_mode not in obs_lib.MODES:
+            raise ValueError(f"obs_mode={obs_mode!r} is invalid: choose one of {obs_lib.MODES}")
+        self.vessel = presets.get(vessel) if isinstance(vessel, str) else vessel
+        if not isinstance(self.vessel, MMGParams):
+            raise ValueError(f"vessel={vessel!r} is invalid: give a preset name or MMGParams")
+        if scenario_seeds is None:
+            if not isinstance(pool_size, int) or pool_size < 1:
+                raise ValueError(f"pool_size={pool_size!r} is invalid: must be an integer >= 1")
+            if not isinstance(pool_seed, int) or pool_seed < 0:
+                raise ValueError(f"pool_seed={pool_seed!r} is invalid: must be an integer >= 0")
+            scenario_seeds = tuple(pool_seed * pool_size + i for i in range(pool_size))
+        scenario_seeds = tuple(int(s) for s in scenario_seeds)
+        if len(scenario_seeds) == 0:
+            raise ValueError("scenario_seeds=() is invalid: give at least one seed")
+        if not allow_eval_seeds and max(scenario_seeds) >= scn.EVAL_SEED_BASE:
+            raise ValueError(f"scenario_seeds reach {max(scenario_seeds)}: seeds >= {scn.EVAL_SEED_BASE} "
+                             "are held out for evaluation (pass allow_eval_seeds=True to evaluate)")
+        self.scenario = scenario
+        self.scenario_seeds = scenario_seeds
+        self.obs_mode = obs_mode
+        self.ray_velocity = bool(ray_velocity)
+        self.lidar = lidar.LidarParams(n_rays=n_rays, fov_deg=float(fov_deg), max_range=float(max_range))
+        self._reward_defaults = RewardParams(distance_mode=distance_mode)
+        self._substeps = substeps
+        EnvParams(substeps=substeps)  # validates substeps early
+        self.scenarios = scn.scenario_pool(scenario, scenario_seeds, float(self.vessel.B) / 2)
+        self.pool = stack_obstacles([scn.scenario_obstacles(s) for s in self.scenarios])
+        self.pool_start = jnp.asarray(np.stack([s.start for s in self.scenarios]), jnp.float32)
+        self.pool_goal = jnp.asarray(np.stack([s.goal for s in self.scenarios]), jnp.float32)
+        self.pool_area = jnp.asarray(np.stack([s.area for s in self.scenarios]), jnp.float32)
+        scan_all = jax.jit(jax.vmap(lambda pose, o: lidar.scan(pose, o, self.lidar)))
+        self.pool_reading = scan_all(self.pool_start, self.pool)
+
+    # -- spaces and params ---------------------------------------------------------------
+    @property
+    def num_scenarios(self) -> int:
+        return len(self.scenario_seeds)
+
+    @property
+    def observation_size(self) -> int:
+        return obs_lib.observation_size(self.obs_mode, self.lidar.n_rays, self.ray_velocity)
+
+    def observation_space(self, params=None) -> Box:
+        return Box(-jnp.inf, jnp.inf, (self.observation_size,))
+
+    def action_space(self, params=None) -> Box:
+        return Box(-1.0, 1.0, (self.action_size,))
+
+    @property
+    def default_params(self) -> EnvParams:
+        return EnvParams(vessel=self.vessel, reward=self._reward_defaults, substeps=self._substeps)
+
+    # -- core ----------------------------------------------------------------------------
+    def _observe(self, vessel_state, goal, reading, params):
+        ground = vessel_state.ground_velocity(params.disturbance)
+        return obs_lib.encode(self.obs_mode, self.ray_velocity, vessel_state, ground, goal,
+                              reading, params.vessel, self.lidar)
+
+    def reset(self, key, params: EnvParams | None = None):
+        """Start an episode on a pool scenario drawn with ``key``.  Returns (obs, state)."""
+        params = self.default_params if params is None else params
+        idx = jax.random.randint(key, (), 0, self.num_scenarios)
+        return self.reset_to(idx, params)
+
+    def reset_to(self, index, params: EnvParams | None = None):
+        """Start an episode on pool scenario ``index`` (deterministic evaluation)."""
+        params = self.default_params if params is None else params
+        idx = jnp.asarray(index, jnp.int32)
+        start = self.pool_start[idx]
+        goal = self.pool_goal[idx]
+        obstacles = jax.tree.map(lambda a: a[idx], self.pool)
+        vs = VesselState.create(x=start[0], y=start[1], psi=start[2])
+        reading = jax.tree.map(lambda a: a[idx], self.pool_reading)
+        zeros = jnp.zeros_like(obstacles.circle_center)
+        d0 = jnp.linalg.norm(goal - start[:2])
+        state = EnvState(vessel=vs, obstacles=obstacles, drift_offset=zeros, drift_velocity=zeros,
+                         goal=goal, start=start, area=self.pool_area[idx], goal_distance=d0,
+                         step=jnp.int32(0), episode_return=jnp.float32(0.0),
+                         path_length=jnp.float32(0.0), scenario_index=idx)
+        return self._observe(vs, goal, reading, params), state
+
+    def step(self, key, state: EnvState, action, params: EnvParams | None = None):
+        """One control period.  Returns (obs, state, reward, terminated, truncated, info)."""
+        params = self.default_params if params is None else params
+        k_drift, k_reset = jax.random.split(key)
+        p = params.vessel
+        dist = params.disturbance
+        vs = vessel_step(state.vessel, jnp.asarray(action, jnp.float32), p, dist, params.dt,
+                         params.substeps)
+        obstacles, offset, drift_vel = move_obstacles(
+            state.obstacles, state.drift_offset, state.drift_velocity, k_drift, params.dt,
+            jnp.stack([dist.current_x, dist.current_y]), params.drift_sigma,
+            params.drift_max_speed, params.drift_radius)
+        pose = jnp.stack([vs.x, vs.y, vs.psi])
+        reading = lidar.scan(pose, obstacles, self.lidar)
+        clearance = hull_clearance(pose, 0.5 * p.L, 0.5 * p.B, obstacles)
+        contact = clearance <= 0.0
+        a = state.area
+        out = (vs.x < a[0]) | (vs.x > a[1]) | (vs.y < a[2]) | (vs.y > a[3])
+        dx, dy = state.goal[0] - vs.x, state.goal[1] - vs.y
+        goal_distance = jnp.sqrt(dx * dx + dy * dy)
+        success = (goal_distance <= params.success_radius) & ~contact
+        failure = (contact | out) & ~success
+        terminated = success | failure
+        t = state.step + 1
+        truncated = ~terminated & (t >= params.max_steps)
+        heading_error = jnp.arctan2(dy, dx) - vs.psi
+        terms = reward_terms(state.goal_distance, goal_distance, clearance, heading_error, vs.u, vs.v,
+                             success, failure, params.reward)
+        reward = total_reward(terms, params.reward)
+        obs = self._observe(vs, state.goal, reading, params)
+        path_length = state.path_length + jnp.hypot(vs.x - state.vessel.x, vs.y - state.vessel.y)
+        episode_return = state.episode_return + reward
+        stepped = state.replace(vessel=vs, obstacles=obstacles, drift_offset=offset,
+                                drift_velocity=drift_vel, goal_distance=goal_distance, step=t,
+                                episode_return=episode_return, path_length=path_length)
+        done = terminated | truncated
+        reset_obs, reset_state = self.reset(k_reset, params)
+        next_state = jax.tree.map(lambda r, s: jnp.where(done, r, s), reset_state, stepped)
+        next_obs = jnp.where(done, reset_obs, obs)
+        info = {
+            "success": success, "collision": contact & ~success, "out_of_area": out & ~contact & ~success,
+            "reward_terms": terms, "final_obs": obs, "done": done,
+            "episode_return": episode_return, "episode_length": t, "path_length": path_length,
+            "straight_line": jnp.linalg.norm(state.goal - state.start[:2]),
+            "scenario_index": state.scenario_index, "clearance": clearance,
+        }
+        return next_obs, next_state, reward, terminated, truncated, info

@@ -1,0 +1,224 @@
+"""A 2-D lidar: rays against padded circles and polygon edges, exact minimum over all hits.
+
+Ray i leaves the boat's origin at body angle ``angles[i] = linspace(-fov/2, +fov/2, n_rays)``
+(both ends included; a single ray points straight ahead), world angle ``psi + angles[i]``.
+- circle: with f = o - c and p = f - (f.d) d the perpendicular offset, disc = r^2 - |p|^2
+  (the stable form of b^2 - (f.f - r^2)); a tangent ray counts as a hit (relative tolerance
+  1e-6 on r^2);
+- segment a-b: the ray hits when its direction lies in the wedge spanned by a - o and
+  b - o (inclusive, relative tolerance 1e-6, so a ray through a shared vertex never leaks),
+  at t = h / (n . d) with h the distance from o to the edge's line and n its normal; a ray
+  parallel to an edge is outside that edge's wedge, so nothing is ever divided by zero;
+- origin inside a circle or polygon: every ray reads 0 (and ``hit`` is true).
+Distances beyond ``max_range`` read ``max_range`` with ``hit`` false.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from usv_jax import _validation as V
+from usv_jax.world.obstacles import Obstacles, point_segment_distance, points_in_polygons
+
+_OWNER = "LidarParams"
+_S_EPS = 1e-6
+
+
+@struct.dataclass
+class LidarParams:
+    """n_rays (static), fov_deg (0, 360], max_range [m] > 0."""
+
+    n_rays: int = struct.field(pytree_node=False, default=180)
+    fov_deg: float = 180.0
+    max_range: float = 50.0
+    # Culling (static): keep only the nearest ``max_circles`` circles and ``max_edges``
+    # polygon edges.  Exact whenever no more than that many lie within ``max_range``
+    # (``LidarReading.exact`` says so per scan); None scans every primitive.
+    max_circles: int | None = struct.field(pytree_node=False, default=None)
+    max_edges: int | None = struct.field(pytree_node=False, default=None)
+
+    def __post_init__(self):
+        if not isinstance(self.n_rays, int) or isinstance(self.n_rays, bool) or self.n_rays < 1:
+            raise ValueError(f"{_OWNER}.n_rays={self.n_rays!r} is invalid: must be an integer >= 1")
+        V.in_range(_OWNER, "fov_deg", self.fov_deg, 0.0, 360.0, low_open=True)
+        V.positive(_OWNER, "max_range", self.max_range)
+        for name in ("max_circles", "max_edges"):
+            k = getattr(self, name)
+            if k is not None and (not isinstance(k, int) or isinstance(k, bool) or k < 1):
+                raise ValueError(f"{_OWNER}.{name}={k!r} is invalid: must be None or an integer >= 1")
+
+    def angles(self):
+        """Body-frame ray angles [rad], shape [n_rays]."""
+        half = 0.5 * jnp.deg2rad(jnp.asarray(self.fov_deg, jnp.float32))
+        if self.n_rays == 1:
+            return jnp.zeros(1, jnp.float32)
+        return jnp.linspace(-half, half, self.n_rays, dtype=jnp.float32)
+
+
+@struct.dataclass
+class LidarReading:
+    distance: jax.Array  # [n_rays] m
+    hit: jax.Array  # [n_rays] bool
+    angles: jax.Array  # [n_rays] rad, body frame
+    obstacle_velocity: jax.Array  # [n_rays, 2] m/s, world frame, zero where nothing is hit
+    exact: jax.Array  # [] bool: culling (if any) dropped nothing within range
+
+
+# Misses are pushed out of range by adding a large penalty instead of a boolean select:
+# XLA's CPU backend vectorises max/abs/copysign arithmetic but not compare-and-select over
+# [rays, primitives], and the difference is about 3x on the whole step.
+_BIG = 1e8
+_MASKED = 1e9
+
+
+def _cross(ax, ay, bx, by):
+    return ax * by - ay * bx
+
+
+def _circle_terms(origin, obstacles: Obstacles):
+    """Per-circle constants: offset f = o - c, r^2, 1 / (|f|^2 - r^2) and a mask offset."""
+    fx = origin[0] - obstacles.circle_center[:, 0]
+    fy = origin[1] - obstacles.circle_center[:, 1]
+    r2 = obstacles.circle_radius**2
+    cc = fx * fx + fy * fy - r2
+    # A circle around the origin is handled by the inside test, not by rays.
+    inv_cc = jnp.where(cc > 0.0, 1.0 / jnp.where(cc > 0.0, cc, 1.0), 0.0)
+    return fx, fy, r2, inv_cc, jnp.where(obstacles.circle_mask, 0.0, _MASKED)
+
+
+def _circle_inv_t(dx, dy, fx, fy, r2, inv_cc, off):
+    """1 / entry distance along unit rays (dx, dy); negative where missed.
+
+    1 / t0 = (-b + sqrt(disc)) / (|f|^2 - r^2), with the denominator per circle, so the
+    per-ray work has a square root but no division.
+    """
+    b = dx * fx + dy * fy
+    perp = dx * fy - dy * fx
+    disc = r2 - perp * perp
+    inv_t = (jnp.sqrt(jnp.maximum(disc, 0.0)) - b) * inv_cc
+    miss = jnp.maximum(-disc - 1e-6 * r2, 0.0) + jnp.maximum(b, 0.0)
+    return inv_t - _BIG * miss - off
+
+
+def _edge_terms(origin, obstacles: Obstacles):
+    """Per-edge constants: endpoints relative to the origin ordered so that a x b >= 0,
+    the unit normal n of the edge's line pointing away from the origin divided by the
+    line's distance h, vertex tolerances and a mask offset."""
+    a, e_end, valid = obstacles.edges()
+    ax = a[:, 0] - origin[0]
+    ay = a[:, 1] - origin[1]
+    bx = e_end[:, 0] - origin[0]
+    by = e_end[:, 1] - origin[1]
+    swap = _cross(ax, ay, bx, by) < 0.0
+    ax, bx = jnp.where(swap, bx, ax), jnp.where(swap, ax, bx)
+    ay, by = jnp.where(swap, by, ay), jnp.where(swap, ay, by)
+    ex, ey = bx - ax, by - ay
+    length = jnp.sqrt(ex * ex + ey * ey)
+    inv_len = 1.0 / jnp.maximum(length, 1e-12)
+    nx, ny = ey * inv_len, -ex * inv_len
+    h = nx * ax + ny * ay
+    # Edges whose line passes through the origin have no wedge; contact covers them.
+    usable = valid & (length > 1e-9) & (jnp.abs(h) > 1e-6)
+    inv_h = 1.0 / jnp.where(usable, h, 1.0)  # signed: n / h points away from the origin
+    tol_a = _S_EPS * jnp.sqrt(ax * ax + ay * ay) * length
+    tol_b = _S_EPS * jnp.sqrt(bx * bx + by * by) * length
+    return ax, ay, bx, by, nx * inv_h, ny * inv_h, tol_a, tol_b, jnp.where(usable, 0.0, _MASKED)
+
+
+def _edge_inv_t(dx, dy, ax, ay, bx, by, mx, my, tol_a, tol_b, off):
+    """1 / hit distance when the ray lies in the wedge (a, b): (n . d) / h; negative where
+    missed.  Division-free per ray."""
+    inv_t = dx * mx + dy * my
+    miss = (jnp.maximum(-_cross(ax, ay, dx, dy) - tol_a, 0.0)
+            + jnp.maximum(-_cross(dx, dy, bx, by) - tol_b, 0.0))
+    return inv_t - _BIG * miss - off
+
+
+def ray_distances(origin, directions, obstacles: Obstacles):
+    """Dense inverse hit distances of each ray against each primitive (<= 0 where missed).
+
+    Returns (circle [n, C], edge [n, E]) for unit ``directions`` [n, 2]; used where the
+    index of the primitive hit is needed (obstacle velocity).
+    """
+    dx, dy = directions[:, 0:1], directions[:, 1:2]
+    return (_circle_inv_t(dx, dy, *_circle_terms(origin, obstacles)),
+            _edge_inv_t(dx, dy, *_edge_terms(origin, obstacles)))
+
+
+def nearest_hit(directions, circle_terms, edge_terms):
+    """Largest inverse hit distance per ray, [n] (<= 0 where nothing is hit).
+
+    Working with 1/t keeps divisions out of the [rays x primitives] loop, and the loop is
+    a scan over primitives keeping a running maximum: the per-step work is elementwise on
+    [rays] (or [boats, rays] under ``vmap``), which XLA's CPU backend vectorises well,
+    about 4x faster than reducing a dense [rays, primitives] array.
+    """
+    dx, dy = directions[:, 0], directions[:, 1]
+
+    def circles(best, q):
+        return jnp.maximum(best, _circle_inv_t(dx, dy, *q)), None
+
+    def edges(best, q):
+        return jnp.maximum(best, _edge_inv_t(dx, dy, *q)), None
+
+    best = jnp.full(dx.shape, -_MASKED, dx.dtype)
+    best, _ = jax.lax.scan(circles, best, circle_terms, unroll=True)
+    best, _ = jax.lax.scan(edges, best, edge_terms, unroll=True)
+    return best
+
+
+def _nearest_k(terms, near, k, max_range):
+    """Keep the ``k`` primitives with the smallest ``near`` distance; also report whether
+    every primitive within ``max_range`` was kept."""
+    if k is None or k >= near.shape[0]:
+        return terms, jnp.bool_(True)
+    _, idx = jax.lax.top_k(-near, k)
+    kept = tuple(x[idx] for x in terms)
+    return kept, jnp.sum(near <= max_range) <= k
+
+
+def culled_terms(origin, obstacles: Obstacles, params: "LidarParams"):
+    """Per-primitive constants of the primitives the scan keeps, and the exactness flag."""
+    c_terms = _circle_terms(origin, obstacles)
+    e_terms = _edge_terms(origin, obstacles)
+    fx, fy, r2, _, c_off = c_terms
+    near_c = jnp.sqrt(fx * fx + fy * fy) - jnp.sqrt(r2) + c_off
+    ax, ay, bx, by = e_terms[:4]
+    near_e = point_segment_distance(jnp.zeros(2), jnp.stack([ax, ay], -1), jnp.stack([bx, by], -1)) + e_terms[-1]
+    c_terms, c_exact = _nearest_k(c_terms, near_c, params.max_circles, params.max_range)
+    e_terms, e_exact = _nearest_k(e_terms, near_e, params.max_edges, params.max_range)
+    return c_terms, e_terms, c_exact & e_exact
+
+
+def scan(pose, obstacles: Obstacles, params: LidarParams = LidarParams()) -> LidarReading:
+    """Scan from ``pose = [x, y, psi]`` (m, m, rad).  Pure; ``vmap`` over poses or scenes."""
+    pose = jnp.asarray(pose, jnp.float32)
+    angles = params.angles()
+    world = pose[2] + angles
+    directions = jnp.stack([jnp.cos(world), jnp.sin(world)], -1)
+    circle_terms, edge_terms, exact = culled_terms(pose[:2], obstacles, params)
+    inv_t = nearest_hit(directions, circle_terms, edge_terms)
+    t_min = 1.0 / jnp.maximum(inv_t, 1e-9)
+    # Which primitive is hit first decides the reported velocity; XLA drops this dense
+    # pass when the caller does not use the velocity.
+    circle_t, edge_t = ray_distances(pose[:2], directions, obstacles)
+    all_t = jnp.concatenate([circle_t, edge_t], axis=1)
+    velocities = jnp.concatenate(
+        [obstacles.circle_velocity, obstacles.poly_velocity[obstacles.edge_polygon()]], axis=0)
+    first = jnp.argmax(all_t, axis=1)
+    # Origin inside an obstacle: everything reads 0 and the velocity is that obstacle's.
+    f = pose[:2] - obstacles.circle_center
+    in_circle = obstacles.circle_mask & (jnp.sum(f * f, -1) <= obstacles.circle_radius**2)
+    in_poly = points_in_polygons(pose[:2], obstacles)
+    inside = jnp.any(in_circle) | jnp.any(in_poly)
+    inside_velocity = jnp.where(jnp.any(in_circle),
+                                obstacles.circle_velocity[jnp.argmax(in_circle)],
+                                obstacles.poly_velocity[jnp.argmax(in_poly)])
+    hit = (t_min <= params.max_range) | inside
+    distance = jnp.where(inside, 0.0, jnp.where(hit, t_min, params.max_range))
+    velocity = jnp.where(inside, inside_velocity[None, :],
+                         jnp.where(hit[:, None], velocities[first], 0.0))
+    return LidarReading(distance=distance, hit=hit, angles=angles, obstacle_velocity=velocity,
+                        exact=exact)

@@ -1,0 +1,269 @@
+"""Scenario generation (host side, numpy): obstacle layouts, start, goal and area.
+
+Families, each with fixed slot counts so every seed of a family stacks into one array:
+
+- ``open_water``: no obstacles, goal 60-100 m away in any direction (learning tests);
+- ``paper_simple``: the paper's Fig. 10 - a route of 180-200 m between two islands
+  (irregular polygons), with reefs (small polygons) and rocks (circles) along it;
+- ``paper_complex``: Fig. 11 - the same route plus buoys, floating blocks (circles, most
+  drifting with the current and a bounded random walk) and pontoons (rectangles, some
+  drifting): 28 obstacles, 6 of them polygons;
+- ``random``: circles and polygons scattered over the route at a density level
+  (``low``, ``medium``, ``high``).
+
+Every scenario is feasible: a collision-free path for the hull (inflated by its half beam
+plus a margin) from start to goal is checked by a flood fill on a 2 m grid, with the
+moving obstacles at their start positions, and a layout that fails is redrawn; start and
+goal keep ``clearance`` metres from every obstacle.  Seeds are plain integers: a scenario
+is a pure function of (family, seed).
+
+Held-out evaluation suites (``EVAL_SUITES``) use seeds from ``EVAL_SEED_BASE`` = 1,000,000
+upwards; training pools draw seeds below it, so training never sees them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+
+EVAL_SEED_BASE = 1_000_000
+DENSITIES = {"low": 0.5, "medium": 1.0, "high": 1.6}
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """One layout.  Circles (x, y, r) [m]; polygons: lists of (x, y) vertices [m];
+    start (x, y, psi) [m, m, rad]; goal (x, y) [m]; area (x_min, x_max, y_min, y_max) [m]."""
+
+    name: str
+    seed: int
+    circles: np.ndarray
+    circle_moving: np.ndarray
+    polygons: tuple
+    polygon_moving: np.ndarray
+    start: np.ndarray
+    goal: np.ndarray
+    area: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class Family:
+    n_circles: int
+    n_polygons: int
+    max_vertices: int
+
+
+FAMILIES = {
+    "open_water": Family(1, 1, 3),
+    "paper_simple": Family(6, 5, 10),
+    "paper_complex": Family(22, 6, 10),
+    "random": Family(24, 6, 8),
+}
+
+# Held-out suites: documented, fixed seed lists that no training pool can draw.
+EVAL_SUITES = {
+    "open_water": ("open_water", tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))),
+    "paper_simple": ("paper_simple", tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))),
+    "paper_complex": ("paper_complex", tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))),
+    "random_medium": ("random_medium", tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))),
+}
+
+
+def family_of(name: str) -> tuple[str, float]:
+    """(family, density) for a scenario name such as ``random_high``."""
+    if name in ("open_water", "paper_simple", "paper_complex"):
+        return name, 1.0
+    if name == "random":
+        return "random", DENSITIES["medium"]
+    if name.startswith("random_") and name[7:] in DENSITIES:
+        return "random", DENSITIES[name[7:]]
+    allowed = ["open_water", "paper_simple", "paper_complex", "random"] + [f"random_{k}" for k in DENSITIES]
+    raise ValueError(f"scenario={name!r} is unknown: choose one of {allowed}")
+
+
+def _blob(rng, cx, cy, radius, n_vertices, roughness):
+    """A star-shaped (hence simple) irregular polygon around (cx, cy)."""
+    ang = np.sort(rng.uniform(0, 2 * np.pi, n_vertices))
+    rad = radius * (1.0 + roughness * rng.uniform(-1, 1, n_vertices))
+    return [(cx + r * np.cos(a), cy + r * np.sin(a)) for a, r in zip(ang, rad)]
+
+
+def _rectangle(cx, cy, length, width, angle):
+    c, s = np.cos(angle), np.sin(angle)
+    pts = [(-length / 2, -width / 2), (length / 2, -width / 2), (length / 2, width / 2), (-length / 2, width / 2)]
+    return [(cx + c * x - s * y, cy + s * x + c * y) for x, y in pts]
+
+
+def _route(rng):
+    length = rng.uniform(180.0, 200.0)
+    lateral = rng.uniform(-15.0, 15.0)
+    start = np.array([rng.uniform(-3, 3), rng.uniform(-3, 3), 0.0])
+    goal = np.array([length, lateral])
+    bearing = np.arctan2(goal[1] - start[1], goal[0] - start[0])
+    start[2] = bearing + rng.uniform(-0.5, 0.5)
+    area = np.array([-40.0, length + 40.0, -90.0, 90.0])
+    return start, goal, area
+
+
+def _along(rng, start, goal, lo, hi, lateral):
+    """A point a fraction lo..hi of the way from start to goal, offset sideways."""
+    f = rng.uniform(lo, hi)
+    p = start[:2] + f * (goal - start[:2])
+    d = (goal - start[:2]) / np.linalg.norm(goal - start[:2])
+    n = np.array([-d[1], d[0]])
+    return p + rng.uniform(-lateral, lateral) * n
+
+
+def _islands(rng, start, goal):
+    """Two islands flanking the route, leaving a channel of at least ~50 m."""
+    polys = []
+    for side in (-1.0, 1.0):
+        p = _along(rng, start, goal, 0.35, 0.65, 0.0)
+        d = (goal - start[:2]) / np.linalg.norm(goal - start[:2])
+        n = np.array([-d[1], d[0]])
+        radius = rng.uniform(18.0, 26.0)
+        c = p + side * n * (radius + rng.uniform(28.0, 40.0))
+        polys.append(_blob(rng, c[0], c[1], radius, 10, 0.25))
+    return polys
+
+
+def _generate(family: str, density: float, rng) -> tuple:
+    circles, cmov, polys, pmov = [], [], [], []
+    if family == "open_water":
+        dist = rng.uniform(60.0, 100.0)
+        bearing = rng.uniform(-np.pi, np.pi)
+        goal = dist * np.array([np.cos(bearing), np.sin(bearing)])
+        start = np.array([0.0, 0.0, bearing + rng.uniform(-np.pi / 2, np.pi / 2)])
+        area = np.array([-130.0, 130.0, -130.0, 130.0])
+        return circles, cmov, polys, pmov, start, goal, area
+    start, goal, area = _route(rng)
+    if family in ("paper_simple", "paper_complex"):
+        polys += _islands(rng, start, goal)
+        n_reefs = 3 if family == "paper_simple" else 2
+        for _ in range(n_reefs):
+            c = _along(rng, start, goal, 0.2, 0.85, 22.0)
+            polys.append(_blob(rng, c[0], c[1], rng.uniform(3.0, 6.0), 6, 0.3))
+        pmov += [False] * len(polys)
+        n_rocks = 6 if family == "paper_simple" else 4
+        for _ in range(n_rocks):
+            c = _along(rng, start, goal, 0.15, 0.9, 25.0)
+            circles.append((c[0], c[1], rng.uniform(1.5, 3.0))); cmov.append(False)
+    if family == "paper_complex":
+        for i in range(2):  # pontoons
+            c = _along(rng, start, goal, 0.25, 0.8, 30.0)
+            polys.append(_rectangle(c[0], c[1], rng.uniform(8, 14), rng.uniform(2.5, 4), rng.uniform(0, np.pi)))
+            pmov.append(i == 0)
+        for _ in range(8):  # buoys
+            c = _along(rng, start, goal, 0.1, 0.95, 35.0)
+            circles.append((c[0], c[1], rng.uniform(0.5, 1.0))); cmov.append(False)
+        for i in range(10):  # floating blocks
+            c = _along(rng, start, goal, 0.15, 0.9, 30.0)
+            circles.append((c[0], c[1], rng.uniform(1.0, 2.5))); cmov.append(i < 7)
+    if family == "random":
+        fam = FAMILIES["random"]
+        n_c = int(round(min(fam.n_circles, 14 * density)))
+        n_p = int(round(min(fam.n_polygons, 3 * density)))
+        for _ in range(n_c):
+            c = _along(rng, start, goal, 0.1, 0.9, 45.0)
+            circles.append((c[0], c[1], rng.uniform(1.0, 4.0))); cmov.append(bool(rng.uniform() < 0.3))
+        for _ in range(n_p):
+            c = _along(rng, start, goal, 0.15, 0.85, 45.0)
+            polys.append(_blob(rng, c[0], c[1], rng.uniform(4.0, 10.0), fam.max_vertices, 0.3))
+            pmov.append(False)
+    return circles, cmov, polys, pmov, start, goal, area
+
+
+def _point_in_polygon(px, py, poly):
+    poly = np.asarray(poly)
+    inside = np.zeros(np.shape(px), bool)
+    for i in range(len(poly)):
+        (ax, ay), (bx, by) = poly[i], poly[(i + 1) % len(poly)]
+        straddle = (ay > py) != (by > py)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xc = ax + (py - ay) * (bx - ax) / (by - ay)
+        inside ^= straddle & (px < xc)
+    return inside
+
+
+def _segment_distance(px, py, a, b):
+    ab = np.subtract(b, a)
+    t = np.clip(((px - a[0]) * ab[0] + (py - a[1]) * ab[1]) / max(ab @ ab, 1e-12), 0, 1)
+    return np.hypot(px - (a[0] + t * ab[0]), py - (a[1] + t * ab[1]))
+
+
+def clearance_field(circles, polygons, px, py):
+    """Distance [m] from points to the nearest obstacle (0 inside), float64."""
+    d = np.full(np.shape(px), np.inf)
+    for x, y, r in circles:
+        d = np.minimum(d, np.maximum(np.hypot(px - x, py - y) - r, 0.0))
+    for poly in polygons:
+        dp = np.full(np.shape(px), np.inf)
+        for i in range(len(poly)):
+            dp = np.minimum(dp, _segment_distance(px, py, poly[i], poly[(i + 1) % len(poly)]))
+        d = np.minimum(d, np.where(_point_in_polygon(px, py, poly), 0.0, dp))
+    return d
+
+
+def path_exists(circles, polygons, start, goal, area, inflate, resolution=2.0) -> bool:
+    """Flood fill on a grid of the free space (obstacles inflated by ``inflate`` [m])."""
+    xs = np.arange(area[0], area[1] + resolution, resolution)
+    ys = np.arange(area[2], area[3] + resolution, resolution)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    # Half a cell diagonal more, so a free cell centre means the whole cell is free.
+    free = clearance_field(circles, polygons, gx, gy) > inflate + resolution * 0.7072
+    idx = lambda p: (int(round((p[0] - area[0]) / resolution)), int(round((p[1] - area[2]) / resolution)))
+    s, g = idx(start), idx(goal)
+    if not (free[s] and free[g]):
+        return False
+    reached = np.zeros_like(free)
+    reached[s] = True
+    while True:
+        grown = reached.copy()
+        grown[1:] |= reached[:-1]; grown[:-1] |= reached[1:]
+        grown[:, 1:] |= reached[:, :-1]; grown[:, :-1] |= reached[:, 1:]
+        grown &= free
+        if grown[g]:
+            return True
+        if np.array_equal(grown, reached):
+            return False
+        reached = grown
+
+
+def make_scenario(name: str, seed: int, *, hull_half_beam: float = 0.5, clearance: float = 10.0,
+                  max_tries: int = 50) -> Scenario:
+    """The scenario of family ``name`` for integer ``seed`` (feasible by check, see module doc)."""
+    family, density = family_of(name)
+    if not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed={seed!r} is invalid: must be a non-negative integer")
+    rng = np.random.default_rng([int(seed), sum(map(ord, name))])
+    for _ in range(max_tries):
+        circles, cmov, polys, pmov, start, goal, area = _generate(family, density, rng)
+        pts_x = np.array([start[0], goal[0]])
+        pts_y = np.array([start[1], goal[1]])
+        clear = clearance_field(circles, polys, pts_x, pts_y)
+        moving_ok = all(np.min(np.hypot(pts_x - x, pts_y - y)) - r > clearance + 10.0
+                        for (x, y, r), m in zip(circles, cmov) if m)
+        if np.all(clear > clearance) and moving_ok and path_exists(
+                circles, polys, start, goal, area, inflate=hull_half_beam + 1.0):
+            return Scenario(name, int(seed), np.asarray(circles, np.float64).reshape(-1, 3),
+                            np.asarray(cmov, bool), tuple(np.asarray(p) for p in polys),
+                            np.asarray(pmov, bool), start, goal, area)
+    raise RuntimeError(f"no feasible layout for scenario {name!r} seed {seed} in {max_tries} tries")
+
+
+def scenario_obstacles(sc: Scenario):
+    """The scenario's obstacles padded to its family's slot counts."""
+    from usv_jax.world.obstacles import make_obstacles
+
+    fam = FAMILIES[family_of(sc.name)[0]]
+    return make_obstacles(circles=sc.circles, polygons=sc.polygons, circle_moving=sc.circle_moving,
+                          polygon_moving=sc.polygon_moving, n_circles=fam.n_circles,
+                          n_polygons=fam.n_polygons, max_vertices=fam.max_vertices)
+
+
+@functools.lru_cache(maxsize=64)
+def scenario_pool(name: str, seeds: tuple, hull_half_beam: float = 0.5) -> tuple:
+    """Scenarios for ``seeds`` (cached: pools are rebuilt for every env otherwise)."""
+    return tuple(make_scenario(name, int(s), hull_half_beam=hull_half_beam) for s in seeds)
