@@ -97,13 +97,12 @@ def _rectangle(cx, cy, length, width, angle):
 
 
 def _route(rng):
-    length = rng.uniform(180.0, 200.0)
-    lateral = rng.uniform(-15.0, 15.0)
+    length = rng.uniform(180.0, 200.0)  # start to goal [m]
     start = np.array([rng.uniform(-3, 3), rng.uniform(-3, 3), 0.0])
-    goal = np.array([length, lateral])
-    bearing = np.arctan2(goal[1] - start[1], goal[0] - start[0])
+    bearing = rng.uniform(-0.08, 0.08)
+    goal = start[:2] + length * np.array([np.cos(bearing), np.sin(bearing)])
     start[2] = bearing + rng.uniform(-0.5, 0.5)
-    area = np.array([-40.0, length + 40.0, -90.0, 90.0])
+    area = np.array([-40.0, goal[0] + 40.0, -90.0, 90.0])
     return start, goal, area
 
 

@@ -1,0 +1,190 @@
+"""USVEnv semantics: reset/step API, termination vs truncation, auto-reset, rewards, vmap."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from usv_jax import EnvParams, USVEnv
+from usv_jax.env.reward import TERMS, RewardParams
+from usv_jax.dynamics import Disturbance
+
+
+@pytest.fixture(scope="module")
+def env():
+    return USVEnv("paper_simple", pool_size=8)
+
+
+@pytest.fixture(scope="module")
+def step(env):
+    return jax.jit(env.step)
+
+
+@pytest.fixture(scope="module")
+def reset(env):
+    return jax.jit(env.reset)
+
+
+def _place(state, x, y, psi=0.0):
+    """Teleport the boat (keeping the progress term consistent with the new position)."""
+    d = jnp.linalg.norm(state.goal - jnp.array([x, y], jnp.float32))
+    return state.replace(vessel=state.vessel.replace(x=jnp.float32(x), y=jnp.float32(y), psi=jnp.float32(psi)),
+                         goal_distance=d)
+
+
+def test_reset_and_step_shapes(env, reset, step):
+    params = env.default_params
+    obs, state = reset(jax.random.key(0), params)
+    assert obs.shape == (env.observation_size,) == (188,) and obs.dtype == jnp.float32
+    obs2, state2, r, term, trunc, info = step(jax.random.key(1), state, jnp.array([1.0, 0.0]), params)
+    assert obs2.shape == obs.shape and r.shape == () and term.dtype == jnp.bool_
+    assert set(info["reward_terms"]) == set(TERMS)
+    assert int(state2.step) == 1 and float(info["path_length"]) >= 0.0
+
+
+def test_collision_terminates_and_auto_resets_with_final_obs(env, reset, step):
+    params = env.default_params
+    obs, state = reset(jax.random.key(0), params)
+    sc = env.scenarios[int(state.scenario_index)]
+    island = np.asarray(sc.polygons[0]).mean(0)  # inside the first island
+    state = _place(state, island[0], island[1])
+    obs2, state2, r, term, trunc, info = step(jax.random.key(1), state, jnp.zeros(2), params)
+    assert bool(term) and not bool(trunc) and bool(info["collision"]) and not bool(info["success"])
+    assert float(info["reward_terms"]["collision"]) == -1.0
+    assert float(r) < -50.0
+    # Auto-reset: a fresh episode, and the final observation is the collided one.
+    assert int(state2.step) == 0 and float(state2.episode_return) == 0.0
+    assert not np.allclose(np.asarray(obs2), np.asarray(info["final_obs"]))
+    assert np.all(np.asarray(info["final_obs"])[8:] == 1.0)  # inside an island: every ray reads 0 m
+
+
+def test_success_within_radius(env, reset, step):
+    params = env.default_params
+    obs, state = reset(jax.random.key(0), params)
+    g = np.asarray(state.goal)
+    state = _place(state, g[0] - 5.0, g[1])
+    *_, r, term, trunc, info = step(jax.random.key(1), state, jnp.zeros(2), params)
+    assert bool(term) and bool(info["success"]) and float(info["reward_terms"]["end"]) == 1.0
+
+
+def test_leaving_the_area_terminates(env, reset, step):
+    params = env.default_params
+    obs, state = reset(jax.random.key(0), params)
+    state = _place(state, float(state.area[0]) - 5.0, 0.0)
+    *_, term, trunc, info = step(jax.random.key(1), state, jnp.zeros(2), params)
+    assert bool(term) and bool(info["out_of_area"]) and not bool(info["collision"])
+
+
+def test_time_limit_truncates_not_terminates(env, reset):
+    params = env.default_params.replace(max_steps=3)
+    step = jax.jit(env.step)
+    obs, state = reset(jax.random.key(0), params)
+    flags = []
+    for i in range(3):
+        obs, state, r, term, trunc, info = step(jax.random.key(i), state, jnp.array([0.2, 0.0]), params)
+        flags.append((bool(term), bool(trunc)))
+    assert flags == [(False, False), (False, False), (False, True)]
+    assert int(info["episode_length"]) == 3 and int(state.step) == 0
+
+
+def test_reward_is_the_weighted_sum_of_its_terms(env, reset, step):
+    params = env.default_params
+    obs, state = reset(jax.random.key(0), params)
+    obs, state, r, *_, info = step(jax.random.key(1), state, jnp.array([1.0, 0.3]), params)
+    w = params.reward
+    total = sum(getattr(w, k) * float(info["reward_terms"][k]) for k in TERMS)
+    assert float(r) == pytest.approx(total, rel=1e-5)
+    # Progress: positive when heading at the goal under power.
+    assert float(info["reward_terms"]["time"]) == -1.0
+
+
+def test_inverse_distance_mode_and_paper_observation():
+    env = USVEnv("paper_simple", pool_size=2, obs_mode="paper", distance_mode="inverse")
+    params = env.default_params
+    obs, state = env.reset(jax.random.key(0), params)
+    assert obs.shape == (190,)
+    obs, state, r, *_, info = env.step(jax.random.key(1), state, jnp.ones(2), params)
+    d = float(jnp.linalg.norm(state.goal - jnp.stack([state.vessel.x, state.vessel.y])))
+    assert float(info["reward_terms"]["distance"]) == pytest.approx(1.0 / d, rel=1e-4)
+    rays = np.asarray(obs)[10:]
+    assert np.all((rays == -1.0) | ((rays >= 0.0) & (rays <= 1.0)))
+
+
+def test_4096_boats_under_jit_vmap_without_nan():
+    env = USVEnv("paper_complex", pool_size=16)
+    params = env.default_params
+    B = 4096
+
+    @jax.jit
+    def run(key):
+        obs, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(key, B), params)
+
+        def body(c, k):
+            obs, state = c
+            ka, ks = jax.random.split(k)
+            a = jax.random.uniform(ka, (B, 2), minval=-1, maxval=1)
+            obs, state, r, te, tr, info = jax.vmap(env.step, in_axes=(0, 0, 0, None))(jax.random.split(ks, B), state, a, params)
+            return (obs, state), (jnp.all(jnp.isfinite(obs)) & jnp.all(jnp.isfinite(r)), jnp.sum(info["done"]))
+
+        _, (finite, dones) = jax.lax.scan(body, (obs, state), jax.random.split(key, 5))
+        return finite, dones
+
+    finite, dones = run(jax.random.key(0))
+    assert bool(jnp.all(finite))
+
+
+def test_vmap_over_params_gives_each_boat_its_current(env):
+    params = env.default_params
+    currents = jnp.array([0.0, 0.5])
+    batched = jax.vmap(lambda c: params.replace(disturbance=Disturbance(current_x=c, current_y=0.0)))(currents)
+    keys = jax.random.split(jax.random.key(0), 2)
+    obs, state = jax.vmap(env.reset_to, in_axes=(None, 0))(0, batched)
+    step = jax.jit(jax.vmap(env.step))
+    for i in range(10):
+        obs, state, *_ = step(jax.random.split(jax.random.key(i), 2), state, jnp.zeros((2, 2)), batched)
+    x = np.asarray(state.vessel.x)
+    assert x[1] - x[0] == pytest.approx(0.5 * 10 * 0.5, rel=0.05)
+
+
+def test_keys_give_different_scenarios_and_same_key_same_episode(env, reset):
+    idx = {int(reset(jax.random.key(i), env.default_params)[1].scenario_index) for i in range(20)}
+    assert len(idx) > 3
+    a = reset(jax.random.key(5), env.default_params)[0]
+    b = reset(jax.random.key(5), env.default_params)[0]
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+@pytest.mark.parametrize("kw,field", [({"dt": 0.0}, "dt"), ({"max_steps": 0}, "max_steps"),
+                                      ({"success_radius": -1.0}, "success_radius"),
+                                      ({"substeps": 0}, "substeps"), ({"drift_radius": float("nan")}, "drift_radius")])
+def test_bad_env_params_raise(kw, field):
+    with pytest.raises(ValueError, match=field):
+        EnvParams(**kw)
+
+
+def test_bad_env_construction_raises():
+    with pytest.raises(ValueError, match="scenario"):
+        USVEnv("nowhere")
+    with pytest.raises(ValueError, match="obs_mode"):
+        USVEnv("open_water", pool_size=1, obs_mode="pixels")
+    with pytest.raises(ValueError, match="held out"):
+        USVEnv("open_water", scenario_seeds=[1_000_000])
+    with pytest.raises(ValueError, match="n_rays"):
+        USVEnv("open_water", pool_size=1, n_rays=0)
+    with pytest.raises(ValueError, match="distance_mode"):
+        RewardParams(distance_mode="euclid")
+
+
+def test_gymnasium_vector_env_steps_all_boats():
+    gym = pytest.importorskip("gymnasium")
+    from usv_jax.env.wrappers import GymnasiumVectorEnv
+
+    env = USVEnv("open_water", pool_size=4)
+    venv = GymnasiumVectorEnv(env, env.default_params.replace(max_steps=5), num_envs=3, seed=0)
+    assert isinstance(venv, gym.vector.VectorEnv)
+    obs, info = venv.reset(seed=1)
+    assert obs.shape == (3, env.observation_size)
+    for _ in range(5):
+        obs, rew, term, trunc, infos = venv.step(venv.action_space.sample())
+    assert rew.shape == (3,) and np.all(trunc | term) and infos["_final_obs"].all()
+    assert infos["final_obs"].shape == obs.shape

@@ -1,0 +1,97 @@
+"""Obstacles, contact of the hull footprint, drift, and scenario generation."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from usv_jax.world import hull_clearance, make_obstacles, move_obstacles
+from usv_jax.world import scenarios as S
+
+
+def test_make_obstacles_pads_and_masks():
+    o = make_obstacles(circles=[(1, 2, 3)], polygons=[[(0, 0), (1, 0), (0, 1)]], n_circles=4, n_polygons=2,
+                       max_vertices=5)
+    assert o.circle_center.shape == (4, 2) and o.poly_vertices.shape == (2, 5, 2)
+    assert o.circle_mask.tolist() == [True, False, False, False]
+    assert o.poly_vertex_mask[0].tolist() == [True, True, True, False, False] and not bool(o.poly_mask[1])
+
+
+@pytest.mark.parametrize("kw,field", [
+    ({"polygons": [[(0, 0), (1, 1)]]}, "polygons\\[0\\]"),
+    ({"circles": [(0, 0, -1)]}, "circles"),
+    ({"circles": [(0, 0, 1)], "circle_velocities": [(1, 0), (0, 1)]}, "circle_velocities"),
+    ({"circles": [(0, 0, 1), (1, 1, 1)], "n_circles": 1}, "n_circles"),
+    ({"polygons": [[(0, 0), (1, 0), (0, float("nan"))]]}, "polygons\\[0\\]"),
+])
+def test_bad_obstacles_raise_naming_the_field(kw, field):
+    with pytest.raises(ValueError, match=field):
+        make_obstacles(**kw)
+
+
+def test_contact_is_of_the_hull_footprint_not_a_point():
+    o = make_obstacles(circles=[(5.0, 0.0, 1.0)])
+    # Midship 3.5 m from the circle's edge, heading at it, hull 8 m long: the bow touches.
+    ahead = hull_clearance(jnp.array([0.5, 0.0, 0.0]), 4.0, 0.5, o)
+    abeam = hull_clearance(jnp.array([0.5, 0.0, np.pi / 2]), 4.0, 0.5, o)
+    assert float(ahead) <= 0.0 < float(abeam)
+    assert float(abeam) == pytest.approx(np.hypot(4.5, 0.0) - 1.0 - 0.5, abs=1e-3)
+    # Polygons: bow across an edge, and midship inside.
+    sq = make_obstacles(polygons=[[(5, -5), (15, -5), (15, 5), (5, 5)]])
+    assert float(hull_clearance(jnp.array([2.0, 0.0, 0.0]), 4.0, 0.5, sq)) <= 0.0
+    assert float(hull_clearance(jnp.array([10.0, 0.0, 0.0]), 1.0, 0.3, sq)) <= 0.0
+    # Bow circle centre at x = -1.5, edge at x = 5, minus the half beam.
+    assert float(hull_clearance(jnp.array([-3.0, 0.0, 0.0]), 2.0, 0.5, sq)) == pytest.approx(6.0, abs=1e-3)
+
+
+def test_drifting_floats_follow_the_current_within_a_bounded_walk():
+    o = make_obstacles(circles=[(0, 0, 1), (10, 0, 1)], circle_moving=[True, False])
+    current = jnp.array([0.2, 0.1])
+
+    def body(carry, k):
+        o, off, vel = carry
+        return move_obstacles(o, off, vel, k, 0.5, current, 0.2, 0.3, 5.0), None
+
+    (o2, off, _), _ = jax.jit(lambda c, ks: jax.lax.scan(body, c, ks))(
+        (o, jnp.zeros((2, 2)), jnp.zeros((2, 2))), jax.random.split(jax.random.key(0), 400))
+    c = np.asarray(o2.circle_center)
+    np.testing.assert_allclose(c[1], [10, 0])  # static stays put
+    # 200 s of current moves the float by (40, 20) m, plus a random walk of at most 5 m.
+    assert np.linalg.norm(c[0] - np.array([40.0, 20.0])) <= 5.0 + 1e-3
+    assert np.linalg.norm(np.asarray(off[0])) > 0.1  # it did wander
+
+
+FAMILIES = ["open_water", "paper_simple", "paper_complex", "random_low", "random_high"]
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_scenarios_are_feasible_with_clear_start_and_goal(name):
+    for seed in range(8):
+        sc = S.make_scenario(name, seed)
+        assert S.path_exists(sc.circles, sc.polygons, sc.start, sc.goal, sc.area, inflate=1.0)
+        clear = S.clearance_field(sc.circles, sc.polygons, np.array([sc.start[0], sc.goal[0]]),
+                                  np.array([sc.start[1], sc.goal[1]]))
+        assert np.all(clear > 10.0)
+        if name.startswith("paper"):
+            assert 180.0 <= np.linalg.norm(sc.goal - sc.start[:2]) <= 200.0
+    a, b = S.make_scenario(name, 3), S.make_scenario(name, 3)
+    np.testing.assert_array_equal(a.circles, b.circles)
+    np.testing.assert_array_equal(a.goal, b.goal)
+
+
+def test_paper_complex_has_the_benchmark_obstacle_mix():
+    sc = S.make_scenario("paper_complex", 0)
+    assert len(sc.circles) + len(sc.polygons) >= 24 and len(sc.polygons) >= 4
+    assert sc.circle_moving.sum() >= 4 and sc.polygon_moving.any()
+
+
+def test_path_exists_detects_a_blocked_route():
+    wall = [[(50, -200), (60, -200), (60, 200), (50, 200)]]
+    assert not S.path_exists([], wall, np.array([0, 0, 0]), np.array([100, 0]), np.array([-10, 110, -100, 100]), 1.0)
+
+
+def test_eval_suites_are_held_out():
+    for family, seeds in S.EVAL_SUITES.values():
+        assert min(seeds) >= S.EVAL_SEED_BASE
+    with pytest.raises(ValueError, match="scenario"):
+        S.make_scenario("atlantis", 0)
