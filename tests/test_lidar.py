@@ -71,17 +71,22 @@ def _random_scene(rng, n_circles=6, n_polygons=3, max_vertices=7):
     return pose, circles, polygons
 
 
+def _scene_batch(seed, count):
+    """``count`` random scenes as (scenes, poses [count, 3], stacked obstacles)."""
+    rng = np.random.default_rng(seed)
+    scenes = [_random_scene(rng) for _ in range(count)]
+    obstacles = stack_obstacles([make_obstacles(circles=c, polygons=p, n_circles=6, n_polygons=3, max_vertices=7)
+                                 for _, c, p in scenes], trim_edges=False)
+    return scenes, jnp.asarray(np.stack([s[0] for s in scenes]), jnp.float32), obstacles
+
+
 @pytest.fixture(scope="module")
 def batched_scan():
     return jax.jit(jax.vmap(lambda p, o: lidar.scan(p, o, PARAMS)))
 
 
 def test_matches_float64_reference_on_500_random_scenes(batched_scan):
-    rng = np.random.default_rng(0)
-    scenes = [_random_scene(rng) for _ in range(500)]
-    obstacles = stack_obstacles([make_obstacles(circles=c, polygons=p, n_circles=6, n_polygons=3, max_vertices=7)
-                                 for _, c, p in scenes], trim_edges=False)
-    poses = jnp.asarray(np.stack([s[0] for s in scenes]), jnp.float32)
+    scenes, poses, obstacles = _scene_batch(seed=0, count=500)
     got = np.asarray(batched_scan(poses, obstacles).distance, np.float64)
     want = np.stack([reference_scan(np.asarray(poses[i], np.float64), c, p) for i, (_, c, p) in enumerate(scenes)])
     err = np.abs(got - want)
@@ -157,11 +162,7 @@ def test_per_ray_velocity_is_that_of_the_obstacle_hit():
 
 
 def test_culling_is_exact_when_few_primitives_are_in_range(batched_scan):
-    rng = np.random.default_rng(1)
-    scenes = [_random_scene(rng) for _ in range(64)]
-    obstacles = stack_obstacles([make_obstacles(circles=c, polygons=p, n_circles=6, n_polygons=3, max_vertices=7)
-                                 for _, c, p in scenes], trim_edges=False)
-    poses = jnp.asarray(np.stack([s[0] for s in scenes]), jnp.float32)
+    scenes, poses, obstacles = _scene_batch(seed=1, count=64)
     culled = lidar.LidarParams(max_circles=3, max_edges=8)
     got = jax.jit(jax.vmap(lambda p, o: lidar.scan(p, o, culled)))(poses, obstacles)
     full = batched_scan(poses, obstacles)

@@ -1,0 +1,41 @@
+"""CLI smoke runs (tiny settings)."""
+
+import json
+import subprocess
+import sys
+
+from usv_jax.cli import main
+
+
+def test_demo_writes_summary_and_figure(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--boats", "4", "--pool-size", "2", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert 0.0 <= summary["success_rate"] <= 1.0 and summary["boats"] == 4
+    assert (out / "demo.png").stat().st_size > 10_000
+    assert "success_rate" in capsys.readouterr().out
+
+
+def test_bench_env_prints_table_and_json(tmp_path, capsys):
+    path = tmp_path / "bench.json"
+    assert main(["bench", "env", "--scenario", "open_water", "--boats", "1,2", "--steps", "2",
+                 "--repeats", "1", "--json", str(path)]) == 0
+    rows = json.loads(path.read_text())["rows"]
+    assert [r["boats"] for r in rows] == [1, 2] and all(r["boat_steps_per_s"] > 0 for r in rows)
+    assert "boat-steps/s" in capsys.readouterr().out
+
+
+def test_maneuver_prints_json(capsys):
+    assert main(["maneuver", "--preset", "small_usv", "--zigzag", "10"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["turning_circle"]["tactical_diameter_over_L"] > 1.0 and "zigzag_10" in out
+
+
+def test_bad_value_gives_clear_error_and_exit_code(capsys):
+    assert main(["demo", "--scenario", "nowhere", "--boats", "1"]) == 2
+    assert "scenario='nowhere'" in capsys.readouterr().err
+
+
+def test_console_script_entry_point():
+    r = subprocess.run([sys.executable, "-m", "usv_jax.cli", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0 and "demo" in r.stdout
