@@ -170,22 +170,6 @@ def point_segment_distance(p, a, b):
     return jnp.sqrt(jnp.sum(d * d, -1) + 1e-12)
 
 
-def _cross(a, b):
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-
-
-def segments_intersect(p1, p2, q1, q2):
-    """Whether segments p1-p2 and q1-q2 cross properly (broadcasting)."""
-    r = p2 - p1
-    s = q2 - q1
-    o1 = _cross(r, q1 - p1)
-    o2 = _cross(r, q2 - p1)
-    o3 = _cross(s, p1 - q1)
-    o4 = _cross(s, p2 - q1)
-    # Strict: touching and collinear cases are left to the point-segment distances.
-    return (o1 * o2 < 0) & (o3 * o4 < 0)
-
-
 def points_in_polygons(point, obstacles: Obstacles):
     """Crossing-number test for one point [2]: [P] bool, inside each polygon."""
     a, b, valid = obstacles.edges()
@@ -246,12 +230,7 @@ def hull_clearance(pose, half_length, half_beam, obstacles: Obstacles):
     crossing = (o1 * o2 < 0) & (o3 * o4 < 0)
     d2 = jnp.where(crossing, 0.0, d2)
     de = jnp.sqrt(jnp.min(jnp.where(valid, d2, jnp.inf)))
-    # Midship inside a polygon (crossing number of a ray towards +x).
-    straddle = (ay > y) != (by > y)
-    x_cross = ax + (y - ay) * ex / jnp.where(ey != 0, ey, 1.0)
-    crossings = (valid & straddle & (x < x_cross)).astype(jnp.int32)
-    count = jax.ops.segment_sum(crossings, obstacles.edge_polygon(), obstacles.poly_mask.shape[-1])
-    inside = (count % 2 == 1) & obstacles.poly_mask
+    inside = points_in_polygons(jnp.stack([x, y]), obstacles)
     dp = jnp.where(jnp.any(inside), 0.0, de)
     return jnp.minimum(dc, dp) - half_beam
 
