@@ -21,14 +21,13 @@ def bench_env(scenario: str, batch_sizes, steps: int = 50, repeats: int = 3, poo
     for B in batch_sizes:
         def run(key, n=B):
             k0, k1 = jax.random.split(key)
-            obs, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k0, n), params)
+            obs, state = env.reset_batch(k0, n, params)
 
             def body(carry, k):
                 state, acc = carry
                 ka, ks = jax.random.split(k)
                 action = jax.random.uniform(ka, (n, 2), minval=-1.0, maxval=1.0)
-                obs, state, reward, term, trunc, info = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
-                    jax.random.split(ks, n), state, action, params)
+                obs, state, reward, term, trunc, info = env.step_batch(ks, state, action, params)
                 bad = jnp.any(~jnp.isfinite(obs)) | jnp.any(~jnp.isfinite(reward))
                 return (state, acc + jnp.sum(info["done"]) + 1_000_000 * bad), None
 

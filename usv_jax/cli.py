@@ -49,13 +49,12 @@ def _rollout_first_episodes(env, params, num_boats: int, seed: int):
     @jax.jit
     def run(key):
         k0, k1 = jax.random.split(key)
-        obs, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k0, num_boats), params)
+        obs, state = env.reset_batch(k0, num_boats, params)
 
         def body(carry, k):
             obs, state = carry
             x, y = state.vessel.x, state.vessel.y
-            obs, state, reward, term, trunc, info = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
-                jax.random.split(k, num_boats), state, act(obs), params)
+            obs, state, reward, term, trunc, info = env.step_batch(k, state, act(obs), params)
             out = {"x": x, "y": y, "done": info["done"], "success": info["success"],
                    "collision": info["collision"], "out_of_area": info["out_of_area"],
                    "path_length": info["path_length"], "episode_length": info["episode_length"],

@@ -209,6 +209,16 @@ class USVEnv:
                          path_length=jnp.float32(0.0), scenario_index=idx)
         return self._observe(vs, goal, reading, params), state
 
+    def reset_batch(self, key, num_boats: int, params: EnvParams | None = None):
+        """``reset`` for ``num_boats`` boats sharing ``params``, one key split per boat."""
+        return jax.vmap(self.reset, in_axes=(0, None))(jax.random.split(key, num_boats), params)
+
+    def step_batch(self, key, state: EnvState, actions, params: EnvParams | None = None):
+        """``step`` for a batch (leading axis of ``actions``) sharing ``params``.  For
+        per-boat params, ``jax.vmap(env.step)`` directly."""
+        keys = jax.random.split(key, actions.shape[0])
+        return jax.vmap(self.step, in_axes=(0, 0, 0, None))(keys, state, actions, params)
+
     def step(self, key, state: EnvState, action, params: EnvParams | None = None):
         """One control period.  Returns (obs, state, reward, terminated, truncated, info)."""
         params = self.default_params if params is None else params

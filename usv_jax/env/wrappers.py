@@ -16,16 +16,6 @@ import numpy as np
 from usv_jax.env.usv_env import EnvParams, USVEnv
 
 
-def _batched_fns(env: USVEnv):
-    reset = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))
-
-    def step(key, state, action, params):
-        keys = jax.random.split(key, action.shape[0])
-        return jax.vmap(env.step, in_axes=(0, 0, 0, None))(keys, state, action, params)
-
-    return reset, jax.jit(step)
-
-
 try:  # gymnasium is optional: everything else in usv_jax works without it.
     import gymnasium
     from gymnasium.vector import AutoresetMode, VectorEnv
@@ -51,7 +41,8 @@ class GymnasiumVectorEnv(VectorEnv):
         self.single_action_space = gymnasium.spaces.Box(-1.0, 1.0, (env.action_size,), np.float32)
         self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, num_envs)
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, num_envs)
-        self._reset, self._step = _batched_fns(env)
+        self._reset = jax.jit(env.reset_batch, static_argnums=1)
+        self._step = jax.jit(env.step_batch)
         self._key = jax.random.key(seed)
         self._state = None
 
@@ -59,7 +50,7 @@ class GymnasiumVectorEnv(VectorEnv):
         if seed is not None:
             self._key = jax.random.key(seed)
         self._key, k = jax.random.split(self._key)
-        obs, self._state = self._reset(jax.random.split(k, self.num_envs), self.params)
+        obs, self._state = self._reset(k, self.num_envs, self.params)
         return np.asarray(obs), {}
 
     def step(self, actions):
