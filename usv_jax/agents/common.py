@@ -1,0 +1,56 @@
+"""What every algorithm provides, and the pure ``train(key)`` built from it.
+
+An algorithm is a set of pure functions over its own train-state pytree:
+
+- ``init(key) -> state``;
+- ``update(state) -> (state, metrics)``: one iteration (collect + learn), metrics are
+  scalars reduced on the device;
+- ``act(params, carry, obs [B, D], reset [B]) -> (carry, action [B, A])``: the
+  deterministic policy used for evaluation, with ``init_carry(batch)``;
+- ``num_updates`` and ``steps_per_update`` (environment steps, all boats counted).
+
+``make_train`` scans ``update`` ``num_updates`` times, PureJaxRL-style, so
+``jax.jit(jax.vmap(train))(keys)`` trains many seeds in one program.  The host loop in
+:mod:`usv_jax.train.loop` runs the same ``update`` in jitted chunks instead, to log,
+evaluate and checkpoint between them; both give the same numbers.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, NamedTuple
+
+import jax
+import optax
+
+
+class Algorithm(NamedTuple):
+    init: Callable
+    update: Callable
+    act: Callable
+    init_carry: Callable
+    num_updates: int
+    steps_per_update: int
+    params_of: Callable  # state -> policy params used by ``act``
+
+
+def make_train(algo: Algorithm, num_updates: int | None = None):
+    """Pure ``train(key) -> (final state, metrics stacked over updates)``."""
+    n = algo.num_updates if num_updates is None else num_updates
+
+    def train(key):
+        state = algo.init(key)
+        return jax.lax.scan(lambda s, _: algo.update(s), state, None, n)
+
+    return train
+
+
+def run_updates(algo: Algorithm, state, n: int):
+    """``n`` updates from ``state`` in one scan (the host loop's jitted chunk)."""
+    return jax.lax.scan(lambda s, _: algo.update(s), state, None, n)
+
+
+def adam(lr, max_grad_norm, total_updates: int | None = None, anneal: bool = False):
+    """Adam behind global grad-norm clipping, with an optional linear decay to 0 of the
+    learning rate over ``total_updates`` optimiser steps (optax schedule)."""
+    schedule = optax.linear_schedule(lr, 0.0, total_updates) if anneal and total_updates else lr
+    return optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.adam(schedule, eps=1e-5))

@@ -1,0 +1,155 @@
+"""Networks: the paper's 3 x 128 MLP heads, an LSTM actor-critic and SAC's actor/critics.
+
+- :class:`ActorCritic` (MLP-PPO, A2C): separate actor and critic MLPs (3 x 128, tanh), a
+  state-independent log-std, and ``num_values`` critic outputs (2 when RND adds an
+  intrinsic value head).
+- :class:`LSTMActorCritic` (LSTM-PPO): an ``OptimizedLSTMCell`` (hidden 128) scanned over
+  time in front of the same heads.  Inputs are time-major ``[T, B, obs]`` with a
+  ``reset [T, B]`` flag that is True where an episode starts at that step; the carry is
+  replaced by zeros *inside* the scanned cell (``jnp.where(reset, 0, carry)``), so a
+  sequence that spans an episode boundary never leaks memory across it.
+- :class:`SACActor` and :class:`TwinCritic` (an ``nn.vmap``-ped ensemble of Q MLPs).
+
+Orthogonal initialisation with small output gains (0.01 for the policy mean, 1 for values)
+follows the PPO implementation-details literature.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from usv_jax.agents.distributions import SquashedGaussian
+
+
+def _dense(features, scale=np.sqrt(2.0)):
+    return nn.Dense(features, kernel_init=nn.initializers.orthogonal(scale),
+                    bias_init=nn.initializers.zeros)
+
+
+class MLP(nn.Module):
+    """Hidden layers with tanh, then a linear output of ``out`` features (scaled init)."""
+
+    hidden: Sequence[int] = (128, 128, 128)
+    out: int = 1
+    out_scale: float = 1.0
+    activation: str = "tanh"
+
+    @nn.compact
+    def __call__(self, x):
+        act = getattr(nn, self.activation)
+        for h in self.hidden:
+            x = act(_dense(h)(x))
+        return _dense(self.out, self.out_scale)(x)
+
+
+class PolicyValueHeads(nn.Module):
+    """Actor mean, log-std and critic value(s) from a feature vector."""
+
+    action_size: int = 2
+    hidden: Sequence[int] = (128, 128, 128)
+    num_values: int = 1
+
+    @nn.compact
+    def __call__(self, x):
+        mean = MLP(self.hidden, self.action_size, 0.01, name="actor")(x)
+        log_std = self.param("log_std", nn.initializers.constant(-0.5), (self.action_size,))
+        values = MLP(self.hidden, self.num_values, 1.0, name="critic")(x)
+        return SquashedGaussian(mean, log_std), values
+
+
+class ActorCritic(nn.Module):
+    """Feed-forward actor-critic.  ``__call__(carry, obs, reset)`` mirrors the LSTM's
+    signature (carry is passed through untouched) so one rollout serves both."""
+
+    action_size: int = 2
+    hidden: Sequence[int] = (128, 128, 128)
+    num_values: int = 1
+    recurrent = False
+
+    @nn.compact
+    def __call__(self, carry, obs, reset):
+        pi, values = PolicyValueHeads(self.action_size, self.hidden, self.num_values)(obs)
+        return carry, pi, values
+
+    def initialize_carry(self, batch_size: int):
+        return jnp.zeros((batch_size, 0), jnp.float32)
+
+
+class _ResetLSTM(nn.Module):
+    features: int
+
+    @nn.compact
+    def __call__(self, carry, inputs):
+        x, reset = inputs
+        zero = jnp.zeros_like(carry[0])
+        carry = tuple(jnp.where(reset[:, None], zero, c) for c in carry)
+        carry, y = nn.OptimizedLSTMCell(self.features, name="cell")(carry, x)
+        return carry, y
+
+
+class LSTMActorCritic(nn.Module):
+    """LSTM (``lstm_size``) over time, then :class:`PolicyValueHeads`.
+
+    ``__call__(carry, obs [T, B, D], reset [T, B]) -> (carry, pi, values [T, B, V])``.
+    An input layer (``embed`` features, tanh) compresses the 188-wide lidar observation
+    before the cell, which makes the recurrent matmuls 2x cheaper; ``embed=0`` feeds
+    the raw observation.
+    """
+
+    action_size: int = 2
+    hidden: Sequence[int] = (128, 128, 128)
+    num_values: int = 1
+    lstm_size: int = 128
+    embed: int = 128
+    recurrent = True
+
+    @nn.compact
+    def __call__(self, carry, obs, reset):
+        x = nn.tanh(_dense(self.embed)(obs)) if self.embed else obs
+        scan = nn.scan(_ResetLSTM, variable_broadcast="params", split_rngs={"params": False},
+                       in_axes=0, out_axes=0)
+        carry, y = scan(self.lstm_size, name="lstm")(carry, (x, reset))
+        pi, values = PolicyValueHeads(self.action_size, self.hidden, self.num_values)(y)
+        return carry, pi, values
+
+    def initialize_carry(self, batch_size: int):
+        z = jnp.zeros((batch_size, self.lstm_size), jnp.float32)
+        return (z, z)
+
+
+class SACActor(nn.Module):
+    """Squashed Gaussian with state-dependent log-std."""
+
+    action_size: int = 2
+    hidden: Sequence[int] = (128, 128, 128)
+
+    @nn.compact
+    def __call__(self, obs):
+        out = MLP(self.hidden, 2 * self.action_size, 0.01, activation="relu")(obs)
+        mean, log_std = jnp.split(out, 2, axis=-1)
+        return SquashedGaussian(mean, log_std)
+
+
+class TwinCritic(nn.Module):
+    """``num_critics`` independent Q(s, a) MLPs as one vmapped module -> [num_critics, ...]."""
+
+    hidden: Sequence[int] = (128, 128, 128)
+    num_critics: int = 2
+
+    @nn.compact
+    def __call__(self, obs, action):
+        ensemble = nn.vmap(MLP, variable_axes={"params": 0}, split_rngs={"params": True},
+                           in_axes=None, out_axes=0, axis_size=self.num_critics)
+        q = ensemble(self.hidden, 1, 1.0, "relu")(jnp.concatenate([obs, action], -1))
+        return q[..., 0]
+
+
+def init_network(net, key, obs_size: int):
+    """Parameters of an actor-critic from a dummy [1, 1, obs] batch."""
+    carry = net.initialize_carry(1)
+    return net.init(key, carry, jnp.zeros((1, 1, obs_size)), jnp.zeros((1, 1), bool))

@@ -1,0 +1,117 @@
+"""On-policy rollout and truncation-correct GAE, shared by PPO and A2C.
+
+Time-outs are not terminations.  When a boat's episode is truncated, the value of the
+observation it ended in (``info["final_obs"]``, evaluated with the recurrent carry it had
+reached) is folded into that step's reward, ``r + gamma V(s_final)``, and the return chain
+is then cut as for any episode end.  That gives exactly the target r + gamma V(s_final)
+of the time-out step without a second value buffer.  The extra critic pass runs only in
+steps where some boat is truncated (``lax.cond``).
+
+Episode statistics are reduced over boats inside the scan (sums and counts per step), so
+nothing per boat per step leaves the device but the training batch itself.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from usv_jax.agents.distributions import squash
+
+EPISODE_STATS = ("episodes", "success", "collision", "episode_return", "episode_length", "path_length")
+
+
+@struct.dataclass
+class RolloutState:
+    env_state: object
+    obs: jax.Array  # [B, D] next observation to act on
+    reset: jax.Array  # [B] bool: obs is the first of an episode
+    carry: object  # recurrent carry [B, ...] (empty for MLPs)
+    key: jax.Array
+
+
+@struct.dataclass
+class Batch:
+    obs: jax.Array  # [T, B, D]
+    raw_action: jax.Array  # [T, B, A] pre-tanh action
+    log_prob: jax.Array  # [T, B]
+    value: jax.Array  # [T, B, V]
+    reward: jax.Array  # [T, B] scaled, truncation-bootstrapped extrinsic reward
+    done: jax.Array  # [T, B] the episode ended at this step
+    reset: jax.Array  # [T, B] obs[t] starts an episode
+    bonus: jax.Array  # [T, B] raw intrinsic novelty of the next observation (0 without RND)
+
+
+def init_rollout(env, env_params, net, key, num_boats: int) -> RolloutState:
+    k_env, k_next = jax.random.split(key)
+    obs, env_state = env.reset_batch(k_env, num_boats, env_params)
+    return RolloutState(env_state, obs, jnp.ones((num_boats,), bool), net.initialize_carry(num_boats), k_next)
+
+
+def collect(env, env_params, net, params, rs: RolloutState, length: int, reward_scale, gamma,
+            bonus_fn=None):
+    """Run ``length`` steps of all boats.  Returns (rollout state, Batch, last values [B, V],
+    carry at the start of the rollout, episode stats summed over the rollout)."""
+    start_carry = rs.carry
+
+    def step(rs, _):
+        key, k_act, k_env = jax.random.split(rs.key, 3)
+        carry, pi, values = net.apply(params, rs.carry, rs.obs[None], rs.reset[None])
+        raw, log_prob = pi.sample_raw(k_act)
+        raw, log_prob, values = raw[0], log_prob[0], values[0]
+        obs, env_state, reward, _, truncated, info = env.step_batch(k_env, rs.env_state, squash(raw), env_params)
+
+        def final_value():
+            no_reset = jnp.zeros_like(rs.reset)
+            return net.apply(params, carry, info["final_obs"][None], no_reset[None])[2][0, :, 0]
+
+        v_final = jax.lax.cond(jnp.any(truncated), final_value, lambda: jnp.zeros_like(reward))
+        done = info["done"]
+        bonus = bonus_fn(info["final_obs"]) if bonus_fn is not None else jnp.zeros_like(reward)
+        tr = Batch(rs.obs, raw, log_prob, values,
+                   reward * reward_scale + gamma * jnp.where(truncated, v_final, 0.0),
+                   done, rs.reset, bonus)
+        stats = step_stats(info)
+        return RolloutState(env_state, obs, done, carry, key), (tr, stats)
+
+    rs, (batch, stats) = jax.lax.scan(step, rs, None, length)
+    _, _, last_values = net.apply(params, rs.carry, rs.obs[None], rs.reset[None])
+    return rs, batch, last_values[0], start_carry, jax.tree.map(jnp.sum, stats)
+
+
+def step_stats(info) -> dict:
+    """Sums over boats of the episodes that ended in this step (see :func:`episode_means`)."""
+    d = info["done"].astype(jnp.float32)
+    return {"episodes": jnp.sum(d), "success": jnp.sum(d * info["success"]),
+            "collision": jnp.sum(d * info["collision"]),
+            "episode_return": jnp.sum(d * info["episode_return"]),
+            "episode_length": jnp.sum(d * info["episode_length"]),
+            "path_length": jnp.sum(d * info["path_length"] * info["success"])}
+
+
+def gae(values, last_value, rewards, dones, gamma, lam):
+    """Generalised advantage estimation over time-major [T, B] arrays.
+    Returns (advantages, value targets)."""
+    def body(carry, x):
+        adv_next, v_next = carry
+        r, d, v = x
+        keep = 1.0 - d
+        delta = r + gamma * v_next * keep - v
+        adv = delta + gamma * lam * keep * adv_next
+        return (adv, v), adv
+
+    _, adv = jax.lax.scan(body, (jnp.zeros_like(last_value), last_value),
+                          (rewards, dones.astype(jnp.float32), values), reverse=True)
+    return adv, adv + values
+
+
+def episode_means(stats: dict) -> dict:
+    """Per-episode means from summed stats (NaN when no episode ended)."""
+    n = stats["episodes"]
+    safe = jnp.maximum(n, 1.0)
+    out = {"episodes": n}
+    for k in ("success", "collision", "episode_return", "episode_length"):
+        out[k] = jnp.where(n > 0, stats[k] / safe, jnp.nan)
+    out["path_length"] = jnp.where(stats["success"] > 0, stats["path_length"] / jnp.maximum(stats["success"], 1.0), jnp.nan)
+    return out
