@@ -48,3 +48,42 @@ def bench_env(scenario: str, batch_sizes, steps: int = 50, repeats: int = 3, poo
         rows.append({"boats": B, "boat_steps_per_s": B * steps / best, "ms_per_step": 1e3 * best / steps,
                      "compile_s": compile_s, "episodes_ended": int(acc)})
     return rows
+
+
+def bench_train(algos, batch_sizes, scenario: str = "paper_simple", updates: int = 3, repeats: int = 2):
+    """Training throughput: env steps per second of ``updates`` full updates (rollout +
+    learning) of each algorithm's preset at each number of boats, one seed, compile time
+    apart; the best of ``repeats`` timed calls."""
+    import dataclasses
+
+    from usv_jax.agents.common import run_updates
+    from usv_jax.training import config as C
+
+    rows = []
+    for algo_name in algos:
+        for B in batch_sizes:
+            base = C.preset(algo_name)
+            agent = base.agent
+            changes = {"num_boats": B}
+            if algo_name == "sac":
+                changes["buffer_size"] = max(agent.buffer_size, 4 * B * agent.rollout_len)
+                changes["learning_starts"] = 0
+            agent = dataclasses.replace(agent, **changes)
+            agent = dataclasses.replace(agent, total_steps=agent.steps_per_update * updates * (repeats + 2))
+            cfg = dataclasses.replace(base, env=dataclasses.replace(base.env, scenario=scenario), agent=agent)
+            env, env_params = cfg.env.make()
+            algo = C.make_algorithm(cfg, env, env_params)
+            state = jax.jit(algo.init)(jax.random.key(0))
+            t0 = time.perf_counter()
+            fn = jax.jit(lambda s: run_updates(algo, s, updates)).lower(state).compile()
+            compile_s = time.perf_counter() - t0
+            state, _ = jax.block_until_ready(fn(state))
+            best = float("inf")
+            for _ in range(repeats):
+                t = time.perf_counter()
+                state, _ = jax.block_until_ready(fn(state))
+                best = min(best, time.perf_counter() - t)
+            rows.append({"algo": algo_name, "boats": B, "steps_per_update": algo.steps_per_update,
+                         "env_steps_per_s": updates * algo.steps_per_update / best,
+                         "s_per_update": best / updates, "compile_s": compile_s})
+    return rows

@@ -1,8 +1,9 @@
-"""Command line: ``usv-jax demo | bench env | maneuver``.
+"""Command line: ``usv-jax train | eval | plot | bench env|train | maneuver | demo``.
 
-``demo`` is the main job until the trainers land: a batch of boats driven by the scripted
-reactive controller on a scenario, a printed summary, and a run directory with
-``summary.json`` and ``demo.png`` (scenario, trajectory and lidar fan).
+``train`` resolves a preset (``--algo``) plus explicit flags plus ``--set section.field=value``
+overrides into a config, saves it in the run directory and runs the host loop
+(:func:`usv_jax.training.loop.train`); ``--resume`` continues a stopped run exactly.
+``demo`` runs the scripted reactive controller (no learning) and draws a figure.
 """
 
 from __future__ import annotations
@@ -14,24 +15,7 @@ import platform
 import sys
 import time
 
-
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
-def _machine() -> dict:
-    import jax
-
-    return {"jax": jax.__version__, "backend": jax.default_backend(),
-            "devices": [str(d) for d in jax.devices()], "cpu": _cpu_model(),
-            "cpu_count": os.cpu_count(), "python": platform.python_version()}
+from usv_jax.analysis import machine
 
 
 def _rollout_first_episodes(env, params, num_boats: int, seed: int):
@@ -101,7 +85,7 @@ def cmd_demo(args) -> int:
         "timeout_rate": float(1 - ep["success"].mean() - ep["collision"].mean() - ep["out_of_area"].mean()),
         "path_length_mean_m": float(ep["path_length"][ep["success"]].mean()) if ep["success"].any() else None,
         "episode_return_mean": float(ep["episode_return"].mean()),
-        "boat_steps": int(steps), "wall_seconds_incl_compile": wall, "machine": _machine(),
+        "boat_steps": int(steps), "wall_seconds_incl_compile": wall, "machine": machine.info(),
     }
     for k in ("success_rate", "collision_rate", "out_of_area_rate", "timeout_rate", "path_length_mean_m"):
         v = summary[k]
@@ -138,12 +122,82 @@ def cmd_bench_env(args) -> int:
 
     rows = bench_env(args.scenario, [int(b) for b in args.boats.split(",")], args.steps, args.repeats)
     result = {"benchmark": "env", "scenario": args.scenario, "steps_per_call": args.steps,
-              "machine": _machine(), "rows": rows}
+              "machine": machine.info(), "rows": rows}
     print(f"env step throughput, scenario {args.scenario}, jax {result['machine']['jax']}, "
           f"{result['machine']['cpu']} ({result['machine']['cpu_count']} cores)")
     print(f"{'boats':>7} {'boat-steps/s':>14} {'ms/step':>9} {'compile s':>10}")
     for r in rows:
         print(f"{r['boats']:>7} {r['boat_steps_per_s']:>14,.0f} {r['ms_per_step']:>9.2f} {r['compile_s']:>10.1f}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(result, f, indent=2)
+    return 0
+
+
+def _train_config(args):
+    from usv_jax.training import config as C
+
+    cfg = C.preset(args.algo)
+    sets = [f"env.scenario={json.dumps(args.scenario)}", f"seeds={args.seeds}", f"seed={args.seed}"]
+    if args.total_steps is not None:
+        sets.append(f"agent.total_steps={int(args.total_steps)}")
+    if args.num_boats is not None:
+        sets.append(f"agent.num_boats={args.num_boats}")
+    for name in ("log_every", "eval_every", "eval_episodes"):
+        if getattr(args, name) is not None:
+            sets.append(f"{name}={getattr(args, name)}")
+    return C.apply_overrides(cfg, sets + list(args.set or ()))
+
+
+def cmd_train(args) -> int:
+    from usv_jax.training.loop import train
+
+    cfg = None if args.resume else _train_config(args)
+    if args.resume and not os.path.exists(os.path.join(args.out, "config.json")):
+        raise ValueError(f"--resume: {args.out}/config.json does not exist")
+    if args.resume:
+        from usv_jax.training import config as C
+
+        with open(os.path.join(args.out, "config.json")) as f:
+            cfg = C.from_dict(json.load(f))
+    train(cfg, args.out, resume=args.resume, verbose=not args.quiet)
+    print(f"run directory: {args.out}")
+    return 0
+
+
+def cmd_eval(args) -> int:
+    from usv_jax.evaluation import evaluate
+
+    r = evaluate(args.run_dir, args.suite, args.episodes)
+    print(f"{args.run_dir}: suite {r['suite']}, {r['episodes']} episodes x {r['seeds']} seed(s)")
+    for k in ("success_rate", "collision_rate", "timeout_rate", "path_length_mean", "time_to_goal_mean", "smoothness"):
+        print(f"  {k:>18}: {r[k]:.3f}   per seed: {[round(s[k], 3) for s in r['per_seed']]}")
+    print(f"  wrote eval.json, eval_episodes.csv and eval_tracks.npz in {args.run_dir}")
+    return 0
+
+
+def cmd_plot(args) -> int:
+    from usv_jax.analysis.run_plots import plot_run
+
+    if not os.path.exists(os.path.join(args.run_dir, "metrics.csv")):
+        raise ValueError(f"run_dir={args.run_dir!r} has no metrics.csv: is it a run directory?")
+    for p in plot_run(args.run_dir):
+        print(f"wrote {p}")
+    return 0
+
+
+def cmd_bench_train(args) -> int:
+    from usv_jax.bench import bench_train
+
+    rows = bench_train(args.algos.split(","), [int(b) for b in args.boats.split(",")], args.scenario,
+                       args.updates)
+    result = {"benchmark": "train", "scenario": args.scenario, "machine": machine.info(), "rows": rows}
+    print(f"training throughput, scenario {args.scenario}, jax {result['machine']['jax']}, "
+          f"{result['machine']['cpu']} ({result['machine']['cpu_count']} cores)")
+    print(f"{'algo':>9} {'boats':>6} {'env-steps/s':>12} {'s/update':>9} {'compile s':>10}")
+    for r in rows:
+        print(f"{r['algo']:>9} {r['boats']:>6} {r['env_steps_per_s']:>12,.0f} {r['s_per_update']:>9.3f} "
+              f"{r['compile_s']:>10.1f}")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f, indent=2)
@@ -183,6 +237,36 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--repeats", type=int, default=3)
     be.add_argument("--json", default=None, help="also write the result to this file")
     be.set_defaults(func=cmd_bench_env)
+    bt = bsub.add_parser("train", help="training env-steps/s of each algorithm")
+    bt.add_argument("--algos", default="lstm_ppo,ppo,a2c,sac")
+    bt.add_argument("--boats", default="1024,4096")
+    bt.add_argument("--scenario", default="paper_simple")
+    bt.add_argument("--updates", type=int, default=3, help="updates per timed call")
+    bt.add_argument("--json", default=None)
+    bt.set_defaults(func=cmd_bench_train)
+    t = sub.add_parser("train", help="train an algorithm on a scenario (seeds vmapped)")
+    t.add_argument("--algo", default="lstm_ppo", choices=["lstm_ppo", "ppo", "a2c", "sac"])
+    t.add_argument("--scenario", default="paper_simple")
+    t.add_argument("--seeds", type=int, default=1)
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--total-steps", type=float, default=None, help="env steps per seed (all boats)")
+    t.add_argument("--num-boats", type=int, default=None)
+    t.add_argument("--log-every", type=int, default=None, help="updates per chunk / progress line")
+    t.add_argument("--eval-every", type=int, default=None, help="chunks between held-out evaluations")
+    t.add_argument("--eval-episodes", type=int, default=None)
+    t.add_argument("--set", nargs="*", metavar="FIELD=VALUE", help="overrides, e.g. agent.lr=1e-3 env.n_rays=90")
+    t.add_argument("--out", default="runs/train")
+    t.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    t.add_argument("--quiet", action="store_true")
+    t.set_defaults(func=cmd_train)
+    e = sub.add_parser("eval", help="deterministic evaluation of a run on a held-out suite")
+    e.add_argument("run_dir")
+    e.add_argument("--suite", default=None)
+    e.add_argument("--episodes", type=int, default=50)
+    e.set_defaults(func=cmd_eval)
+    pl = sub.add_parser("plot", help="learning curves and evaluation tracks of a run")
+    pl.add_argument("run_dir")
+    pl.set_defaults(func=cmd_plot)
     m = sub.add_parser("maneuver", help="turning circle and zig-zag of a vessel preset")
     m.add_argument("--preset", default="kvlcc2_l7")
     m.add_argument("--turn", type=float, default=35.0, help="rudder angle of the turning test [deg]")

@@ -77,7 +77,8 @@ class ActorCritic(nn.Module):
         return carry, pi, values
 
     def initialize_carry(self, batch_size: int):
-        return jnp.zeros((batch_size, 0), jnp.float32)
+        # A one-wide dummy rather than zero-wide: orbax refuses to save empty arrays.
+        return jnp.zeros((batch_size, 1), jnp.float32)
 
 
 class _ResetLSTM(nn.Module):

@@ -196,7 +196,7 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
                 n = B * T // cfg.minibatches
                 mbs = jax.tree.map(lambda x: x.reshape(B * T, *x.shape[2:])[perm].reshape(
                     cfg.minibatches, 1, n, *x.shape[2:]), data)
-                mbs["carry"] = jnp.zeros((cfg.minibatches, n, 0))
+                mbs["carry"] = jnp.zeros((cfg.minibatches, n, 1))
 
             def minibatch(carry, mb):
                 params, opt_state = carry

@@ -118,6 +118,9 @@ class USVEnv:
         distance_mode: ``"progress"`` or ``"inverse"`` reward distance term.
         substeps: RK4 sub-steps per control period.
         allow_eval_seeds: permit seeds of the held-out range (evaluation only).
+        goal_cue_steps: if set (ego observations only), the goal entries (distance and
+            bearing) are shown for the first ``goal_cue_steps`` steps of an episode and
+            zero afterwards: a task that needs memory.
     """
 
     action_size = 2
@@ -126,7 +129,7 @@ class USVEnv:
                  pool_seed: int = 0, scenario_seeds=None, obs_mode: str = "ego",
                  ray_velocity: bool = False, n_rays: int = 180, fov_deg: float = 180.0,
                  max_range: float = 50.0, distance_mode: str = "progress", substeps: int = 2,
-                 allow_eval_seeds: bool = False):
+                 allow_eval_seeds: bool = False, goal_cue_steps: int | None = None):
         scn.family_of(scenario)  # validates the name
         if obs_mode not in obs_lib.MODES:
             raise ValueError(f"obs_mode={obs_mode!r} is invalid: choose one of {obs_lib.MODES}")
@@ -145,6 +148,11 @@ class USVEnv:
         if not allow_eval_seeds and max(scenario_seeds) >= scn.EVAL_SEED_BASE:
             raise ValueError(f"scenario_seeds reach {max(scenario_seeds)}: seeds >= {scn.EVAL_SEED_BASE} "
                              "are held out for evaluation (pass allow_eval_seeds=True to evaluate)")
+        if goal_cue_steps is not None and (obs_mode != "ego" or not isinstance(goal_cue_steps, int)
+                                           or goal_cue_steps < 1):
+            raise ValueError(f"goal_cue_steps={goal_cue_steps!r} is invalid: an integer >= 1, "
+                             "with obs_mode='ego'")
+        self.goal_cue_steps = goal_cue_steps
         self.scenario = scenario
         self.scenario_seeds = scenario_seeds
         self.obs_mode = obs_mode
@@ -249,6 +257,8 @@ class USVEnv:
                              success, failure, params.reward)
         reward = total_reward(terms, params.reward)
         obs = self._observe(vs, state.goal, reading, params)
+        if self.goal_cue_steps is not None:
+            obs = jnp.where((t >= self.goal_cue_steps) & (jnp.arange(obs.shape[0]) < 3), 0.0, obs)
         path_length = state.path_length + jnp.hypot(vs.x - state.vessel.x, vs.y - state.vessel.y)
         episode_return = state.episode_return + reward
         stepped = state.replace(vessel=vs, obstacles=obstacles, drift_offset=offset,

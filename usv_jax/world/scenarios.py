@@ -3,6 +3,9 @@
 Families, each with fixed slot counts so every seed of a family stacks into one array:
 
 - ``open_water``: no obstacles, goal 60-100 m away in any direction (learning tests);
+- ``two_goals``: no obstacles, start at the origin heading +x, goal 60 m away at 40 degrees
+  to port or to starboard (by seed): with the goal shown only at the first step
+  (``USVEnv(goal_cue_steps=1)``) it is a one-bit memory task;
 - ``paper_simple``: the paper's Fig. 10 - a route of 180-200 m between two islands
   (irregular polygons), with reefs (small polygons) and rocks (circles) along it;
 - ``paper_complex``: Fig. 11 - the same route plus buoys, floating blocks (circles, most
@@ -57,6 +60,7 @@ class Family:
 
 FAMILIES = {
     "open_water": Family(1, 1, 3),
+    "two_goals": Family(1, 1, 3),
     "paper_simple": Family(6, 5, 10),
     "paper_complex": Family(22, 6, 10),
     "random": Family(24, 6, 8),
@@ -73,13 +77,13 @@ EVAL_SUITES = {
 
 def family_of(name: str) -> tuple[str, float]:
     """(family, density) for a scenario name such as ``random_high``."""
-    if name in ("open_water", "paper_simple", "paper_complex"):
+    if name in ("open_water", "two_goals", "paper_simple", "paper_complex"):
         return name, 1.0
     if name == "random":
         return "random", DENSITIES["medium"]
     if name.startswith("random_") and name[7:] in DENSITIES:
         return "random", DENSITIES[name[7:]]
-    allowed = ["open_water", "paper_simple", "paper_complex", "random"] + [f"random_{k}" for k in DENSITIES]
+    allowed = ["open_water", "two_goals", "paper_simple", "paper_complex", "random"] + [f"random_{k}" for k in DENSITIES]
     raise ValueError(f"scenario={name!r} is unknown: choose one of {allowed}")
 
 
@@ -137,6 +141,10 @@ def _generate(family: str, density: float, rng) -> tuple:
         start = np.array([0.0, 0.0, bearing + rng.uniform(-np.pi / 2, np.pi / 2)])
         area = np.array([-130.0, 130.0, -130.0, 130.0])
         return circles, cmov, polys, pmov, start, goal, area
+    if family == "two_goals":
+        side = 1.0 if rng.uniform() < 0.5 else -1.0
+        goal = 60.0 * np.array([np.cos(np.radians(40.0)), side * np.sin(np.radians(40.0))])
+        return circles, cmov, polys, pmov, np.zeros(3), goal, np.array([-60.0, 120.0, -90.0, 90.0])
     start, goal, area = _route(rng)
     if family in ("paper_simple", "paper_complex"):
         polys += _islands(rng, start, goal)
