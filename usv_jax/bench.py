@@ -50,10 +50,11 @@ def bench_env(scenario: str, batch_sizes, steps: int = 50, repeats: int = 3, poo
     return rows
 
 
-def bench_train(algos, batch_sizes, scenario: str = "paper_simple", updates: int = 3, repeats: int = 2):
+def bench_train(algos, batch_sizes, scenario: str = "paper_simple", updates: int = 3, repeats: int = 2,
+                overrides=()):
     """Training throughput: env steps per second of ``updates`` full updates (rollout +
-    learning) of each algorithm's preset at each number of boats, one seed, compile time
-    apart; the best of ``repeats`` timed calls."""
+    learning) of each algorithm's preset (plus ``overrides``, ``agent.field=value``) at each
+    number of boats, one seed, compile time apart; the best of ``repeats`` timed calls."""
     import dataclasses
 
     from usv_jax.agents.common import run_updates
@@ -62,7 +63,7 @@ def bench_train(algos, batch_sizes, scenario: str = "paper_simple", updates: int
     rows = []
     for algo_name in algos:
         for B in batch_sizes:
-            base = C.preset(algo_name)
+            base = C.apply_overrides(C.preset(algo_name), overrides)
             agent = base.agent
             changes = {"num_boats": B}
             if algo_name == "sac":
@@ -83,7 +84,7 @@ def bench_train(algos, batch_sizes, scenario: str = "paper_simple", updates: int
                 t = time.perf_counter()
                 state, _ = jax.block_until_ready(fn(state))
                 best = min(best, time.perf_counter() - t)
-            rows.append({"algo": algo_name, "boats": B, "steps_per_update": algo.steps_per_update,
+            rows.append({"algo": algo_name, "overrides": list(overrides), "boats": B, "steps_per_update": algo.steps_per_update,
                          "env_steps_per_s": updates * algo.steps_per_update / best,
                          "s_per_update": best / updates, "compile_s": compile_s})
     return rows

@@ -190,8 +190,8 @@ def cmd_bench_train(args) -> int:
     from usv_jax.bench import bench_train
 
     rows = bench_train(args.algos.split(","), [int(b) for b in args.boats.split(",")], args.scenario,
-                       args.updates)
-    result = {"benchmark": "train", "scenario": args.scenario, "machine": machine.info(), "rows": rows}
+                       args.updates, overrides=args.set or ())
+    result = {"benchmark": "train", "overrides": args.set or [], "scenario": args.scenario, "machine": machine.info(), "rows": rows}
     print(f"training throughput, scenario {args.scenario}, jax {result['machine']['jax']}, "
           f"{result['machine']['cpu']} ({result['machine']['cpu_count']} cores)")
     print(f"{'algo':>9} {'boats':>6} {'env-steps/s':>12} {'s/update':>9} {'compile s':>10}")
@@ -242,6 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
     bt.add_argument("--boats", default="1024,4096")
     bt.add_argument("--scenario", default="paper_simple")
     bt.add_argument("--updates", type=int, default=3, help="updates per timed call")
+    bt.add_argument("--set", nargs="*", metavar="FIELD=VALUE", help="overrides applied to every preset")
     bt.add_argument("--json", default=None)
     bt.set_defaults(func=cmd_bench_train)
     t = sub.add_parser("train", help="train an algorithm on a scenario (seeds vmapped)")

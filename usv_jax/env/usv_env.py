@@ -118,9 +118,11 @@ class USVEnv:
         distance_mode: ``"progress"`` or ``"inverse"`` reward distance term.
         substeps: RK4 sub-steps per control period.
         allow_eval_seeds: permit seeds of the held-out range (evaluation only).
-        goal_cue_steps: if set (ego observations only), the goal entries (distance and
-            bearing) are shown for the first ``goal_cue_steps`` steps of an episode and
-            zero afterwards: a task that needs memory.
+        goal_cue_steps: if set (ego observations only), the 8 non-lidar entries (goal
+            distance and bearing, velocities, actuator states) are shown for the first
+            ``goal_cue_steps`` steps of an episode and zero afterwards: a task that needs
+            memory (the boat's own state is hidden too, so a feed-forward policy cannot
+            park the cue in its rudder angle and read it back).
     """
 
     action_size = 2
@@ -258,7 +260,7 @@ class USVEnv:
         reward = total_reward(terms, params.reward)
         obs = self._observe(vs, state.goal, reading, params)
         if self.goal_cue_steps is not None:
-            obs = jnp.where((t >= self.goal_cue_steps) & (jnp.arange(obs.shape[0]) < 3), 0.0, obs)
+            obs = jnp.where((t >= self.goal_cue_steps) & (jnp.arange(obs.shape[0]) < 8), 0.0, obs)
         path_length = state.path_length + jnp.hypot(vs.x - state.vessel.x, vs.y - state.vessel.y)
         episode_return = state.episode_return + reward
         stepped = state.replace(vessel=vs, obstacles=obstacles, drift_offset=offset,

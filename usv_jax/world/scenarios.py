@@ -3,7 +3,7 @@
 Families, each with fixed slot counts so every seed of a family stacks into one array:
 
 - ``open_water``: no obstacles, goal 60-100 m away in any direction (learning tests);
-- ``two_goals``: no obstacles, start at the origin heading +x, goal 60 m away at 40 degrees
+- ``two_goals``: no obstacles, start at the origin heading +x, goal 40 m away at 70 degrees
   to port or to starboard (by seed): with the goal shown only at the first step
   (``USVEnv(goal_cue_steps=1)``) it is a one-bit memory task;
 - ``paper_simple``: the paper's Fig. 10 - a route of 180-200 m between two islands
@@ -143,7 +143,7 @@ def _generate(family: str, density: float, rng) -> tuple:
         return circles, cmov, polys, pmov, start, goal, area
     if family == "two_goals":
         side = 1.0 if rng.uniform() < 0.5 else -1.0
-        goal = 60.0 * np.array([np.cos(np.radians(40.0)), side * np.sin(np.radians(40.0))])
+        goal = 40.0 * np.array([np.cos(np.radians(70.0)), side * np.sin(np.radians(70.0))])
         return circles, cmov, polys, pmov, np.zeros(3), goal, np.array([-60.0, 120.0, -90.0, 90.0])
     start, goal, area = _route(rng)
     if family in ("paper_simple", "paper_complex"):

@@ -1,0 +1,7 @@
+#!/usr/bin/env bash
+# LSTM-PPO convergence runs behind the README's convergence table (one seed each).
+# Environment steps and wall seconds to a held-out success of 90% that then holds are in
+# runs/conv_*/summary.json under "convergence_90".
+set -euo pipefail
+usv-jax train --algo lstm_ppo --scenario paper_simple --total-steps 4e6 --log-every 5 --eval-every 2 --out runs/conv_simple
+usv-jax train --algo lstm_ppo --scenario paper_complex --total-steps 8e6 --log-every 5 --eval-every 2 --out runs/conv_complex

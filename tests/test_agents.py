@@ -1,0 +1,176 @@
+"""Agents: the squashed-Gaussian log-probability, LSTM carry resets, GAE with truncation,
+the truncation bootstrap in the rollout, seed vmapping, and learning on small tasks."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from usv_jax.agents import a2c, ppo, sac
+from usv_jax.agents.common import make_train
+from usv_jax.agents.distributions import SquashedGaussian
+from usv_jax.agents.networks import LSTMActorCritic, init_network
+from usv_jax.agents.rollout import collect, gae, init_rollout
+from usv_jax.evaluation import evaluate_params, summarise
+from usv_jax.training.config import EnvConfig
+
+
+@pytest.fixture(scope="module")
+def open_water():
+    return EnvConfig(scenario="open_water", n_rays=16, pool_size=32).make()
+
+
+def test_squashed_gaussian_log_prob_matches_change_of_variables():
+    mean = jnp.array([[0.3, -1.0], [2.0, 0.0]])
+    log_std = jnp.array([-0.5, 0.2])
+    pi = SquashedGaussian(mean, log_std)
+    raw = jnp.array([[0.1, -2.0], [25.0, -30.0]])  # includes |u| where tanh(u) rounds to 1
+    lp = np.asarray(pi.log_prob_raw(raw), np.float64)
+    m, s, u = np.asarray(mean, np.float64), np.exp(np.asarray(log_std, np.float64)), np.asarray(raw, np.float64)
+    gauss = -0.5 * ((u - m) / s) ** 2 - np.log(s) - 0.5 * np.log(2 * np.pi)
+    # log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)), exact in float64 for large |u|
+    log_det = 2 * (np.log(2) - u - np.logaddexp(0, -2 * u))
+    np.testing.assert_allclose(lp, (gauss - log_det).sum(-1), rtol=1e-5)
+    assert np.all(np.isfinite(lp))
+    a, lp2 = pi.sample_and_log_prob(jax.random.key(0))
+    assert np.all(np.abs(np.asarray(a)) <= 1.0) and np.all(np.isfinite(np.asarray(lp2)))
+
+
+def test_lstm_carry_resets_inside_the_scan():
+    net = LSTMActorCritic(lstm_size=16, embed=8, hidden=(16,))
+    params = init_network(net, jax.random.key(0), 5)
+    obs = jax.random.normal(jax.random.key(1), (10, 3, 5))
+    reset = jnp.zeros((10, 3), bool).at[0].set(True).at[6, 1].set(True)
+    _, _, v_full = net.apply(params, net.initialize_carry(3), obs, reset)
+    # Boat 1 from step 6 on must equal a fresh sequence started at step 6.
+    _, _, v_fresh = net.apply(params, net.initialize_carry(3), obs[6:], jnp.zeros((4, 3), bool).at[0].set(True))
+    np.testing.assert_allclose(v_full[6:, 1], v_fresh[:, 1], rtol=1e-5, atol=1e-6)
+    # Boat 0 was not reset at step 6: its memory of steps 0-5 changes the value.
+    assert np.max(np.abs(np.asarray(v_full[6:, 0] - v_fresh[:, 0]))) > 1e-4
+
+
+def test_gae_matches_reference_loop():
+    rng = np.random.default_rng(0)
+    T, B = 7, 3
+    v, r = rng.normal(size=(T, B)), rng.normal(size=(T, B))
+    d = rng.uniform(size=(T, B)) < 0.3
+    last = rng.normal(size=B)
+    gamma, lam = 0.97, 0.9
+    adv_ref = np.zeros((T, B))
+    nxt_adv, nxt_v = np.zeros(B), last
+    for t in reversed(range(T)):
+        keep = 1 - d[t]
+        delta = r[t] + gamma * nxt_v * keep - v[t]
+        nxt_adv = delta + gamma * lam * keep * nxt_adv
+        adv_ref[t], nxt_v = nxt_adv, v[t]
+    adv, target = gae(jnp.asarray(v), jnp.asarray(last), jnp.asarray(r), jnp.asarray(d), gamma, lam)
+    np.testing.assert_allclose(adv, adv_ref, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(target, adv_ref + v, rtol=1e-5, atol=1e-6)
+
+
+def test_truncated_steps_bootstrap_from_the_value_of_final_obs(open_water):
+    """Rewards are switched off, so a step's learning reward is gamma V(final_obs) at a
+    time-out and exactly 0 elsewhere; V(final_obs) is recomputed by replaying the env."""
+    env, params = open_water
+    from usv_jax.env.reward import RewardParams
+
+    zero = RewardParams(**{k: 0.0 for k in ("end", "distance", "proximity", "collision", "direction", "drift", "time")})
+    params = params.replace(max_steps=3, reward=zero)
+    net = ppo.build_network(ppo.PPOConfig(network="mlp", hidden=(16,)), env.action_size)
+    net_params = init_network(net, jax.random.key(0), env.observation_size)
+    rs0 = init_rollout(env, params, net, jax.random.key(1), 4)
+    gamma = 0.9
+    _, batch, _, _, _ = collect(env, params, net, net_params, rs0, 5, 1.0, gamma)
+    state, key = rs0.env_state, rs0.key
+    for t in range(5):
+        key, _, k_env = jax.random.split(key, 3)
+        _, state, _, term, trunc, info = env.step_batch(k_env, state, jnp.tanh(batch.raw_action[t]), params)
+        v_final = net.apply(net_params, None, info["final_obs"][None], jnp.zeros((1, 4), bool))[2][0, :, 0]
+        expected = np.where(np.asarray(trunc), gamma * np.asarray(v_final), 0.0)
+        np.testing.assert_allclose(batch.reward[t], expected, rtol=1e-5, atol=1e-7)
+        if t == 2:
+            assert np.all(np.asarray(trunc)) and np.all(np.abs(np.asarray(v_final)) > 0)
+        np.testing.assert_array_equal(batch.done[t], np.asarray(info["done"]))
+
+
+TINY = dict(num_boats=16, rollout_len=8, epochs=2, minibatches=2, hidden=(16,), total_steps=16 * 8 * 3)
+
+
+def test_vmapped_seeds_equal_lone_runs(open_water):
+    env, params = open_water
+    algo = ppo.make_algorithm(ppo.PPOConfig(network="mlp", **TINY), env, params)
+    keys = jax.random.split(jax.random.key(0), 2)
+    batched, _ = jax.jit(jax.vmap(make_train(algo)))(keys)
+    lone, _ = jax.jit(make_train(algo))(keys[1])
+    for a, b in zip(jax.tree.leaves(batched.params), jax.tree.leaves(lone.params)):
+        np.testing.assert_allclose(a[1], b, rtol=2e-5, atol=2e-6)
+
+
+def test_learning_rate_can_be_vmapped(open_water):
+    env, params = open_water
+    base = ppo.PPOConfig(network="mlp", **TINY)
+
+    def train_with(key, lr):
+        return make_train(ppo.make_algorithm(base.replace(lr=lr), env, params))(key)[0].params
+
+    lrs = jnp.array([1e-4, 1e-2])
+    out = jax.jit(jax.vmap(train_with, in_axes=(None, 0)))(jax.random.key(3), lrs)
+    lone = jax.jit(lambda k: train_with(k, 1e-2))(jax.random.key(3))
+    for a, b in zip(jax.tree.leaves(out), jax.tree.leaves(lone)):
+        np.testing.assert_allclose(a[1], b, rtol=2e-5, atol=2e-6)
+    leaf = jax.tree.leaves(out)[-1]
+    assert not np.allclose(leaf[0], leaf[1])
+
+
+def _late_mean(metrics, key, frac=0.2):
+    v = np.asarray(metrics[key])
+    return float(np.nanmean(v[-max(1, int(len(v) * frac)):]))
+
+
+def _early_mean(metrics, key, frac=0.2):
+    v = np.asarray(metrics[key])
+    return float(np.nanmean(v[: max(1, int(len(v) * frac))]))
+
+
+@pytest.mark.parametrize("network", ["mlp", "lstm"])
+def test_ppo_reaches_the_goal_in_open_water(open_water, network):
+    """Deterministic success on the 50 held-out open-water scenarios after a fixed budget
+    (about 120k / 250k env steps)."""
+    env, params = open_water
+    steps = {"mlp": 64 * 32 * 60, "lstm": 64 * 32 * 120}[network]
+    cfg = ppo.PPOConfig(network=network, num_boats=64, rollout_len=32, hidden=(64, 64), lstm_size=64, embed=64,
+                        total_steps=steps)
+    algo = ppo.make_algorithm(cfg, env, params)
+    state, m = jax.jit(make_train(algo))(jax.random.key(0))
+    eval_env, eval_params = EnvConfig(scenario="open_water", n_rays=16).make_eval("open_water")
+    params_1 = jax.tree.map(lambda x: x[None], algo.params_of(state))
+    (episodes,) = evaluate_params(algo, params_1, eval_env, eval_params, 50)
+    assert summarise(episodes)["success_rate"] >= 0.9
+
+
+def test_a2c_improves_the_return(open_water):
+    env, params = open_water
+    cfg = a2c.a2c_config(num_boats=64, hidden=(64, 64), total_steps=64 * 8 * 300)
+    _, m = jax.jit(make_train(a2c.make_algorithm(cfg, env, params)))(jax.random.key(0))
+    assert _late_mean(m, "episode_return") > _early_mean(m, "episode_return") + 50.0
+
+
+def test_sac_improves_the_return(open_water):
+    env, params = open_water
+    cfg = sac.SACConfig(num_boats=32, rollout_len=4, grad_steps=8, batch_size=256, learning_starts=2048,
+                        total_steps=32 * 4 * 800, hidden=(64, 64), buffer_size=50_000)
+    _, m = jax.jit(make_train(sac.make_algorithm(cfg, env, params)))(jax.random.key(0))
+    assert _late_mean(m, "episode_return", 0.3) > _early_mean(m, "episode_return", 0.3) + 30.0
+
+
+def test_bad_agent_config_names_the_field():
+    with pytest.raises(ValueError, match="PPOConfig.lr"):
+        ppo.PPOConfig(lr=-1.0)
+    with pytest.raises(ValueError, match="PPOConfig.minibatches"):
+        ppo.PPOConfig(network="lstm", num_boats=10, minibatches=4)
+    with pytest.raises(ValueError, match="PPOConfig.network"):
+        ppo.PPOConfig(network="gru")
+    with pytest.raises(ValueError, match="SACConfig.tau"):
+        sac.SACConfig(tau=1.5)
+    with pytest.raises(ValueError, match="SACConfig.buffer_size"):
+        sac.SACConfig(num_boats=128, buffer_size=64)

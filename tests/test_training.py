@@ -1,0 +1,131 @@
+"""Host loop, checkpoints and exact resume, configs, evaluation and the train/eval/plot CLI."""
+
+import json
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from usv_jax.agents.ppo import PPOConfig
+from usv_jax.cli import main
+from usv_jax.training import config as C
+from usv_jax.training.checkpoint import Checkpointer
+from usv_jax.training.loop import convergence, load_run, train
+
+
+def tiny_config(**changes):
+    agent = PPOConfig(network="lstm", num_boats=8, rollout_len=8, epochs=1, minibatches=2, hidden=(16,),
+                      lstm_size=16, embed=8, total_steps=8 * 8 * 6, use_rnd=True, rnd_weight=0.1)
+    base = dict(algo="lstm_ppo", env=C.EnvConfig(scenario="open_water", n_rays=8, pool_size=8, max_steps=40),
+                agent=agent, seeds=2, log_every=2, eval_every=1, eval_episodes=4, checkpoint_every=1)
+    base.update(changes)
+    return C.TrainConfig(**base)
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("runs") / "full")
+    summary = train(tiny_config(), out, verbose=False)
+    return out, summary
+
+
+def test_run_directory_holds_metrics_checkpoint_summary_and_plots(full_run):
+    out, summary = full_run
+    for name in ("config.json", "metrics.csv", "eval_curve.csv", "summary.json", "eval.json",
+                 "eval_episodes.csv", "learning_curves.png", "eval_trajectories.png"):
+        assert os.path.exists(os.path.join(out, name)), name
+    assert os.listdir(os.path.join(out, "checkpoints"))
+    with open(os.path.join(out, "summary.json")) as f:
+        saved = json.load(f)
+    assert saved["env_steps_per_seed"] == 8 * 8 * 6 and saved["seeds"] == 2
+    for k in ("final_return", "success_rate", "wall_s", "eval_success_rate"):
+        assert k in saved
+    with open(os.path.join(out, "metrics.csv")) as f:
+        rows = f.read().strip().splitlines()
+    assert len(rows) == 1 + 3 * 2  # header + 3 chunks x 2 seeds
+
+
+def test_resumed_run_ends_with_identical_parameters(full_run, tmp_path):
+    out_full, _ = full_run
+    out = str(tmp_path / "resumed")
+    assert train(tiny_config(), out, verbose=False, stop_after_chunks=1) is None
+    assert not os.path.exists(os.path.join(out, "summary.json"))
+    with pytest.raises(ValueError, match="resume"):
+        train(tiny_config(), out, verbose=False)
+    train(None, out, resume=True, verbose=False)
+    assert os.path.exists(os.path.join(out, "summary.json"))
+    _, _, a = load_run(out_full)
+    _, _, b = load_run(out)
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        if jnp.issubdtype(x.dtype, jax.dtypes.prng_key):
+            x, y = jax.random.key_data(x), jax.random.key_data(y)
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    with open(os.path.join(out, "metrics.csv")) as f:
+        assert len(f.read().strip().splitlines()) == 1 + 3 * 2
+
+
+def test_checkpoint_round_trip_keeps_every_leaf(tmp_path):
+    state = {"w": jnp.arange(6.0).reshape(2, 3), "key": jax.random.split(jax.random.key(4), 2),
+             "n": jnp.int32(7), "nested": {"b": jnp.ones((3,), bool)}}
+    ck = Checkpointer(str(tmp_path / "ck"))
+    ck.save(3, state, {"chunk": 3})
+    restored, meta = ck.restore(state)
+    assert meta == {"chunk": 3} and ck.latest_step() == 3
+    np.testing.assert_array_equal(jax.random.key_data(restored["key"]), jax.random.key_data(state["key"]))
+    np.testing.assert_array_equal(restored["w"], state["w"])
+    assert restored["nested"]["b"].dtype == jnp.bool_ and int(restored["n"]) == 7
+
+
+def test_config_round_trip_and_overrides():
+    cfg = C.preset("lstm_ppo")
+    assert C.from_dict(C.to_dict(cfg)) == cfg
+    assert cfg.agent.use_rnd and cfg.agent.network == "lstm" and tuple(cfg.agent.hidden) == (128, 128, 128)
+    cfg2 = C.apply_overrides(cfg, ["agent.lr=1e-3", "env.n_rays=90", "agent.use_rnd=false", "seeds=3"])
+    assert (cfg2.agent.lr, cfg2.env.n_rays, cfg2.agent.use_rnd, cfg2.seeds) == (1e-3, 90, False, 3)
+    with pytest.raises(ValueError, match="agent.lrr"):
+        C.apply_overrides(cfg, ["agent.lrr=1"])
+    with pytest.raises(ValueError, match="PPOConfig.gamma"):
+        C.apply_overrides(cfg, ["agent.gamma=2"])
+    with pytest.raises(ValueError, match="TrainConfig.algo"):
+        C.TrainConfig(algo="dqn")
+    with pytest.raises(ValueError, match="TrainConfig.seeds"):
+        C.TrainConfig(seeds=0)
+    with pytest.raises(ValueError, match="eval_suite"):
+        C.TrainConfig(eval_suite="nowhere")
+    for algo in C.ALGOS:
+        assert C.preset(algo).agent.total_steps > 0
+
+
+def test_convergence_needs_the_threshold_to_hold():
+    rows = [{"seed": 0, "env_steps": s, "wall_s": s / 10, "success_rate": v}
+            for s, v in ((1, 0.95), (2, 0.5), (3, 0.92), (4, 0.99))]
+    rows.append({"seed": 1, "env_steps": 1, "wall_s": 0.1, "success_rate": 0.2})
+    out = convergence(rows)
+    assert out[0] == {"env_steps": 3, "wall_s": 0.3} and out[1] is None
+
+
+def test_cli_train_eval_plot(tmp_path, capsys):
+    out = str(tmp_path / "cli")
+    rc = main(["train", "--algo", "ppo", "--scenario", "open_water", "--total-steps", "1024", "--num-boats", "16",
+               "--log-every", "2", "--eval-episodes", "4", "--out", out, "--quiet",
+               "--set", "env.n_rays=8", "agent.hidden=[16]", "agent.minibatches=2"])
+    assert rc == 0
+    with open(os.path.join(out, "config.json")) as f:
+        saved = json.load(f)
+    assert saved["agent"]["num_boats"] == 16 and saved["env"]["n_rays"] == 8
+    assert main(["eval", out, "--episodes", "6"]) == 0
+    with open(os.path.join(out, "eval.json")) as f:
+        ev = json.load(f)
+    for k in ("success_rate", "collision_rate", "timeout_rate", "path_length_mean", "time_to_goal_mean",
+              "smoothness", "per_seed"):
+        assert k in ev
+    assert ev["episodes"] == 6
+    with open(os.path.join(out, "eval_episodes.csv")) as f:
+        assert len(f.read().strip().splitlines()) == 1 + 6
+    assert main(["plot", out]) == 0
+    assert "learning_curves.png" in capsys.readouterr().out
+    assert main(["train", "--algo", "ppo", "--out", str(tmp_path / "bad"), "--set", "agent.lr=-1"]) == 2
+    assert "PPOConfig.lr" in capsys.readouterr().err
+    assert main(["train", "--resume", "--out", str(tmp_path / "nothing")]) == 2
