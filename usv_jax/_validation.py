@@ -68,3 +68,11 @@ def all_finite_fields(obj, owner: str):
 
     for f in dataclasses.fields(obj):
         finite(owner, f.name, getattr(obj, f.name))
+
+
+def integers(owner: str, obj, names, minimum: int = 1):
+    """Each ``obj.<name>`` must be a Python integer >= ``minimum`` (shape/count fields)."""
+    for name in names:
+        v = getattr(obj, name)
+        if not isinstance(v, int) or isinstance(v, bool) or v < minimum:
+            raise ValueError(f"{owner}.{name}={v!r} is invalid: must be an integer >= {minimum}")

@@ -50,7 +50,7 @@ def bench_env(scenario: str, batch_sizes, steps: int = 50, repeats: int = 3, poo
     return rows
 
 
-def bench_train(algos, batch_sizes, scenario: str = "paper_simple", updates: int = 3, repeats: int = 2,
+def bench_train(algos, batch_sizes, scenario: str = "paper_simple", updates: int = 3, repeats: int = 1,
                 overrides=()):
     """Training throughput: env steps per second of ``updates`` full updates (rollout +
     learning) of each algorithm's preset (plus ``overrides``, ``agent.field=value``) at each

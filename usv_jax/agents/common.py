@@ -33,6 +33,23 @@ class Algorithm(NamedTuple):
     params_of: Callable  # state -> policy params used by ``act``
 
 
+class UpdateBudget:
+    """Mixin for algorithm configs with ``num_boats``, ``rollout_len`` and ``total_steps``."""
+
+    @property
+    def steps_per_update(self) -> int:
+        return self.num_boats * self.rollout_len
+
+    @property
+    def num_updates(self) -> int:
+        return self.total_steps // self.steps_per_update
+
+    def _check_budget(self, owner: str):
+        if self.total_steps < self.steps_per_update:
+            raise ValueError(f"{owner}.total_steps={self.total_steps} is invalid: must be at least "
+                             f"num_boats * rollout_len = {self.steps_per_update}")
+
+
 def make_train(algo: Algorithm, num_updates: int | None = None):
     """Pure ``train(key) -> (final state, metrics stacked over updates)``."""
     n = algo.num_updates if num_updates is None else num_updates

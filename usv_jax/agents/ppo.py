@@ -25,7 +25,7 @@ from flax import struct
 
 from usv_jax import _validation as V
 from usv_jax.agents import curiosity
-from usv_jax.agents.common import Algorithm, adam
+from usv_jax.agents.common import Algorithm, UpdateBudget, adam
 from usv_jax.agents.networks import ActorCritic, LSTMActorCritic, init_network
 from usv_jax.agents.rollout import RolloutState, collect, episode_means, gae, init_rollout
 
@@ -34,7 +34,7 @@ static = lambda default: struct.field(pytree_node=False, default=default)  # noq
 
 
 @struct.dataclass
-class PPOConfig:
+class PPOConfig(UpdateBudget):
     """PPO / A2C hyperparameters.  Static fields fix shapes and code paths; the rest are
     leaves that can be ``vmap``ped (one program sweeping learning rates, say)."""
 
@@ -65,10 +65,7 @@ class PPOConfig:
     rnd_coef: float = 1.0  # weight of the predictor loss
 
     def __post_init__(self):
-        for name in ("num_boats", "rollout_len", "epochs", "minibatches", "total_steps", "lstm_size"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or v < 1:
-                raise ValueError(f"{_OWNER}.{name}={v!r} is invalid: must be an integer >= 1")
+        V.integers(_OWNER, self, ("num_boats", "rollout_len", "epochs", "minibatches", "total_steps", "lstm_size"))
         if self.network not in ("lstm", "mlp"):
             raise ValueError(f"{_OWNER}.network={self.network!r} is invalid: choose 'lstm' or 'mlp'")
         if self.loss not in ("ppo", "a2c"):
@@ -77,23 +74,13 @@ class PPOConfig:
         if group % self.minibatches:
             raise ValueError(f"{_OWNER}.minibatches={self.minibatches} is invalid: must divide "
                              f"{'num_boats' if self.network == 'lstm' else 'num_boats * rollout_len'}={group}")
-        if self.total_steps < self.num_boats * self.rollout_len:
-            raise ValueError(f"{_OWNER}.total_steps={self.total_steps} is invalid: must be at least "
-                             f"num_boats * rollout_len = {self.num_boats * self.rollout_len}")
+        self._check_budget(_OWNER)
         for name in ("lr", "max_grad_norm", "reward_scale"):
             V.positive(_OWNER, name, getattr(self, name))
         for name in ("gamma", "gae_lambda", "rnd_gamma"):
             V.in_range(_OWNER, name, getattr(self, name), 0.0, 1.0)
         for name in ("clip_eps", "ent_coef", "vf_coef", "rnd_weight", "rnd_coef"):
             V.non_negative(_OWNER, name, getattr(self, name))
-
-    @property
-    def steps_per_update(self) -> int:
-        return self.num_boats * self.rollout_len
-
-    @property
-    def num_updates(self) -> int:
-        return self.total_steps // self.steps_per_update
 
 
 @struct.dataclass

@@ -25,7 +25,7 @@ import optax
 from flax import struct
 
 from usv_jax import _validation as V
-from usv_jax.agents.common import Algorithm
+from usv_jax.agents.common import Algorithm, UpdateBudget
 from usv_jax.agents.networks import SACActor, TwinCritic
 from usv_jax.agents.rollout import episode_means, step_stats
 
@@ -34,7 +34,7 @@ static = lambda default: struct.field(pytree_node=False, default=default)  # noq
 
 
 @struct.dataclass
-class SACConfig:
+class SACConfig(UpdateBudget):
     num_boats: int = static(128)
     rollout_len: int = static(4)
     grad_steps: int = static(8)
@@ -52,30 +52,16 @@ class SACConfig:
     max_grad_norm: float = 10.0
 
     def __post_init__(self):
-        for name in ("num_boats", "rollout_len", "grad_steps", "batch_size", "buffer_size", "total_steps"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or v < 1:
-                raise ValueError(f"{_OWNER}.{name}={v!r} is invalid: must be an integer >= 1")
-        if not isinstance(self.learning_starts, int) or self.learning_starts < 0:
-            raise ValueError(f"{_OWNER}.learning_starts={self.learning_starts!r} is invalid: must be an integer >= 0")
+        V.integers(_OWNER, self, ("num_boats", "rollout_len", "grad_steps", "batch_size", "buffer_size", "total_steps"))
+        V.integers(_OWNER, self, ("learning_starts",), minimum=0)
         if self.buffer_size < self.num_boats:
             raise ValueError(f"{_OWNER}.buffer_size={self.buffer_size} is invalid: must hold at least "
                              f"num_boats={self.num_boats} transitions")
-        if self.total_steps < self.num_boats * self.rollout_len:
-            raise ValueError(f"{_OWNER}.total_steps={self.total_steps} is invalid: must be at least "
-                             f"num_boats * rollout_len = {self.num_boats * self.rollout_len}")
+        self._check_budget(_OWNER)
         for name in ("lr", "init_alpha", "reward_scale", "max_grad_norm"):
             V.positive(_OWNER, name, getattr(self, name))
         V.in_range(_OWNER, "gamma", self.gamma, 0.0, 1.0)
         V.in_range(_OWNER, "tau", self.tau, 0.0, 1.0)
-
-    @property
-    def steps_per_update(self) -> int:
-        return self.num_boats * self.rollout_len
-
-    @property
-    def num_updates(self) -> int:
-        return self.total_steps // self.steps_per_update
 
     @property
     def capacity(self) -> int:

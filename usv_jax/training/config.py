@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import json
 
+from usv_jax import _validation as V
 from usv_jax.agents import a2c, ppo, sac
 from usv_jax.dynamics.disturbances import Disturbance
 from usv_jax.world import scenarios as scn
@@ -93,14 +94,8 @@ class TrainConfig:
         if not isinstance(self.agent, want):
             raise ValueError(f"TrainConfig.agent is a {type(self.agent).__name__}: algo {self.algo!r} "
                              f"needs a {want.__name__}")
-        for name in ("seeds", "log_every", "eval_episodes", "checkpoint_every"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or v < 1:
-                raise ValueError(f"TrainConfig.{name}={v!r} is invalid: must be an integer >= 1")
-        for name in ("seed", "eval_every"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or v < 0:
-                raise ValueError(f"TrainConfig.{name}={v!r} is invalid: must be an integer >= 0")
+        V.integers("TrainConfig", self, ("seeds", "log_every", "eval_episodes", "checkpoint_every"))
+        V.integers("TrainConfig", self, ("seed", "eval_every"), minimum=0)
         scn.family_of(self.env.scenario)
         suite = self.suite
         if suite is not None and suite not in scn.EVAL_SUITES:

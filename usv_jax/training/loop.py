@@ -41,6 +41,16 @@ def _seed_keys(cfg):
     return jax.vmap(lambda i: jax.random.fold_in(jax.random.key(cfg.seed), i))(jnp.arange(cfg.seeds))
 
 
+def init_seeds(algo, keys):
+    """Per-seed ``init`` stacked along a leading seed axis.  One jitted init per seed rather
+    than ``jit(vmap(init))``: under vmap the orthogonal initialisers become a batched QR
+    (LAPACK custom call) and XLA:CPU in jax 0.10.2 intermittently deadlocked executing
+    that program on 2 cores (0% CPU, never returning).  The result is the same arrays."""
+    init = jax.jit(algo.init)
+    states = [init(keys[i]) for i in range(keys.shape[0])]
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *states)
+
+
 def _build(cfg):
     env, env_params = cfg.env.make()
     return env, env_params, config_lib.make_algorithm(cfg, env, env_params)
@@ -131,7 +141,7 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, verbose: bool =
     env, env_params, algo = _build(cfg)
     n_updates, per_chunk = algo.num_updates, cfg.log_every
     n_chunks = math.ceil(n_updates / per_chunk)
-    state = jax.jit(jax.vmap(algo.init))(_seed_keys(cfg))
+    state = init_seeds(algo, _seed_keys(cfg))
     meta = {"chunk": 0, "wall_s": 0.0, "compile_s": 0.0, "eval_rows": []}
     if resume and ckpt.latest_step() is not None:
         state, meta = ckpt.restore(state)
