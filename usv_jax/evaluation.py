@@ -90,26 +90,29 @@ def summarise(episodes: dict) -> dict:
     }
 
 
+def make_evaluator(algo, env, env_params, n_episodes: int, record: bool = False):
+    """Jitted ``evaluate(policy_params_by_seed, key=None)`` for a stack of per-seed policy
+    params (leading axis = seed), returning a list (per seed) of numpy episode dicts."""
+    run = jax.jit(jax.vmap(make_policy_eval(algo, env, env_params, n_episodes, record), in_axes=(0, None)))
+
+    def evaluate_seeds(policy_params_by_seed, key=None):
+        key = jax.random.key(12345) if key is None else key
+        out = jax.tree.map(np.asarray, run(policy_params_by_seed, key))
+        return [{k: v[i] for k, v in out.items()} for i in range(out["success"].shape[0])]
+
+    return evaluate_seeds
+
+
 def evaluate_params(algo, policy_params_by_seed, env, env_params, n_episodes: int, key=None,
                     record: bool = False):
-    """Evaluate a stack of per-seed policy params (leading axis = seed).  Returns a list
-    (per seed) of numpy episode dicts."""
-    run = jax.jit(jax.vmap(make_policy_eval(algo, env, env_params, n_episodes, record), in_axes=(0, None)))
-    key = jax.random.key(12345) if key is None else key
-    out = jax.tree.map(np.asarray, run(policy_params_by_seed, key))
-    n_seeds = np.asarray(out["success"]).shape[0]
-    return [{k: v[i] if k != "track" else v[i] for k, v in out.items()} for i in range(n_seeds)]
+    """One-off :func:`make_evaluator` call."""
+    return make_evaluator(algo, env, env_params, n_episodes, record)(policy_params_by_seed, key)
 
 
-def evaluate_state(cfg, algo, state, suite: str, episodes: int = 50, record: bool = True,
-                   out_dir: str | None = None) -> dict:
-    """Evaluate the per-seed train ``state`` of an algorithm built from ``cfg`` on the
-    held-out ``suite``; with ``out_dir`` write ``eval.json``, ``eval_episodes.csv`` and
-    (``record``) ``eval_tracks.npz``."""
-    if not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes={episodes!r} is invalid: must be an integer >= 1")
-    env, env_params = cfg.env.make_eval(suite)
-    per_seed = evaluate_params(algo, algo.params_of(state), env, env_params, episodes, record=record)
+def report(per_seed, env, suite: str, out_dir: str | None = None) -> dict:
+    """Aggregate per-seed episode dicts into the ``eval.json`` result; with ``out_dir`` write
+    ``eval.json``, ``eval_episodes.csv`` and (when tracks were recorded) ``eval_tracks.npz``."""
+    episodes = len(per_seed[0]["success"])
     seeds = [summarise(e) for e in per_seed]
     with warnings.catch_warnings():  # a metric of successful episodes is NaN for seeds with none
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -125,12 +128,23 @@ def evaluate_state(cfg, algo, state, suite: str, episodes: int = 50, record: boo
                 for j in range(episodes):
                     w.writerow([si, j, env.scenario_seeds[j % env.num_scenarios],
                                 *[float(e[k][j]) for k in EPISODE_FIELDS]])
-        if record:
+        if "track" in per_seed[0]:
             np.savez_compressed(os.path.join(out_dir, "eval_tracks.npz"),
                                 tracks=np.stack([e["track"] for e in per_seed]),
                                 success=np.stack([e["success"] for e in per_seed]),
                                 scenario_seeds=np.asarray(env.scenario_seeds), suite=suite)
     return result
+
+
+def evaluate_state(cfg, algo, state, suite: str, episodes: int = 50, record: bool = True,
+                   out_dir: str | None = None) -> dict:
+    """Evaluate the per-seed train ``state`` of an algorithm built from ``cfg`` on the
+    held-out ``suite``; see :func:`report` for what is written to ``out_dir``."""
+    if not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes={episodes!r} is invalid: must be an integer >= 1")
+    env, env_params = cfg.env.make_eval(suite)
+    per_seed = evaluate_params(algo, algo.params_of(state), env, env_params, episodes, record=record)
+    return report(per_seed, env, suite, out_dir)
 
 
 def evaluate(run_dir: str, suite: str | None = None, episodes: int = 50, record: bool = True) -> dict:

@@ -58,7 +58,7 @@ def _build(cfg):
 
 def _write_rows(path, header, rows, mode="a"):
     new = mode == "w" or not os.path.exists(path)
-    with open(path, mode if not new else "w", newline="") as f:
+    with open(path, "w" if new else "a", newline="") as f:
         w = csv.writer(f)
         if new:
             w.writerow(header)
@@ -151,13 +151,13 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, verbose: bool =
     _truncate_csv(os.path.join(out_dir, "eval_curve.csv"), start_update)
 
     suite = cfg.suite
-    eval_fn = None
+    evaluator, last_eval_episodes = None, None
     if suite is not None:
         from usv_jax import evaluation
 
+        # Tracks are recorded at every evaluation so the final one doubles as eval.json.
         eval_env, eval_params = cfg.env.make_eval(suite)
-        eval_fn = jax.jit(jax.vmap(evaluation.make_policy_eval(algo, eval_env, eval_params, cfg.eval_episodes),
-                                   in_axes=(0, None)))
+        evaluator = evaluation.make_evaluator(algo, eval_env, eval_params, cfg.eval_episodes, record=True)
 
     compiled = {}
 
@@ -193,13 +193,11 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, verbose: bool =
                 f"return {_fmt(_nanmean(means['episode_return']), '7.1f')} | "
                 f"success {_fmt(_nanmean(means['success']), '5.3f')}")
         last = c + 1 == n_chunks
-        if eval_fn is not None and ((cfg.eval_every and (c + 1) % cfg.eval_every == 0) or last):
-            from usv_jax.evaluation import summarise
-
-            ep = jax.tree.map(np.asarray, eval_fn(algo.params_of(state), jax.random.key(12345)))
+        if evaluator is not None and ((cfg.eval_every and (c + 1) % cfg.eval_every == 0) or last):
+            last_eval_episodes = evaluator(algo.params_of(state))
             erows = []
-            for s in range(cfg.seeds):
-                summ = summarise({k: v[s] for k, v in ep.items()})
+            for s, episodes in enumerate(last_eval_episodes):
+                summ = evaluation.summarise(episodes)
                 erows.append({"update": update, "env_steps": env_steps, "wall_s": round(wall, 3), "seed": s,
                               **{k: summ[k] for k in EVAL_COLUMNS}})
             meta["eval_rows"] = meta["eval_rows"] + erows
@@ -238,9 +236,9 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, verbose: bool =
     with open(os.path.join(out_dir, "summary.json"), "w") as f:
         json.dump(summary, f, indent=2)
     if suite is not None:
-        from usv_jax.evaluation import evaluate_state
-
-        evaluate_state(cfg, algo, state, suite, cfg.eval_episodes, record=True, out_dir=out_dir)
+        if last_eval_episodes is None:  # resumed after the last chunk: nothing ran here
+            last_eval_episodes = evaluator(algo.params_of(state))
+        evaluation.report(last_eval_episodes, eval_env, suite, out_dir)
     if plots:
         from usv_jax.analysis.run_plots import plot_run
 
