@@ -1,9 +1,11 @@
-"""Command line: ``usv-jax train | eval | plot | bench env|train | maneuver | demo``.
+"""Command line: ``usv-jax train | sweep | report | eval | plot | bench env|train | maneuver | demo``.
 
 ``train`` resolves a preset (``--algo``) plus explicit flags plus ``--set section.field=value``
 overrides into a config, saves it in the run directory and runs the host loop
 (:func:`usv_jax.training.loop.train`); ``--resume`` continues a stopped run exactly.
-``demo`` runs the scripted reactive controller (no learning) and draws a figure.
+``sweep`` trains algorithms x scenarios with K vmapped seeds each and writes the comparison
+table and figures (:mod:`usv_jax.training.sweep`); ``report`` rewrites them from a sweep
+directory.  ``demo`` runs the scripted reactive controller (no learning) and draws a figure.
 """
 
 from __future__ import annotations
@@ -165,6 +167,53 @@ def cmd_train(args) -> int:
     return 0
 
 
+def sweep_config(args):
+    from usv_jax.training.sweep import SweepConfig
+
+    return SweepConfig(algos=tuple(a for a in args.algos.split(",") if a),
+                       scenarios=tuple(s for s in args.scenarios.split(",") if s), seeds=args.seeds,
+                       seed=args.seed, total_steps=int(args.total_steps), num_boats=args.num_boats,
+                       log_every=args.log_every, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+                       overrides=tuple(args.set or ()))
+
+
+def cmd_sweep(args) -> int:
+    from usv_jax.training.sweep import sweep
+
+    sweep(sweep_config(args), args.out, verbose=not args.quiet, bootstrap_reps=args.bootstrap_reps)
+    return 0
+
+
+def cmd_report(args) -> int:
+    from usv_jax.analysis.study import write_report
+
+    if not os.path.exists(os.path.join(args.out, "sweep.json")):
+        raise ValueError(f"out={args.out!r} has no sweep.json: is it a sweep directory?")
+    write_report(args.out, reps=args.bootstrap_reps)
+    return 0
+
+
+def add_sweep_arguments(ap, out_default="runs/sweep"):
+    """The ``usv-jax sweep`` flags (also used by ``experiments/table1.py``)."""
+    from usv_jax.training.sweep import SweepConfig
+
+    d = SweepConfig.__dataclass_fields__
+    ap.add_argument("--algos", default=",".join(d["algos"].default))
+    ap.add_argument("--scenarios", default=",".join(d["scenarios"].default))
+    ap.add_argument("--seeds", type=int, default=d["seeds"].default)
+    ap.add_argument("--seed", type=int, default=d["seed"].default)
+    ap.add_argument("--total-steps", type=float, default=d["total_steps"].default, help="env steps per seed")
+    ap.add_argument("--num-boats", type=int, default=d["num_boats"].default, help="boats per seed")
+    ap.add_argument("--log-every", type=int, default=d["log_every"].default, help="updates per chunk")
+    ap.add_argument("--eval-every", type=int, default=d["eval_every"].default, help="chunks between evaluations")
+    ap.add_argument("--eval-episodes", type=int, default=d["eval_episodes"].default)
+    ap.add_argument("--set", nargs="*", metavar="FIELD=VALUE", help="overrides applied to every run")
+    ap.add_argument("--bootstrap-reps", type=int, default=2000, help="bootstrap resamples per interval")
+    ap.add_argument("--out", default=out_default)
+    ap.add_argument("--quiet", action="store_true")
+    return ap
+
+
 def cmd_eval(args) -> int:
     from usv_jax.evaluation import evaluate
 
@@ -260,6 +309,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=cmd_train)
+    sw = sub.add_parser("sweep", help="algorithms x scenarios x seeds, then Table 1 and figures")
+    add_sweep_arguments(sw).set_defaults(func=cmd_sweep)
+    rp = sub.add_parser("report", help="rewrite table1.* and the figures of a sweep directory")
+    rp.add_argument("out")
+    rp.add_argument("--bootstrap-reps", type=int, default=2000)
+    rp.set_defaults(func=cmd_report)
     e = sub.add_parser("eval", help="deterministic evaluation of a run on a held-out suite")
     e.add_argument("run_dir")
     e.add_argument("--suite", default=None)

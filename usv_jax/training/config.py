@@ -84,6 +84,7 @@ class TrainConfig:
     eval_suite: str | None = None  # None: the suite named like the scenario, if any
     eval_episodes: int = 50
     checkpoint_every: int = 5  # chunks between checkpoints (and always at the end)
+    shard: bool = True  # with several devices, split seeds or boats over them (training/sharding.py)
 
     def __post_init__(self):
         if self.algo not in ALGOS:

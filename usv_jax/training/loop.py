@@ -4,6 +4,7 @@ held-out evaluation, checkpoints and exact resume.
 A run directory holds ``config.json`` (the resolved config), ``metrics.csv`` (one row per
 seed per chunk: means over the chunk's updates of the training metrics),
 ``eval_curve.csv`` (held-out success etc. per seed at each evaluation),
+``eval_history/`` (tracks of the first held-out episodes at each evaluation),
 ``checkpoints/`` (orbax), and at the end ``summary.json``, ``eval.json``,
 ``eval_episodes.csv``, ``eval_tracks.npz`` and the plots.
 
@@ -87,6 +88,16 @@ def _fmt(x, spec):
     return "   -  " if x is None or not np.isfinite(x) else format(x, spec)
 
 
+def _save_eval_history(out_dir, update, env_steps, per_seed, n_tracks: int = 8):
+    """Tracks of the first ``n_tracks`` held-out episodes of every seed at this evaluation
+    (``eval_history/update_XXXXXX.npz``), for pictures of the policy as training goes on."""
+    os.makedirs(os.path.join(out_dir, "eval_history"), exist_ok=True)
+    np.savez_compressed(os.path.join(out_dir, "eval_history", f"update_{update:06d}.npz"),
+                        tracks=np.stack([e["track"][:, :n_tracks] for e in per_seed]),
+                        success=np.stack([e["success"][:n_tracks] for e in per_seed]),
+                        update=update, env_steps=env_steps)
+
+
 def convergence(eval_rows, threshold=0.9):
     """Per seed: (env_steps, wall_s) of the first evaluation from which success stays at or
     above ``threshold``; None if never.  ``eval_rows``: dicts with seed, env_steps, wall_s,
@@ -146,6 +157,11 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, verbose: bool =
     if resume and ckpt.latest_step() is not None:
         state, meta = ckpt.restore(state)
         log(f"resumed from update {ckpt.latest_step()} (chunk {meta['chunk']}/{n_chunks})")
+    if cfg.shard and jax.device_count() > 1:
+        from usv_jax.training import sharding
+
+        state, how = sharding.shard_state(state, cfg.seeds, cfg.agent.num_boats)
+        log(f"train state laid out over {jax.device_count()} devices by {how}")
     start_update = meta["chunk"] * per_chunk
     _truncate_csv(os.path.join(out_dir, "metrics.csv"), start_update)
     _truncate_csv(os.path.join(out_dir, "eval_curve.csv"), start_update)
@@ -201,6 +217,7 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, verbose: bool =
                 erows.append({"update": update, "env_steps": env_steps, "wall_s": round(wall, 3), "seed": s,
                               **{k: summ[k] for k in EVAL_COLUMNS}})
             meta["eval_rows"] = meta["eval_rows"] + erows
+            _save_eval_history(out_dir, update, env_steps, last_eval_episodes)
             _write_rows(os.path.join(out_dir, "eval_curve.csv"), list(erows[0]),
                         [list(r.values()) for r in erows])
             line += f" | eval success {np.mean([r['success_rate'] for r in erows]):5.3f} ({suite})"

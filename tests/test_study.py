@@ -1,0 +1,99 @@
+"""Statistics (IQM, stratified bootstrap, probability of improvement) and the sweep command:
+restart skipping, the table files and the figures."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+from scipy import stats as sps
+
+from usv_jax.analysis import stats
+from usv_jax.cli import main
+from usv_jax.training.sweep import SweepConfig
+
+
+def test_iqm_matches_scipy_trim_mean():
+    rng = np.random.default_rng(0)
+    for n in (1, 4, 7, 10, 33):
+        x = rng.standard_t(2, size=n)
+        assert stats.iqm(x) == pytest.approx(sps.trim_mean(x, 0.25), rel=1e-12)
+    assert stats.iqm([1, 2, 3, 4, 5, 6, 7, 100]) == pytest.approx(4.5)
+    assert stats.iqm([np.nan, 1.0, 3.0]) == pytest.approx(2.0)  # NaN dropped
+
+
+def test_bootstrap_interval_of_the_mean_has_the_analytic_width():
+    rng = np.random.default_rng(1)
+    x = rng.normal(3.0, 2.0, size=400)
+    point, lo, hi = stats.stratified_bootstrap(x, stats.mean, reps=4000)
+    half = 1.96 * x.std(ddof=1) / np.sqrt(x.size)
+    assert point == pytest.approx(x.mean())
+    assert lo < point < hi
+    assert (hi - lo) / 2 == pytest.approx(half, rel=0.1)
+
+
+def test_bootstrap_is_stratified_by_task():
+    # Pooled, an unstratified resample would move the mix of the two tasks; stratified
+    # resampling keeps ten runs of each, so the pooled mean cannot change.
+    point, lo, hi = stats.stratified_bootstrap([np.zeros(10), np.ones(10)], stats.mean, reps=500)
+    assert point == lo == hi == 0.5
+
+
+def test_probability_of_improvement():
+    assert stats.probability_of_improvement([np.array([2.0, 3.0])], [np.array([0.0, 1.0])])[0] == 1.0
+    assert stats.probability_of_improvement([np.ones(5)], [np.ones(5)])[0] == 0.5
+    rng = np.random.default_rng(2)
+    x, y = rng.normal(0.5, 1, 12), rng.normal(0, 1, 9)
+    u = sps.mannwhitneyu(x, y).statistic
+    p, lo, hi = stats.probability_of_improvement([x], [y], reps=1000)
+    assert p == pytest.approx(u / (x.size * y.size))
+    assert lo <= p <= hi
+    with pytest.raises(ValueError, match="tasks"):
+        stats.probability_of_improvement([x, x], [y])
+
+
+def test_bad_sweep_settings_name_the_field():
+    with pytest.raises(ValueError, match="SweepConfig.algos"):
+        SweepConfig(algos=("ppo", "dqn"))
+    with pytest.raises(ValueError, match="held-out suite"):
+        SweepConfig(scenarios=("random_low",))
+    with pytest.raises(ValueError, match="SweepConfig.seeds"):
+        SweepConfig(seeds=0)
+    with pytest.raises(ValueError, match="prefix 'td3'"):
+        SweepConfig(overrides=("td3:agent.lr=1e-3",))
+    with pytest.raises(ValueError, match=r"PPOConfig\.lr=-1"):
+        SweepConfig(overrides=("agent.lr=-1",))
+    cfg = SweepConfig(overrides=("agent.lr=1e-3", "sac:agent.lr=2e-3"))
+    assert cfg.run_config("ppo", "paper_simple").agent.lr == 1e-3
+    assert cfg.run_config("sac", "paper_simple").agent.lr == 2e-3
+
+
+TINY = ["--scenarios", "open_water", "--seeds", "2", "--total-steps", "256", "--num-boats", "8",
+        "--log-every", "2", "--eval-every", "1", "--eval-episodes", "4", "--bootstrap-reps", "100", "--quiet",
+        "--set", "env.n_rays=8", "env.max_steps=40", "agent.hidden=[16]", "ppo:agent.minibatches=2",
+        "ppo:agent.rollout_len=8", "a2c:agent.rollout_len=8"]
+
+
+def test_sweep_writes_table_and_figures_and_skips_finished_runs(tmp_path, capsys):
+    out = str(tmp_path / "sweep")
+    assert main(["sweep", "--algos", "ppo", *TINY, "--out", out]) == 0
+    assert os.path.exists(os.path.join(out, "open_water", "ppo", "summary.json"))
+    mtime = os.path.getmtime(os.path.join(out, "open_water", "ppo", "summary.json"))
+    # A restart adding an algorithm trains only that one and reports both.
+    assert main(["sweep", "--algos", "ppo,a2c", *TINY, "--out", out]) == 0
+    assert os.path.getmtime(os.path.join(out, "open_water", "ppo", "summary.json")) == mtime
+    with open(os.path.join(out, "table1.json")) as f:
+        table = json.load(f)
+    rows = {(r["scenario"], r["algo"]) for r in table["rows"]}
+    assert rows == {("open_water", "ppo"), ("open_water", "a2c"), ("all", "ppo"), ("all", "a2c")}
+    row = next(r for r in table["rows"] if r["algo"] == "a2c" and r["scenario"] == "open_water")
+    assert len(row["success_rate"]["per_seed"]["open_water"]) == 2
+    assert row["success_rate"]["iqm"]["low"] <= row["success_rate"]["iqm"]["point"] <= row["success_rate"]["iqm"]["high"]
+    for name in ("table1.md", "table1.csv", "fig12_learning_curves.png"):
+        assert os.path.getsize(os.path.join(out, name)) > 200, name
+    with open(os.path.join(out, "table1.csv")) as f:
+        assert len(f.read().strip().splitlines()) == 1 + 4 * 8  # header + 4 rows x 8 metrics
+    # Other settings in the same directory are refused rather than mixed in.
+    assert main(["sweep", "--algos", "ppo", *TINY, "--seeds", "3", "--out", out]) == 2
+    assert "seeds" in capsys.readouterr().err
+    assert main(["report", out, "--bootstrap-reps", "100"]) == 0
