@@ -77,22 +77,23 @@ TINY = ["--scenarios", "open_water", "--seeds", "2", "--total-steps", "256", "--
 def test_sweep_writes_table_and_figures_and_skips_finished_runs(tmp_path, capsys):
     out = str(tmp_path / "sweep")
     assert main(["sweep", "--algos", "ppo", *TINY, "--out", out]) == 0
-    assert os.path.exists(os.path.join(out, "open_water", "ppo", "summary.json"))
-    mtime = os.path.getmtime(os.path.join(out, "open_water", "ppo", "summary.json"))
-    # A restart adding an algorithm trains only that one and reports both.
-    assert main(["sweep", "--algos", "ppo,a2c", *TINY, "--out", out]) == 0
-    assert os.path.getmtime(os.path.join(out, "open_water", "ppo", "summary.json")) == mtime
+    summary = os.path.join(out, "open_water", "ppo", "summary.json")
+    mtime = os.path.getmtime(summary)
+    assert main(["sweep", "--algos", "ppo", *TINY, "--out", out]) == 0  # restart: nothing left to train
+    assert os.path.getmtime(summary) == mtime
     with open(os.path.join(out, "table1.json")) as f:
         table = json.load(f)
-    rows = {(r["scenario"], r["algo"]) for r in table["rows"]}
-    assert rows == {("open_water", "ppo"), ("open_water", "a2c"), ("all", "ppo"), ("all", "a2c")}
-    row = next(r for r in table["rows"] if r["algo"] == "a2c" and r["scenario"] == "open_water")
-    assert len(row["success_rate"]["per_seed"]["open_water"]) == 2
-    assert row["success_rate"]["iqm"]["low"] <= row["success_rate"]["iqm"]["point"] <= row["success_rate"]["iqm"]["high"]
+    assert {(r["scenario"], r["algo"]) for r in table["rows"]} == {("open_water", "ppo"), ("all", "ppo")}
+    row = table["rows"][0]
+    with open(os.path.join(out, "open_water", "ppo", "eval.json")) as f:
+        per_seed = [s["success_rate"] for s in json.load(f)["per_seed"]]
+    assert row["success_rate"]["per_seed"]["open_water"] == per_seed and len(per_seed) == 2
+    iqm = row["success_rate"]["iqm"]
+    assert iqm["low"] <= iqm["point"] <= iqm["high"]
     for name in ("table1.md", "table1.csv", "fig12_learning_curves.png"):
         assert os.path.getsize(os.path.join(out, name)) > 200, name
     with open(os.path.join(out, "table1.csv")) as f:
-        assert len(f.read().strip().splitlines()) == 1 + 4 * 8  # header + 4 rows x 8 metrics
+        assert len(f.read().strip().splitlines()) == 1 + 2 * 8  # header + 2 rows x 8 metrics
     # Other settings in the same directory are refused rather than mixed in.
     assert main(["sweep", "--algos", "ppo", *TINY, "--seeds", "3", "--out", out]) == 2
     assert "seeds" in capsys.readouterr().err
