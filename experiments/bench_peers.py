@@ -103,9 +103,7 @@ class GymnaxUSV:
     auto-resets inside ``step``, as gymnax's does)."""
 
     def __init__(self, env):
-        from gymnax.environments import spaces
-
-        self.env, self._spaces = env, spaces
+        self.env = env
 
     @property
     def default_params(self):
@@ -119,10 +117,14 @@ class GymnaxUSV:
         return obs, state, reward, terminated | truncated, {}
 
     def action_space(self, params=None):
-        return self._spaces.Box(-1.0, 1.0, (self.env.action_size,), jnp.float32)
+        from gymnax.environments import spaces
+
+        return spaces.Box(-1.0, 1.0, (self.env.action_size,), jnp.float32)
 
     def observation_space(self, params=None):
-        return self._spaces.Box(-jnp.inf, jnp.inf, (self.env.observation_size,), jnp.float32)
+        from gymnax.environments import spaces
+
+        return spaces.Box(-jnp.inf, jnp.inf, (self.env.observation_size,), jnp.float32)
 
 
 def rejax_algo(name, scenario, boats, iterations):
@@ -130,11 +132,11 @@ def rejax_algo(name, scenario, boats, iterations):
 
     env, params = make_env(scenario)
     common = dict(env=GymnaxUSV(env), env_params=params, num_envs=boats, learning_rate=5e-4,
-                  agent_kwargs={"activation": "tanh"} if name == "ppo" else {"activation": "relu"},
+                  agent_kwargs={"activation": "tanh" if name == "ppo" else "relu", "hidden_layer_sizes": (HIDDEN,) * 3},
                   skip_initial_evaluation=True, total_timesteps=10 ** 9, eval_freq=10 ** 9)
     if name == "ppo":
         algo = rejax.PPO.create(**common, num_steps=ROLLOUT, num_epochs=EPOCHS, num_minibatches=MINIBATCHES,
-                                max_grad_norm=0.5, hidden_layer_sizes=(HIDDEN,) * 3)
+                                max_grad_norm=0.5)
         steps = boats * ROLLOUT
     else:
         # Ours: 4 steps per boat, then 8 gradient steps of 512; rejax: one step per boat per

@@ -9,7 +9,7 @@ import pytest
 from usv_jax.agents import a2c, ppo, sac
 from usv_jax.agents.common import make_train
 from usv_jax.agents.distributions import SquashedGaussian
-from usv_jax.agents.networks import LSTMActorCritic, init_network
+from usv_jax.agents.networks import FrameStackActorCritic, LSTMActorCritic, init_network
 from usv_jax.agents.rollout import collect, gae, init_rollout
 from usv_jax.evaluation import evaluate_params, summarise
 from usv_jax.training.config import EnvConfig
@@ -49,6 +49,25 @@ def test_lstm_carry_resets_inside_the_scan():
     assert np.max(np.abs(np.asarray(v_full[6:, 0] - v_fresh[:, 0]))) > 1e-4
 
 
+def test_frame_stack_sees_the_last_frames_and_zeros_after_a_reset():
+    net = FrameStackActorCritic(hidden=(16,), frames=3, obs_size=2)
+    params = init_network(net, jax.random.key(0), 2)
+    obs = jnp.arange(1.0, 13.0).reshape(6, 1, 2)  # frames (1,2), (3,4), ...
+    reset = jnp.zeros((6, 1), bool).at[0].set(True).at[4].set(True)
+    carry, _, values = net.apply(params, net.initialize_carry(1), obs, reset)
+    # The carry after the sequence: the two frames before the last, with step 4's reset
+    # having cleared what came before it.
+    np.testing.assert_array_equal(np.asarray(carry), [[9.0, 10.0, 11.0, 12.0]])
+    expected_input = np.array([[0, 0, 0, 0, 1, 2], [0, 0, 1, 2, 3, 4], [1, 2, 3, 4, 5, 6], [3, 4, 5, 6, 7, 8],
+                               [0, 0, 0, 0, 9, 10], [0, 0, 9, 10, 11, 12]], np.float32)
+    # Same heads on the explicit stacked inputs (as a plain MLP actor-critic with 6 inputs).
+    from usv_jax.agents.networks import PolicyValueHeads
+
+    direct = PolicyValueHeads(2, (16,), 1).apply({"params": params["params"]["PolicyValueHeads_0"]},
+                                                 jnp.asarray(expected_input))[1]
+    np.testing.assert_allclose(values[:, 0], direct, rtol=1e-6)
+
+
 def test_gae_matches_reference_loop():
     rng = np.random.default_rng(0)
     T, B = 7, 3
@@ -76,7 +95,7 @@ def test_truncated_steps_bootstrap_from_the_value_of_final_obs(open_water):
 
     zero = RewardParams(**{k: 0.0 for k in ("end", "distance", "proximity", "collision", "direction", "drift", "time")})
     params = params.replace(max_steps=3, reward=zero)
-    net = ppo.build_network(ppo.PPOConfig(network="mlp", hidden=(16,)), env.action_size)
+    net = ppo.build_network(ppo.PPOConfig(network="mlp", hidden=(16,)), env.action_size, env.observation_size)
     net_params = init_network(net, jax.random.key(0), env.observation_size)
     rs0 = init_rollout(env, params, net, jax.random.key(1), 4)
     gamma = 0.9

@@ -175,6 +175,30 @@ def test_bad_env_construction_raises():
         RewardParams(distance_mode="euclid")
 
 
+def test_lidar_noise_and_dropout_corrupt_the_step_readings():
+    kw = dict(pool_size=2, n_rays=90)
+    clean, noisy = USVEnv("paper_complex", **kw), USVEnv("paper_complex", lidar_noise_std=0.5, lidar_dropout=0.2, **kw)
+    obs, state = clean.reset_batch(jax.random.key(0), 64)
+    action = jnp.tile(jnp.array([0.5, 0.0]), (64, 1))
+    key = jax.random.key(1)
+    # The corruption touches the observation only, never the dynamics.
+    o_clean, s_clean = jax.jit(clean.step_batch)(key, state, action)[:2]
+    o_noisy, s_noisy = jax.jit(noisy.step_batch)(key, state, action)[:2]
+    np.testing.assert_array_equal(np.asarray(s_clean.vessel.x), np.asarray(s_noisy.vessel.x))
+    closeness_clean, closeness_noisy = np.asarray(o_clean[:, 8:]), np.asarray(o_noisy[:, 8:])
+    hit = closeness_clean > 0
+    dropped = hit & (closeness_noisy == 0)
+    assert hit.sum() > 150, "the scenes must put obstacles in view"
+    assert 0.05 < dropped.sum() / hit.sum() < 0.4  # about 20% of the returns vanish
+    kept = hit & ~dropped
+    err_m = (closeness_clean[kept] - closeness_noisy[kept]) * 50.0  # closeness = 1 - d / 50 m
+    assert 0.3 < err_m.std() < 0.7 and abs(err_m.mean()) < 0.2
+    with pytest.raises(ValueError, match="lidar_dropout"):
+        USVEnv("open_water", pool_size=1, lidar_dropout=1.0)
+    with pytest.raises(ValueError, match="lidar_noise_std"):
+        USVEnv("open_water", pool_size=1, lidar_noise_std=-1.0)
+
+
 def test_gymnasium_vector_env_steps_all_boats():
     gym = pytest.importorskip("gymnasium")
     from usv_jax.env.wrappers import GymnasiumVectorEnv

@@ -56,7 +56,7 @@ def test_bad_sweep_settings_name_the_field():
     with pytest.raises(ValueError, match="SweepConfig.algos"):
         SweepConfig(algos=("ppo", "dqn"))
     with pytest.raises(ValueError, match="held-out suite"):
-        SweepConfig(scenarios=("random_low",))
+        SweepConfig(scenarios=("two_goals",))
     with pytest.raises(ValueError, match="SweepConfig.seeds"):
         SweepConfig(seeds=0)
     with pytest.raises(ValueError, match="prefix 'td3'"):

@@ -168,13 +168,13 @@ def cmd_train(args) -> int:
 
 
 def sweep_config(args):
-    from usv_jax.training.sweep import SweepConfig
+    from usv_jax.training.sweep import STUDY_OVERRIDES, SweepConfig
 
     return SweepConfig(algos=tuple(a for a in args.algos.split(",") if a),
                        scenarios=tuple(s for s in args.scenarios.split(",") if s), seeds=args.seeds,
                        seed=args.seed, total_steps=int(args.total_steps), num_boats=args.num_boats,
                        log_every=args.log_every, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-                       overrides=tuple(args.set or ()))
+                       overrides=STUDY_OVERRIDES + tuple(args.set or ()))
 
 
 def cmd_sweep(args) -> int:
@@ -207,7 +207,8 @@ def add_sweep_arguments(ap, out_default="runs/sweep"):
     ap.add_argument("--log-every", type=int, default=d["log_every"].default, help="updates per chunk")
     ap.add_argument("--eval-every", type=int, default=d["eval_every"].default, help="chunks between evaluations")
     ap.add_argument("--eval-episodes", type=int, default=d["eval_episodes"].default)
-    ap.add_argument("--set", nargs="*", metavar="FIELD=VALUE", help="overrides applied to every run")
+    ap.add_argument("--set", nargs="*", metavar="FIELD=VALUE",
+                    help="overrides after the study's (sweep.STUDY_OVERRIDES); 'algo:field=value' for one algorithm")
     ap.add_argument("--bootstrap-reps", type=int, default=2000, help="bootstrap resamples per interval")
     ap.add_argument("--out", default=out_default)
     ap.add_argument("--quiet", action="store_true")

@@ -8,6 +8,9 @@
   ``reset [T, B]`` flag that is True where an episode starts at that step; the carry is
   replaced by zeros *inside* the scanned cell (``jnp.where(reset, 0, carry)``), so a
   sequence that spans an episode boundary never leaks memory across it.
+- :class:`FrameStackActorCritic`: the MLP actor-critic on the last ``frames`` observations
+  (zeros before an episode's first), the memory baseline between MLP and LSTM; its carry
+  is the previous frames, reset the same way as the LSTM's.
 - :class:`SACActor` and :class:`TwinCritic` (an ``nn.vmap``-ped ensemble of Q MLPs).
 
 Orthogonal initialisation with small output gains (0.01 for the policy mean, 1 for values)
@@ -121,6 +124,32 @@ class LSTMActorCritic(nn.Module):
     def initialize_carry(self, batch_size: int):
         z = jnp.zeros((batch_size, self.lstm_size), jnp.float32)
         return (z, z)
+
+
+class FrameStackActorCritic(nn.Module):
+    """``__call__(carry [B, (frames-1) * obs_size], obs [T, B, obs_size], reset [T, B])``:
+    the heads see the concatenation of the last ``frames`` observations, oldest first."""
+
+    action_size: int = 2
+    hidden: Sequence[int] = (128, 128, 128)
+    num_values: int = 1
+    frames: int = 4
+    obs_size: int = 188
+    recurrent = True
+
+    @nn.compact
+    def __call__(self, carry, obs, reset):
+        def push(previous, inputs):
+            o, r = inputs
+            stacked = jnp.concatenate([jnp.where(r[:, None], 0.0, previous), o], axis=-1)
+            return stacked[:, self.obs_size:], stacked
+
+        carry, stacked = jax.lax.scan(push, carry, (obs, reset))
+        pi, values = PolicyValueHeads(self.action_size, self.hidden, self.num_values)(stacked)
+        return carry, pi, values
+
+    def initialize_carry(self, batch_size: int):
+        return jnp.zeros((batch_size, (self.frames - 1) * self.obs_size), jnp.float32)
 
 
 class SACActor(nn.Module):

@@ -26,10 +26,11 @@ from flax import struct
 from usv_jax import _validation as V
 from usv_jax.agents import curiosity
 from usv_jax.agents.common import Algorithm, UpdateBudget, adam
-from usv_jax.agents.networks import ActorCritic, LSTMActorCritic, init_network
+from usv_jax.agents.networks import ActorCritic, FrameStackActorCritic, LSTMActorCritic, init_network
 from usv_jax.agents.rollout import RolloutState, collect, episode_means, gae, init_rollout
 
 _OWNER = "PPOConfig"
+NETWORKS = ("lstm", "mlp", "stack")
 static = lambda default: struct.field(pytree_node=False, default=default)  # noqa: E731
 
 
@@ -43,7 +44,8 @@ class PPOConfig(UpdateBudget):
     epochs: int = static(4)
     minibatches: int = static(4)
     total_steps: int = static(2_000_000)  # environment steps, all boats counted
-    network: str = static("lstm")  # "lstm" or "mlp"
+    network: str = static("lstm")  # "lstm", "mlp" or "stack" (MLP on the last frame_stack observations)
+    frame_stack: int = static(4)
     hidden: Sequence[int] = static((128, 128, 128))
     lstm_size: int = static(128)
     embed: int = static(128)
@@ -65,15 +67,18 @@ class PPOConfig(UpdateBudget):
     rnd_coef: float = 1.0  # weight of the predictor loss
 
     def __post_init__(self):
-        V.integers(_OWNER, self, ("num_boats", "rollout_len", "epochs", "minibatches", "total_steps", "lstm_size"))
-        if self.network not in ("lstm", "mlp"):
-            raise ValueError(f"{_OWNER}.network={self.network!r} is invalid: choose 'lstm' or 'mlp'")
+        V.integers(_OWNER, self, ("num_boats", "rollout_len", "epochs", "minibatches", "total_steps", "lstm_size",
+                                  "frame_stack"))
+        if self.network not in NETWORKS:
+            raise ValueError(f"{_OWNER}.network={self.network!r} is invalid: choose one of {NETWORKS}")
+        if self.network == "stack" and self.frame_stack < 2:
+            raise ValueError(f"{_OWNER}.frame_stack={self.frame_stack} is invalid: network='stack' needs >= 2")
         if self.loss not in ("ppo", "a2c"):
             raise ValueError(f"{_OWNER}.loss={self.loss!r} is invalid: choose 'ppo' or 'a2c'")
-        group = self.num_boats if self.network == "lstm" else self.num_boats * self.rollout_len
+        group = self.num_boats if self.recurrent else self.num_boats * self.rollout_len
         if group % self.minibatches:
             raise ValueError(f"{_OWNER}.minibatches={self.minibatches} is invalid: must divide "
-                             f"{'num_boats' if self.network == 'lstm' else 'num_boats * rollout_len'}={group}")
+                             f"{'num_boats' if self.recurrent else 'num_boats * rollout_len'}={group}")
         self._check_budget(_OWNER)
         for name in ("lr", "max_grad_norm", "reward_scale"):
             V.positive(_OWNER, name, getattr(self, name))
@@ -81,6 +86,12 @@ class PPOConfig(UpdateBudget):
             V.in_range(_OWNER, name, getattr(self, name), 0.0, 1.0)
         for name in ("clip_eps", "ent_coef", "vf_coef", "rnd_weight", "rnd_coef"):
             V.non_negative(_OWNER, name, getattr(self, name))
+
+
+    @property
+    def recurrent(self) -> bool:
+        """Whether the network carries state over time (minibatches keep whole sequences)."""
+        return self.network != "mlp"
 
 
 @struct.dataclass
@@ -93,15 +104,17 @@ class PPOState:
     env_steps: jax.Array  # [] int32
 
 
-def build_network(cfg: PPOConfig, action_size: int):
+def build_network(cfg: PPOConfig, action_size: int, obs_size: int):
     num_values = 2 if cfg.use_rnd else 1
     if cfg.network == "lstm":
         return LSTMActorCritic(action_size, tuple(cfg.hidden), num_values, cfg.lstm_size, cfg.embed)
+    if cfg.network == "stack":
+        return FrameStackActorCritic(action_size, tuple(cfg.hidden), num_values, cfg.frame_stack, obs_size)
     return ActorCritic(action_size, tuple(cfg.hidden), num_values)
 
 
 def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
-    net = build_network(cfg, env.action_size)
+    net = build_network(cfg, env.action_size, env.observation_size)
     rnd_net = curiosity.RNDNet()
     obs_size = env.observation_size
     n_opt_steps = cfg.num_updates * cfg.epochs * cfg.minibatches
@@ -172,7 +185,7 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
 
         def epoch(carry, key):
             params, opt_state = carry
-            if cfg.network == "lstm":  # minibatch over boats, whole sequences
+            if cfg.recurrent:  # minibatch over boats, whole sequences
                 perm = jax.random.permutation(key, B)
                 mbs = jax.tree.map(lambda x: jnp.swapaxes(
                     x[:, perm].reshape(T, cfg.minibatches, B // cfg.minibatches, *x.shape[2:]), 0, 1), data)

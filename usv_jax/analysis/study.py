@@ -145,8 +145,11 @@ def _markdown(table: dict) -> str:
         cells = [row["scenario"], ALGO_NAMES[row["algo"]]]
         for key, _, fmt in METRICS:
             c = _fmt_interval(row[key], fmt)
+            n, total = row[key]["n_finite"], sum(row["seeds"])
             if key.startswith("convergence"):
-                c += f" ({row[key]['n_finite']}/{sum(row['seeds'])} reached)"
+                c += f" ({n}/{total} reached)"
+            elif n < total and n > 0:  # a metric of successful episodes only: seeds with none are left out
+                c += f" ({n}/{total} seeds)"
             cells.append(c)
         p = row.get("p_lstm_ppo_better_success")
         cells.append(f"{p['point']:.2f} [{p['low']:.2f}, {p['high']:.2f}]" if p and np.isfinite(p["point"]) else "-")

@@ -8,8 +8,9 @@
 - ``fig14_complex_tracks.png``: LSTM-PPO's successful (green) and failed (red) tracks,
   all seeds, on the complex suite scenarios where most seeds failed (the first ones when
   none failed);
-- ``fig15_training_progress.png``: LSTM-PPO's track (seed 0, first suite scenario) after
-  increasing amounts of training, from the run's ``eval_history``.
+- ``fig15_training_progress.png``: LSTM-PPO's track (seed 0) after increasing amounts of
+  training, from the run's ``eval_history``, on the first recorded suite scenario that
+  the final policy solves (the first scenario if it solves none).
 """
 
 from __future__ import annotations
@@ -126,13 +127,17 @@ def fig15_training_progress(out_dir, spec, runs, scenario="paper_simple", algo="
     if not files:
         return None
     picks = sorted({files[int(round(i))] for i in np.linspace(0, len(files) - 1, min(stages, len(files)))})
+    final = np.load(files[-1])["success"][0]
+    episode = int(np.argmax(final > 0.5)) if (final > 0.5).any() else 0
     seeds = EVAL_SUITES[scenario][1]
     fig, ax = plt.subplots(figsize=(6, 7), dpi=130)
-    _scenario_axes(ax, EVAL_SUITES[scenario][0], seeds[0], f"{ALGO_NAMES[algo]}, {scenario} held-out #{seeds[0]}, seed 0")
+    _scenario_axes(ax, EVAL_SUITES[scenario][0], seeds[episode],
+                   f"{ALGO_NAMES[algo]}, {scenario} held-out #{seeds[episode]}, seed 0")
     for path, color in zip(picks, ("tab:orange", "gold", "tab:cyan", "tab:blue")):
         h = np.load(path)
-        plot_trajectory(ax, _finite(h["tracks"][0, :, 0]), color=color,
-                        label=f"after {int(h['env_steps']):,} steps ({'reached' if h['success'][0, 0] > 0.5 else 'failed'})")
+        ok = h["success"][0, episode] > 0.5
+        plot_trajectory(ax, _finite(h["tracks"][0, :, episode]), color=color,
+                        label=f"after {int(h['env_steps']):,} steps ({'reached' if ok else 'failed'})")
     fig.tight_layout()
     return _save(fig, out_dir, "fig15_training_progress.png")
 

@@ -123,6 +123,11 @@ class USVEnv:
             ``goal_cue_steps`` steps of an episode and zero afterwards: a task that needs
             memory (the boat's own state is hidden too, so a feed-forward policy cannot
             park the cue in its rudder angle and read it back).
+        lidar_noise_std: Gaussian noise [m] added to every ray's distance each step
+            (clipped to [0, max_range]); 0 (default) adds none and draws nothing.
+        lidar_dropout: probability that a ray returns nothing in a step (reads as a miss
+            at ``max_range``), independently per ray and step.  Both corrupt the readings
+            of ``step``; the first observation of an episode is clean.
     """
 
     action_size = 2
@@ -131,7 +136,8 @@ class USVEnv:
                  pool_seed: int = 0, scenario_seeds=None, obs_mode: str = "ego",
                  ray_velocity: bool = False, n_rays: int = 180, fov_deg: float = 180.0,
                  max_range: float = 50.0, distance_mode: str = "progress", substeps: int = 2,
-                 allow_eval_seeds: bool = False, goal_cue_steps: int | None = None):
+                 allow_eval_seeds: bool = False, goal_cue_steps: int | None = None,
+                 lidar_noise_std: float = 0.0, lidar_dropout: float = 0.0):
         scn.family_of(scenario)  # validates the name
         if obs_mode not in obs_lib.MODES:
             raise ValueError(f"obs_mode={obs_mode!r} is invalid: choose one of {obs_lib.MODES}")
@@ -155,6 +161,10 @@ class USVEnv:
             raise ValueError(f"goal_cue_steps={goal_cue_steps!r} is invalid: an integer >= 1, "
                              "with obs_mode='ego'")
         self.goal_cue_steps = goal_cue_steps
+        V.non_negative("USVEnv", "lidar_noise_std", lidar_noise_std)
+        if not (isinstance(lidar_dropout, (int, float)) and 0.0 <= lidar_dropout < 1.0):
+            raise ValueError(f"USVEnv.lidar_dropout={lidar_dropout!r} is invalid: a probability in [0, 1)")
+        self.lidar_noise_std, self.lidar_dropout = float(lidar_noise_std), float(lidar_dropout)
         self.scenario = scenario
         self.scenario_seeds = scenario_seeds
         self.obs_mode = obs_mode
@@ -195,6 +205,15 @@ class USVEnv:
         ground = vessel_state.ground_velocity(params.disturbance)
         return obs_lib.encode(self.obs_mode, self.ray_velocity, vessel_state, ground, goal,
                               reading, params.vessel, self.lidar)
+
+    def _corrupt(self, reading, key):
+        k_noise, k_drop = jax.random.split(key)
+        n, rng = self.lidar.n_rays, self.lidar.max_range
+        distance = jnp.clip(reading.distance + self.lidar_noise_std * jax.random.normal(k_noise, (n,)), 0.0, rng)
+        dropped = jax.random.uniform(k_drop, (n,)) < self.lidar_dropout
+        return reading.replace(distance=jnp.where(dropped | ~reading.hit, rng, distance),
+                               hit=reading.hit & ~dropped,
+                               obstacle_velocity=jnp.where(dropped[:, None], 0.0, reading.obstacle_velocity))
 
     def reset(self, key, params: EnvParams | None = None):
         """Start an episode on a pool scenario drawn with ``key``.  Returns (obs, state)."""
@@ -243,6 +262,9 @@ class USVEnv:
             params.drift_max_speed, params.drift_radius)
         pose = jnp.stack([vs.x, vs.y, vs.psi])
         reading = lidar.scan(pose, obstacles, self.lidar)
+        if self.lidar_noise_std or self.lidar_dropout:  # static: the clean env draws nothing extra
+            k_drift, k_noise = jax.random.split(k_drift)
+            reading = self._corrupt(reading, k_noise)
         clearance = hull_clearance(pose, 0.5 * p.L, 0.5 * p.B, obstacles)
         contact = clearance <= 0.0
         a = state.area

@@ -42,6 +42,8 @@ class EnvConfig:
     distance_mode: str = "progress"
     substeps: int = 2
     goal_cue_steps: int | None = None
+    lidar_noise_std: float = 0.0
+    lidar_dropout: float = 0.0
     max_steps: int = 400
     success_radius: float = 8.0
     current_x: float = 0.0
@@ -57,7 +59,8 @@ class EnvConfig:
                      scenario_seeds=scenario_seeds, obs_mode=self.obs_mode,
                      ray_velocity=self.ray_velocity, n_rays=self.n_rays, fov_deg=self.fov_deg,
                      max_range=self.max_range, distance_mode=self.distance_mode, substeps=self.substeps,
-                     allow_eval_seeds=allow_eval_seeds, goal_cue_steps=self.goal_cue_steps)
+                     allow_eval_seeds=allow_eval_seeds, goal_cue_steps=self.goal_cue_steps,
+                     lidar_noise_std=self.lidar_noise_std, lidar_dropout=self.lidar_dropout)
         params = env.default_params.replace(
             max_steps=self.max_steps, success_radius=self.success_radius,
             disturbance=Disturbance(current_x=self.current_x, current_y=self.current_y,

@@ -4,7 +4,9 @@ one program), then the comparison report (:mod:`usv_jax.analysis.study`).
 Every run gets the same budget: ``total_steps`` environment steps per seed on
 ``num_boats`` boats per seed, each algorithm with its preset hyperparameters
 (:func:`usv_jax.training.config.default_agent`) plus the sweep's ``overrides``
-(``agent.lr=1e-3`` for every algorithm, ``sac:agent.lr=1e-3`` for one).  Runs live
+(``agent.lr=1e-3`` for every algorithm, ``sac:agent.lr=1e-3`` for one; later ones win).
+The defaults are the Table-1 study's (:data:`STUDY_OVERRIDES`); the CLI's ``--set`` adds to
+them.  Runs live
 in ``OUT/<scenario>/<algo>/`` (an ordinary run directory).  The sweep is restartable:
 a run with a ``summary.json`` is skipped, a run with checkpoints resumes from the latest,
 and the sweep's own settings are stored in ``OUT/sweep.json`` so a restart with other
@@ -25,6 +27,13 @@ from usv_jax.world import scenarios as scn
 
 SWEEP_FILE = "sweep.json"
 
+# The Table-1 study's per-algorithm settings on top of the presets: the learning rates that
+# experiments/tune.sh picked (grid {3e-4, 1e-3}, 2 seeds, 600k steps on paper_simple), and
+# 16-step SAC rollouts (256 boats x 16 steps per update, 8 gradient steps of 512), which
+# keep SAC's cost per env step near PPO's.
+STUDY_OVERRIDES = ("lstm_ppo:agent.lr=0.001", "ppo:agent.lr=0.0003", "a2c:agent.lr=0.0003",
+                   "sac:agent.lr=0.0003", "sac:agent.rollout_len=16")
+
 
 @dataclasses.dataclass(frozen=True)
 class SweepConfig:
@@ -32,12 +41,12 @@ class SweepConfig:
     scenarios: tuple = ("paper_simple", "paper_complex")
     seeds: int = 10
     seed: int = 0
-    total_steps: int = 1_000_000  # environment steps per seed, every algorithm
+    total_steps: int = 750_000  # environment steps per seed, every algorithm
     num_boats: int = 256  # parallel boats per seed, every algorithm
     log_every: int = 10  # updates per chunk
     eval_every: int = 2  # chunks between held-out evaluations
     eval_episodes: int = 50
-    overrides: tuple = ()  # "section.field=value" for every run, "algo:section.field=value" for one
+    overrides: tuple = STUDY_OVERRIDES  # "section.field=value" for all, "algo:section.field=value" for one
 
     def __post_init__(self):
         object.__setattr__(self, "algos", tuple(self.algos))

@@ -71,7 +71,9 @@ EVAL_SUITES = {
     "open_water": ("open_water", tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))),
     "paper_simple": ("paper_simple", tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))),
     "paper_complex": ("paper_complex", tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))),
+    "random_low": ("random_low", tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))),
     "random_medium": ("random_medium", tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))),
+    "random_high": ("random_high", tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))),
 }
 
 
