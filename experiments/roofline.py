@@ -1,7 +1,9 @@
 #!/usr/bin/env python
 """Roofline numbers behind experiments/PERFORMANCE.md: FLOPs per environment step (XLA's
 cost analysis of one compiled step: the whole env step, the lidar alone, the dynamics
-alone, the LSTM actor-critic forward and forward+backward), this machine's measured
+alone, the LSTM actor-critic forward and forward+backward; XLA counts a loop body once, so
+figures of code with loops inside, like the lidar's scan over obstacles, are lower bounds),
+this machine's measured
 matmul and elementwise ceilings, and the fraction of them the env and the LSTM-PPO
 update reach at their measured throughput.
 
@@ -57,6 +59,12 @@ def ceilings():
     t = best_time(jax.jit(lambda v: v * 1.0001 + 0.5), v)
     out["elementwise_fma_gflops"] = 2 * n / t / 1e9
     out["elementwise_gbytes_per_s"] = 8 * n / t / 1e9  # read 4 B + write 4 B per element
+    # In cache: 64k floats (256 kB) through 256 dependent FMAs each, the regime of the env
+    # step's small per-boat arrays; the 64 MB case above is bound by memory bandwidth.
+    small = v[: 1 << 16]
+    fmas = jax.jit(lambda x: jax.lax.fori_loop(0, 256, lambda _, y: y * 0.999 + 0.001, x))
+    t = best_time(fmas, small)
+    out["in_cache_fma_gflops"] = 2 * 256 * small.size / t / 1e9
     t = best_time(jax.jit(lambda v: jnp.sin(v) * jnp.exp(-v * v)), v)
     out["transcendental_gelem_per_s"] = n / t / 1e9
     return out
@@ -105,7 +113,7 @@ def main():
     matmul = max(v for k, v in c.items() if k.startswith("matmul"))
     result = {"machine": m, "ceilings": c, "flops_per_env_step": f,
               "env_boat_steps_per_s_4096": env_rate, "env_gflops_achieved": env_rate * f["env_step"] / 1e9,
-              "env_fraction_of_elementwise": env_rate * f["env_step"] / 1e9 / c["elementwise_fma_gflops"],
+              "env_fraction_of_in_cache_fma": env_rate * f["env_step"] / 1e9 / c["in_cache_fma_gflops"],
               "lstm_ppo_env_steps_per_s_1024": train_rate, "lstm_ppo_flops_per_env_step": lstm_ppo_flops,
               "lstm_ppo_gflops_achieved": train_rate * lstm_ppo_flops / 1e9,
               "lstm_ppo_fraction_of_matmul": train_rate * lstm_ppo_flops / 1e9 / matmul}
