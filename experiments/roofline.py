@@ -14,27 +14,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
-
 import jax
 import jax.numpy as jnp
 
 from usv_jax.agents.networks import LSTMActorCritic, init_network
 from usv_jax.analysis import machine
-from usv_jax.bench import bench_env, bench_train
+from usv_jax.bench import bench_env, bench_train, best_time
 from usv_jax.dynamics.integrate import vessel_step
 from usv_jax.sensors import lidar
 from usv_jax.training import config as C
-
-
-def best_time(fn, *args, repeats=5):
-    jax.block_until_ready(fn(*args))
-    best = float("inf")
-    for _ in range(repeats):
-        t = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        best = min(best, time.perf_counter() - t)
-    return best
 
 
 def flops(fn, *args):

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import jax
 import jax.numpy as jnp
@@ -25,18 +24,8 @@ from usv_jax.agents import ppo
 from usv_jax.agents.networks import init_network
 from usv_jax.agents.rollout import collect, init_rollout
 from usv_jax.analysis import machine
-from usv_jax.bench import bench_env, bench_train
+from usv_jax.bench import bench_env, bench_train, best_time
 from usv_jax.training import config as C
-
-
-def _best(fn, arg, repeats=3):
-    out = jax.block_until_ready(fn(arg))
-    best = float("inf")
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = jax.block_until_ready(fn(arg))
-        best = min(best, time.perf_counter() - t)
-    return best, out
 
 
 def breakdown(boats, scenario="paper_simple"):
@@ -61,13 +50,13 @@ def breakdown(boats, scenario="paper_simple"):
             return carry, v.sum()
         return jax.lax.scan(body, net.initialize_carry(boats), None, T)[1]
 
-    t_env, _ = _best(jax.jit(env_only), jax.random.key(2))
-    t_fwd, _ = _best(jax.jit(forward_only), rs.obs)
-    t_roll, _ = _best(jax.jit(lambda r: collect(env, params, net, net_params, r, T, agent.reward_scale,
-                                                agent.gamma)[1]), rs)
+    t_env = best_time(jax.jit(env_only), jax.random.key(2), repeats=3)
+    t_fwd = best_time(jax.jit(forward_only), rs.obs, repeats=3)
+    t_roll = best_time(jax.jit(lambda r: collect(env, params, net, net_params, r, T, agent.reward_scale,
+                                                agent.gamma)[1]), rs, repeats=3)
     algo = ppo.make_algorithm(agent, env, params)
     state = jax.jit(algo.init)(jax.random.key(3))
-    t_upd, _ = _best(jax.jit(lambda s: algo.update(s)[0]), state)
+    t_upd = best_time(jax.jit(lambda s: algo.update(s)[0]), state, repeats=3)
     steps = boats * T
     return {"boats": boats, "rollout_len": T, "env_s": t_env, "policy_forward_s": t_fwd, "rollout_s": t_roll,
             "update_s": t_upd, "learning_s": t_upd - t_roll, "bookkeeping_s": t_roll - t_env - t_fwd,

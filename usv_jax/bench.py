@@ -8,6 +8,18 @@ import jax
 import jax.numpy as jnp
 
 
+def best_time(fn, *args, repeats: int = 5) -> float:
+    """Best wall seconds of ``repeats`` calls of ``fn(*args)`` after one warm-up call
+    (compilation, first allocations), each waited for with ``block_until_ready``."""
+    jax.block_until_ready(fn(*args))
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
 def bench_env(scenario: str, batch_sizes, steps: int = 50, repeats: int = 3, pool_size: int = 64):
     """Throughput of the full env step (actuators, dynamics, obstacle motion, contact, lidar,
     observation, reward, auto-reset) under ``jit(vmap)``, ``steps`` steps per call in a

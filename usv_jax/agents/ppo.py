@@ -87,7 +87,6 @@ class PPOConfig(UpdateBudget):
         for name in ("clip_eps", "ent_coef", "vf_coef", "rnd_weight", "rnd_coef"):
             V.non_negative(_OWNER, name, getattr(self, name))
 
-
     @property
     def recurrent(self) -> bool:
         """Whether the network carries state over time (minibatches keep whole sequences)."""

@@ -81,10 +81,10 @@ def fig12_learning_curves(out_dir, spec, runs, reps=300):
 def fig13_trajectories(out_dir, spec, runs, scenario="paper_simple", episode=0):
     from usv_jax.world.scenarios import EVAL_SUITES
 
-    have = [a for a in spec["algos"] if (scenario, a) in runs and _tracks(runs[(scenario, a)]["dir"]) is not None]
-    if not have:
+    data = {a: t for a in spec["algos"] if (scenario, a) in runs and (t := _tracks(runs[(scenario, a)]["dir"])) is not None}
+    if not data:
         return None
-    data = {a: _tracks(runs[(scenario, a)]["dir"]) for a in have}
+    have = list(data)
     seeds = data[have[0]]["scenario_seeds"]
     fig, ax = plt.subplots(figsize=(6, 7), dpi=130)
     _scenario_axes(ax, EVAL_SUITES[scenario][0], seeds[episode], f"{scenario} held-out #{int(seeds[episode])}, seed 0")
@@ -99,9 +99,9 @@ def fig13_trajectories(out_dir, spec, runs, scenario="paper_simple", episode=0):
 def fig14_complex_tracks(out_dir, spec, runs, scenario="paper_complex", algo="lstm_ppo", panels=4):
     from usv_jax.world.scenarios import EVAL_SUITES
 
-    if (scenario, algo) not in runs or _tracks(runs[(scenario, algo)]["dir"]) is None:
+    data = _tracks(runs[(scenario, algo)]["dir"]) if (scenario, algo) in runs else None
+    if data is None:
         return None
-    data = _tracks(runs[(scenario, algo)]["dir"])
     tracks, success, seeds = data["tracks"], data["success"], data["scenario_seeds"]
     n_episodes = min(tracks.shape[2], len(seeds))
     failures = (success[:, :n_episodes] < 0.5).sum(0)
