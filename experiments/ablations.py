@@ -37,10 +37,12 @@ ABLATIONS = {  # name -> [(label, algo, scenario, extra overrides)]
 }
 
 
-def run(name, variants, args):
+def run(name, variants, args, done):
+    """``done`` maps (algo, scenario, overrides) to the directory that already trained it, so a
+    variant shared by two ablations (the default LSTM-PPO on paper_simple) trains once."""
     rows = []
     for i, (label, algo, scenario, extra) in enumerate(variants):
-        out = os.path.join(args.out, name, f"{i}_{algo}")
+        out = done.setdefault((algo, scenario, extra), os.path.join(args.out, name, f"{i}_{algo}"))
         base = SweepConfig()
         cfg = dataclasses.replace(base, algos=(algo,), scenarios=(scenario,), seeds=args.seeds,
                                   total_steps=int(args.total_steps), overrides=base.overrides + tuple(extra))
@@ -69,10 +71,11 @@ def main():
     args = ap.parse_args()
     lines = ["# Ablations", "", f"{args.seeds} seeds x {int(args.total_steps):,} env steps per seed, the Table-1 "
              "settings otherwise; held-out success, collision and path: IQM [95% stratified-bootstrap interval].", ""]
+    done = {}
     for name in args.only.split(","):
         lines += [f"## {name}", "", "| variant | scenario | seeds | success | collision | path [m] | per-seed success |",
                   "|---|---|---|---|---|---|---|"]
-        for label, scenario, seeds, c, per_seed in run(name, ABLATIONS[name], args):
+        for label, scenario, seeds, c, per_seed in run(name, ABLATIONS[name], args, done):
             lines.append(f"| {label} | {scenario} | {seeds} | {fmt(c['success_rate'], '.3f')} | "
                          f"{fmt(c['collision_rate'], '.3f')} | {fmt(c['path_length_mean'], '.1f')} | "
                          + ", ".join(f"{x:.2f}" for x in per_seed) + " |")

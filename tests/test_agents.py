@@ -11,6 +11,7 @@ from usv_jax.agents.common import make_train
 from usv_jax.agents.distributions import SquashedGaussian
 from usv_jax.agents.networks import FrameStackActorCritic, LSTMActorCritic, init_network
 from usv_jax.agents.rollout import collect, gae, init_rollout
+from usv_jax.env.cue_memory import CueMemoryEnv
 from usv_jax.evaluation import evaluate_params, summarise
 from usv_jax.training.config import EnvConfig
 
@@ -165,6 +166,34 @@ def test_ppo_reaches_the_goal_in_open_water(open_water, network):
     params_1 = jax.tree.map(lambda x: x[None], algo.params_of(state))
     (episodes,) = evaluate_params(algo, params_1, eval_env, eval_params, 50)
     assert summarise(episodes)["success_rate"] >= 0.9
+
+
+def _greedy_cue_success(algo, policy_params, env, n=512):
+    """Deterministic success over ``n`` fresh cue-memory episodes (one per boat)."""
+    obs, state = env.reset_batch(jax.random.key(9), n)
+    carry, reset, success = algo.init_carry(n), jnp.ones((n,), bool), jnp.zeros((n,))
+    for t in range(env.delay + 1):
+        carry, action = algo.act(policy_params, carry, obs, reset)
+        obs, state, _, _, _, info = env.step_batch(jax.random.key(t), state, action)
+        reset, success = info["done"], success + info["success"]
+    return float(success.mean())
+
+
+@pytest.mark.parametrize("network", ["lstm", "mlp", "stack"])
+def test_only_the_lstm_remembers_a_cue_across_eight_blank_steps(network):
+    """The cue is shown at t = 0 and asked for at t = 8: the LSTM answers it after 80 updates
+    (82k env steps); the MLP and a 4-frame stack see the same query whatever the cue and stay
+    at chance (50%) with the same budget."""
+    env = CueMemoryEnv(delay=8)
+    cfg = ppo.PPOConfig(network=network, num_boats=64, rollout_len=16, hidden=(32, 32), lstm_size=32, embed=32,
+                        frame_stack=4, total_steps=64 * 16 * 80, reward_scale=1.0, lr=1e-3)
+    algo = ppo.make_algorithm(cfg, env, None)
+    state, _ = jax.jit(make_train(algo))(jax.random.key(0))
+    success = _greedy_cue_success(algo, algo.params_of(state), env)
+    if network == "lstm":
+        assert success >= 0.95
+    else:
+        assert 0.35 <= success <= 0.65
 
 
 def test_a2c_improves_the_return(open_water):

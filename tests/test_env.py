@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from usv_jax import EnvParams, USVEnv
+from usv_jax.env.cue_memory import CueMemoryEnv
 from usv_jax.env.reward import TERMS, RewardParams
 from usv_jax.dynamics import Disturbance
 
@@ -212,3 +213,22 @@ def test_gymnasium_vector_env_steps_all_boats():
         obs, rew, term, trunc, infos = venv.step(venv.action_space.sample())
     assert rew.shape == (3,) and np.all(trunc | term) and infos["_final_obs"].all()
     assert infos["final_obs"].shape == obs.shape
+
+
+def test_cue_memory_env_shows_the_cue_once_and_pays_at_the_query():
+    env = CueMemoryEnv(delay=3)
+    obs, state = env.reset_batch(jax.random.key(0), 64)
+    cue = np.asarray(obs[:, 0])
+    assert set(np.unique(cue)) == {-1.0, 1.0}
+    answer = jnp.asarray(cue)[:, None] * jnp.where(jnp.arange(64) < 32, 1.0, -1.0)[:, None]  # half right
+    for t in range(1, 4):
+        obs, state, reward, term, trunc, info = env.step_batch(jax.random.key(t), state, answer)
+        assert not np.any(term) and np.all(reward == 0.0) and np.all(obs[:, 0] == 0.0)
+        assert np.all(obs[:, 2] == (1.0 if t == 3 else 0.0))
+    obs, state, reward, term, trunc, info = env.step_batch(jax.random.key(9), state, answer)
+    assert np.all(term) and not np.any(trunc)
+    np.testing.assert_array_equal(reward, np.where(np.arange(64) < 32, 1.0, -1.0))
+    np.testing.assert_array_equal(info["success"], np.arange(64) < 32)
+    assert np.all(np.abs(obs[:, 0]) == 1.0) and np.all(state.step == 0)  # auto-reset to a new cue
+    with pytest.raises(ValueError, match="CueMemoryEnv.delay"):
+        CueMemoryEnv(delay=0)
