@@ -3,9 +3,8 @@
 - :class:`ActorCritic` (MLP-PPO, A2C): separate actor and critic MLPs (3 x 128, tanh), a
   state-independent log-std, and ``num_values`` critic outputs (2 when RND adds an
   intrinsic value head).
-- :class:`LSTMActorCritic` (LSTM-PPO): an LSTM (hidden 128; ``OptimizedLSTMCell``'s
-  parameters and arithmetic, input projection hoisted out of the time loop) in front of
-  the same heads.  Inputs are time-major ``[T, B, obs]`` with a
+- :class:`LSTMActorCritic` (LSTM-PPO): an ``OptimizedLSTMCell`` (hidden 128) scanned over
+  time in front of the same heads.  Inputs are time-major ``[T, B, obs]`` with a
   ``reset [T, B]`` flag that is True where an episode starts at that step; the carry is
   replaced by zeros *inside* the scanned cell (``jnp.where(reset, 0, carry)``), so a
   sequence that spans an episode boundary never leaks memory across it.
@@ -23,7 +22,6 @@ from __future__ import annotations
 from typing import Sequence
 
 import flax.linen as nn
-from flax.linen.recurrent import DenseParams
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -86,49 +84,16 @@ class ActorCritic(nn.Module):
         return jnp.zeros((batch_size, 1), jnp.float32)
 
 
-class _LSTMWeights(nn.Module):
-    """The parameters of ``nn.OptimizedLSTMCell`` (same names, shapes and initialisers, so
-    checkpoints of either load into the other), returned as one input kernel [D, 4H], one
-    recurrent kernel [H, 4H] and one bias [4H] in gate order i, f, g, o."""
-
-    features: int
-
-    @nn.compact
-    def __call__(self, x, h):
-        wi, wh, b = [], [], []
-        for gate in "ifgo":
-            wi.append(DenseParams(self.features, use_bias=False, kernel_init=nn.initializers.lecun_normal(),
-                                  name=f"i{gate}")(x)[0])
-            k, bias = DenseParams(self.features, kernel_init=nn.initializers.orthogonal(), name=f"h{gate}")(h)
-            wh.append(k)
-            b.append(bias)
-        return jnp.concatenate(wi, -1), jnp.concatenate(wh, -1), jnp.concatenate(b, -1)
-
-
 class _ResetLSTM(nn.Module):
-    """An LSTM scanned over time-major inputs whose carry is zeroed where ``reset``.
-
-    The input half of the gate pre-activations, ``x @ W_i + b``, has no recurrence, so it is
-    one [T * B, D] x [D, 4H] matmul before the scan (and its gradient one matmul after it)
-    rather than T small ones inside; only ``h @ W_h`` stays in the loop.  The arithmetic is
-    ``nn.OptimizedLSTMCell``'s."""
-
     features: int
 
     @nn.compact
-    def __call__(self, carry, x, reset):
-        w_in, w_rec, bias = _LSTMWeights(self.features, name="cell")(x[0], carry[1])
-        gates_in = x @ w_in + bias
-
-        def step(carry, inputs):
-            g_in, r = inputs
-            c, h = (jnp.where(r[:, None], 0.0, a) for a in carry)
-            i, f, g, o = jnp.split(g_in + h @ w_rec, 4, axis=-1)
-            c = nn.sigmoid(f) * c + nn.sigmoid(i) * jnp.tanh(g)
-            h = nn.sigmoid(o) * jnp.tanh(c)
-            return (c, h), h
-
-        return jax.lax.scan(step, carry, (gates_in, reset))
+    def __call__(self, carry, inputs):
+        x, reset = inputs
+        zero = jnp.zeros_like(carry[0])
+        carry = tuple(jnp.where(reset[:, None], zero, c) for c in carry)
+        carry, y = nn.OptimizedLSTMCell(self.features, name="cell")(carry, x)
+        return carry, y
 
 
 class LSTMActorCritic(nn.Module):
@@ -150,7 +115,9 @@ class LSTMActorCritic(nn.Module):
     @nn.compact
     def __call__(self, carry, obs, reset):
         x = nn.tanh(_dense(self.embed)(obs)) if self.embed else obs
-        carry, y = _ResetLSTM(self.lstm_size, name="lstm")(carry, x, reset)
+        scan = nn.scan(_ResetLSTM, variable_broadcast="params", split_rngs={"params": False},
+                       in_axes=0, out_axes=0)
+        carry, y = scan(self.lstm_size, name="lstm")(carry, (x, reset))
         pi, values = PolicyValueHeads(self.action_size, self.hidden, self.num_values)(y)
         return carry, pi, values
 
