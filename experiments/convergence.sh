@@ -4,4 +4,5 @@
 # runs/conv_*/summary.json under "convergence_90".
 set -euo pipefail
 usv-jax train --algo lstm_ppo --scenario paper_simple --total-steps 4e6 --log-every 5 --eval-every 2 --out runs/conv_simple
-usv-jax train --algo lstm_ppo --scenario paper_complex --total-steps 8e6 --log-every 5 --eval-every 2 --out runs/conv_complex
+# paper_complex on 512 training layouts: on the default 64 the held-out success did not hold 90%
+usv-jax train --algo lstm_ppo --scenario paper_complex --total-steps 8e6 --log-every 5 --eval-every 2 --set env.pool_size=512 --out runs/conv_complex_pool512
