@@ -1,3 +1,23 @@
 import os
+import shutil
+import tempfile
+
+import jax
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+# Many tests build the same tiny programs again (a resumed run recompiles the chunk of the
+# run it resumes, the CLI retrains a preset). A compilation cache that lives for one test
+# session turns those repeats into cache hits; every session still starts cold, so the
+# suite's time on a fresh machine is what CI sees. Subprocesses (notebook kernels, the
+# 2-device helper) inherit it through the environment.
+_OWN_CACHE = "JAX_COMPILATION_CACHE_DIR" not in os.environ
+_CACHE = os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="usv_jax_test_xla_"))
+jax.config.update("jax_compilation_cache_dir", _CACHE)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    if _OWN_CACHE:
+        shutil.rmtree(_CACHE, ignore_errors=True)
