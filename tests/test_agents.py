@@ -102,10 +102,13 @@ def test_truncated_steps_bootstrap_from_the_value_of_final_obs(open_water):
     gamma = 0.9
     _, batch, _, _, _ = collect(env, params, net, net_params, rs0, 5, 1.0, gamma)
     state, key = rs0.env_state, rs0.key
+    # Op by op, replaying the env costs more than compiling it.
+    step = jax.jit(env.step_batch)
+    value = jax.jit(lambda obs: net.apply(net_params, None, obs[None], jnp.zeros((1, 4), bool))[2][0, :, 0])
     for t in range(5):
         key, _, k_env = jax.random.split(key, 3)
-        _, state, _, term, trunc, info = env.step_batch(k_env, state, jnp.tanh(batch.raw_action[t]), params)
-        v_final = net.apply(net_params, None, info["final_obs"][None], jnp.zeros((1, 4), bool))[2][0, :, 0]
+        _, state, _, term, trunc, info = step(k_env, state, jnp.tanh(batch.raw_action[t]), params)
+        v_final = value(info["final_obs"])
         expected = np.where(np.asarray(trunc), gamma * np.asarray(v_final), 0.0)
         np.testing.assert_allclose(batch.reward[t], expected, rtol=1e-5, atol=1e-7)
         if t == 2:

@@ -179,7 +179,7 @@ def test_bad_env_construction_raises():
 def test_lidar_noise_and_dropout_corrupt_the_step_readings():
     kw = dict(pool_size=2, n_rays=90)
     clean, noisy = USVEnv("paper_complex", **kw), USVEnv("paper_complex", lidar_noise_std=0.5, lidar_dropout=0.2, **kw)
-    obs, state = clean.reset_batch(jax.random.key(0), 64)
+    obs, state = jax.jit(clean.reset_batch, static_argnums=1)(jax.random.key(0), 64)
     action = jnp.tile(jnp.array([0.5, 0.0]), (64, 1))
     key = jax.random.key(1)
     # The corruption touches the observation only, never the dynamics.
