@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from usv_jax.dynamics import Disturbance, MMGParams, VesselState, maneuvers, presets, vessel_step
+from usv_jax.dynamics import Disturbance, VesselState, maneuvers, presets, vessel_step
 
 
 @pytest.fixture(scope="module")

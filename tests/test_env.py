@@ -138,7 +138,6 @@ def test_vmap_over_params_gives_each_boat_its_current(env):
     params = env.default_params
     currents = jnp.array([0.0, 0.5])
     batched = jax.vmap(lambda c: params.replace(disturbance=Disturbance(current_x=c, current_y=0.0)))(currents)
-    keys = jax.random.split(jax.random.key(0), 2)
     obs, state = jax.vmap(env.reset_to, in_axes=(None, 0))(0, batched)
     step = jax.jit(jax.vmap(env.step))
     for i in range(10):

@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import time
 
@@ -24,7 +23,6 @@ def _rollout_first_episodes(env, params, num_boats: int, seed: int):
     """Run ``num_boats`` boats for ``max_steps`` steps with the reactive controller and
     return per-step arrays (numpy) of positions, done flags and outcomes."""
     import jax
-    import jax.numpy as jnp
     import numpy as np
 
     from usv_jax.agents.scripted import reactive_action
