@@ -7,6 +7,8 @@ env steps in a ``lax.scan`` of:
 - the full step with its observation used (what training pays);
 - the full step with the observation unused, so XLA drops the lidar (everything else);
 - the lidar alone, ``vmap``-ped over the boats' poses;
+- the vessel dynamics alone (actuators and 2 RK4 sub-steps of MMG) and the obstacle
+  motion alone;
 - the full step with the boats stepped in chunks (``lax.map(..., batch_size=k)``).
 
     python experiments/env_breakdown.py --boats 4096 --chunks 64,256,1024
@@ -21,7 +23,9 @@ import jax.numpy as jnp
 
 from usv_jax import USVEnv
 from usv_jax.bench import best_time
+from usv_jax.dynamics import vessel_step
 from usv_jax.sensors import lidar
+from usv_jax.world.obstacles import move_obstacles
 
 
 def main():
@@ -58,8 +62,24 @@ def main():
         reading = jax.vmap(lidar.scan, in_axes=(0, 0, None))(pose(s) + jitter, s.obstacles, env.lidar)
         return s.replace(path_length=s.path_length + jnp.sum(reading.distance, -1)), None
 
+    dist = params.disturbance
+
+    def dynamics_only(s, k):
+        actions = jax.random.uniform(k, (B, 2), minval=-1.0, maxval=1.0)
+        vs = jax.vmap(vessel_step, in_axes=(0, 0, None, None, None, None))(
+            s.vessel, actions, params.vessel, dist, params.dt, params.substeps)
+        return s.replace(vessel=vs), None
+
+    def obstacles_only(s, k):
+        current = jnp.stack([dist.current_x, dist.current_y])
+        moved = jax.vmap(move_obstacles, in_axes=(0, 0, 0, 0) + (None,) * 5)(
+            s.obstacles, s.drift_offset, s.drift_velocity, jax.random.split(k, B), params.dt, current,
+            params.drift_sigma, params.drift_max_speed, params.drift_radius)
+        return s.replace(obstacles=moved[0], drift_offset=moved[1], drift_velocity=moved[2]), None
+
     cases = [("full step", full()), ("full step, observation unused (no lidar)", full(use_obs=False)),
-             ("lidar alone", lidar_only)]
+             ("lidar alone", lidar_only), ("vessel dynamics alone", dynamics_only),
+             ("obstacle motion alone", obstacles_only)]
     cases += [(f"full step in chunks of {k}", full(int(k))) for k in args.chunks.split(",") if k]
     keys = jax.random.split(jax.random.key(1), S)
     print(f"{args.scenario}, {B} boats, {env.lidar.n_rays} rays, jax {jax.__version__}")
