@@ -44,9 +44,10 @@ def main():
         return jnp.stack([s.vessel.x, s.vessel.y, s.vessel.psi], -1)
 
     def step_batch(key, s, actions, chunk=None):
+        if chunk is None:
+            return env.step_batch(key, s, actions, params)
         step = lambda x: env.step(x[0], x[1], x[2], params)  # noqa: E731
-        xs = (jax.random.split(key, B), s, actions)
-        return jax.vmap(step)(xs) if chunk is None else jax.lax.map(step, xs, batch_size=chunk)
+        return jax.lax.map(step, (jax.random.split(key, B), s, actions), batch_size=chunk)
 
     def full(chunk=None, use_obs=True):
         def body(s, k):

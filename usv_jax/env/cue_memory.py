@@ -20,6 +20,9 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from usv_jax import _validation as V
+from usv_jax.env.batch import BatchAPI
+
 
 @struct.dataclass
 class CueMemoryState:
@@ -28,7 +31,7 @@ class CueMemoryState:
     episode_return: jax.Array  # []
 
 
-class CueMemoryEnv:
+class CueMemoryEnv(BatchAPI):
     """The cue-recall task with ``delay`` blank steps between the cue and the query."""
 
     observation_size = 3
@@ -36,9 +39,8 @@ class CueMemoryEnv:
     default_params = None  # nothing numeric to vary; kept for the USVEnv call signature
 
     def __init__(self, delay: int = 8):
-        if not isinstance(delay, int) or isinstance(delay, bool) or delay < 1:
-            raise ValueError(f"CueMemoryEnv.delay={delay!r} is invalid: must be an integer >= 1")
         self.delay = delay
+        V.integers("CueMemoryEnv", self, ("delay",))
 
     def _observe(self, cue, t):
         return jnp.stack([jnp.where(t == 0, cue, 0.0), t / self.delay,
@@ -48,9 +50,6 @@ class CueMemoryEnv:
         cue = jnp.where(jax.random.bernoulli(key), 1.0, -1.0)
         state = CueMemoryState(cue, jnp.int32(0), jnp.float32(0.0))
         return self._observe(cue, state.step), state
-
-    def reset_batch(self, key, num_boats: int, params=None):
-        return jax.vmap(self.reset, in_axes=(0, None))(jax.random.split(key, num_boats), params)
 
     def step(self, key, state: CueMemoryState, action, params=None):
         """Returns (obs, state, reward, terminated, truncated, info), auto-resetting."""
@@ -67,7 +66,3 @@ class CueMemoryEnv:
         info = {"success": answered & correct, "collision": false, "done": answered, "final_obs": final_obs,
                 "episode_return": episode_return, "episode_length": t, "path_length": jnp.float32(0.0)}
         return jnp.where(answered, reset_obs, final_obs), next_state, reward, answered, false, info
-
-    def step_batch(self, key, state: CueMemoryState, actions, params=None):
-        keys = jax.random.split(key, actions.shape[0])
-        return jax.vmap(self.step, in_axes=(0, 0, 0, None))(keys, state, actions, params)

@@ -46,6 +46,7 @@ from usv_jax.dynamics.disturbances import Disturbance
 from usv_jax.dynamics.integrate import VesselState, vessel_step
 from usv_jax.dynamics.mmg import MMGParams
 from usv_jax.env import observation as obs_lib
+from usv_jax.env.batch import BatchAPI
 from usv_jax.env.reward import RewardParams, reward_terms, total_reward
 from usv_jax.sensors import lidar
 from usv_jax.world import scenarios as scn
@@ -103,7 +104,7 @@ class Box:
     dtype: type = jnp.float32
 
 
-class USVEnv:
+class USVEnv(BatchAPI):
     """USV obstacle-avoidance environment over a pool of scenarios of one family.
 
     Args:
@@ -237,16 +238,6 @@ class USVEnv:
                          step=jnp.int32(0), episode_return=jnp.float32(0.0),
                          path_length=jnp.float32(0.0), scenario_index=idx)
         return self._observe(vs, goal, reading, params), state
-
-    def reset_batch(self, key, num_boats: int, params: EnvParams | None = None):
-        """``reset`` for ``num_boats`` boats sharing ``params``, one key split per boat."""
-        return jax.vmap(self.reset, in_axes=(0, None))(jax.random.split(key, num_boats), params)
-
-    def step_batch(self, key, state: EnvState, actions, params: EnvParams | None = None):
-        """``step`` for a batch (leading axis of ``actions``) sharing ``params``.  For
-        per-boat params, ``jax.vmap(env.step)`` directly."""
-        keys = jax.random.split(key, actions.shape[0])
-        return jax.vmap(self.step, in_axes=(0, 0, 0, None))(keys, state, actions, params)
 
     def step(self, key, state: EnvState, action, params: EnvParams | None = None):
         """One control period.  Returns (obs, state, reward, terminated, truncated, info)."""
