@@ -20,7 +20,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from usv_jax import _validation as V
-from usv_jax.world.obstacles import Obstacles, point_segment_distance, points_in_polygons
+from usv_jax.world.obstacles import Obstacles, point_segment_distance, points_in_polygons, squared_norm2
 
 _OWNER = "LidarParams"
 _S_EPS = 1e-6
@@ -66,11 +66,21 @@ class LidarReading:
     exact: jax.Array  # [] bool: culling (if any) dropped nothing within range
 
 
-# Misses are pushed out of range by adding a large penalty instead of a boolean select:
-# XLA's CPU backend vectorises max/abs/copysign arithmetic but not compare-and-select over
-# [rays, primitives], and the difference is about 3x on the whole step.
+# Misses are pushed out of range arithmetically: each candidate 1/t is capped by a term
+# that is hugely negative off the primitive (``_BIG`` times a signed clearance), so the
+# per-pair work is a few multiply-adds and two min/max.  Those are written as compare and
+# select: XLA lowers ``jnp.maximum`` to LLVM's NaN-propagating ``llvm.maximum``, about five
+# AVX2 instructions, against two for compare-and-blend (2.4x on a 64-deep running max).
 _BIG = 1e8
-_MASKED = 1e9
+_MASKED = 1e30  # a clearance that no real primitive reaches: padding slots never hit
+
+
+def _max(a, b):
+    return jnp.where(a > b, a, b)
+
+
+def _min(a, b):
+    return jnp.where(a < b, a, b)
 
 
 def _cross(ax, ay, bx, by):
@@ -78,34 +88,36 @@ def _cross(ax, ay, bx, by):
 
 
 def _circle_terms(origin, obstacles: Obstacles):
-    """Per-circle constants: offset f = o - c, r^2, 1 / (|f|^2 - r^2) and a mask offset."""
+    """Per-circle constants: offset f = o - c, r^2, 1 / (|f|^2 - r^2) and the tangent
+    tolerance (``_BIG`` 1e-6 r^2; ``-_MASKED`` for padding)."""
     fx = origin[0] - obstacles.circle_center[:, 0]
     fy = origin[1] - obstacles.circle_center[:, 1]
     r2 = obstacles.circle_radius**2
     cc = fx * fx + fy * fy - r2
     # A circle around the origin is handled by the inside test, not by rays.
     inv_cc = jnp.where(cc > 0.0, 1.0 / jnp.where(cc > 0.0, cc, 1.0), 0.0)
-    return fx, fy, r2, inv_cc, jnp.where(obstacles.circle_mask, 0.0, _MASKED)
+    return fx, fy, r2, inv_cc, jnp.where(obstacles.circle_mask, _BIG * 1e-6 * r2, -_MASKED)
 
 
-def _circle_inv_t(dx, dy, fx, fy, r2, inv_cc, off):
-    """1 / entry distance along unit rays (dx, dy); negative where missed.
+def _circle_inv_t(dx, dy, fx, fy, r2, inv_cc, tol):
+    """1 / entry distance along unit rays (dx, dy); <= 0 where missed.
 
     1 / t0 = (-b + sqrt(disc)) / (|f|^2 - r^2), with the denominator per circle, so the
-    per-ray work has a square root but no division.
+    per-ray work has a square root but no division.  A circle behind the ray (b > 0) gives
+    sqrt(disc) < b, hence a negative value, without a separate test.
     """
     b = dx * fx + dy * fy
     perp = dx * fy - dy * fx
     disc = r2 - perp * perp
-    inv_t = (jnp.sqrt(jnp.maximum(disc, 0.0)) - b) * inv_cc
-    miss = jnp.maximum(-disc - 1e-6 * r2, 0.0) + jnp.maximum(b, 0.0)
-    return inv_t - _BIG * miss - off
+    inv_t = (jnp.sqrt(_max(disc, 0.0)) - b) * inv_cc
+    return _min(inv_t, _BIG * disc + tol)
 
 
 def _edge_terms(origin, obstacles: Obstacles):
-    """Per-edge constants: endpoints relative to the origin ordered so that a x b >= 0,
-    the unit normal n of the edge's line pointing away from the origin divided by the
-    line's distance h, vertex tolerances and a mask offset."""
+    """Per-edge constants: endpoints a, b relative to the origin, ordered so that
+    a x b >= 0 and scaled by ``_BIG``; the unit normal n of the edge's line pointing away
+    from the origin divided by the line's distance h; the scaled vertex tolerances
+    (``-_MASKED`` for padding and for edges whose line passes through the origin)."""
     a, e_end, valid = obstacles.edges()
     ax = a[:, 0] - origin[0]
     ay = a[:, 1] - origin[1]
@@ -122,18 +134,16 @@ def _edge_terms(origin, obstacles: Obstacles):
     # Edges whose line passes through the origin have no wedge; contact covers them.
     usable = valid & (length > 1e-9) & (jnp.abs(h) > 1e-6)
     inv_h = 1.0 / jnp.where(usable, h, 1.0)  # signed: n / h points away from the origin
-    tol_a = _S_EPS * jnp.sqrt(ax * ax + ay * ay) * length
-    tol_b = _S_EPS * jnp.sqrt(bx * bx + by * by) * length
-    return ax, ay, bx, by, nx * inv_h, ny * inv_h, tol_a, tol_b, jnp.where(usable, 0.0, _MASKED)
+    tol_a = jnp.where(usable, _BIG * _S_EPS * jnp.sqrt(ax * ax + ay * ay) * length, -_MASKED)
+    tol_b = jnp.where(usable, _BIG * _S_EPS * jnp.sqrt(bx * bx + by * by) * length, -_MASKED)
+    return _BIG * ax, _BIG * ay, _BIG * bx, _BIG * by, nx * inv_h, ny * inv_h, tol_a, tol_b
 
 
-def _edge_inv_t(dx, dy, ax, ay, bx, by, mx, my, tol_a, tol_b, off):
-    """1 / hit distance when the ray lies in the wedge (a, b): (n . d) / h; negative where
-    missed.  Division-free per ray."""
+def _edge_inv_t(dx, dy, ax, ay, bx, by, mx, my, tol_a, tol_b):
+    """1 / hit distance when the ray lies in the wedge (a, b): (n . d) / h; <= 0 where
+    missed (a x d < 0 or d x b < 0 beyond the tolerance).  Division-free per ray."""
     inv_t = dx * mx + dy * my
-    miss = (jnp.maximum(-_cross(ax, ay, dx, dy) - tol_a, 0.0)
-            + jnp.maximum(-_cross(dx, dy, bx, by) - tol_b, 0.0))
-    return inv_t - _BIG * miss - off
+    return _min(inv_t, _min(_cross(ax, ay, dx, dy) + tol_a, _cross(dx, dy, bx, by) + tol_b))
 
 
 def ray_distances(origin, directions, obstacles: Obstacles):
@@ -158,12 +168,12 @@ def nearest_hit(directions, circle_terms, edge_terms):
     dx, dy = directions[:, 0], directions[:, 1]
 
     def circles(best, q):
-        return jnp.maximum(best, _circle_inv_t(dx, dy, *q)), None
+        return _max(best, _circle_inv_t(dx, dy, *q)), None
 
     def edges(best, q):
-        return jnp.maximum(best, _edge_inv_t(dx, dy, *q)), None
+        return _max(best, _edge_inv_t(dx, dy, *q)), None
 
-    best = jnp.full(dx.shape, -_MASKED, dx.dtype)
+    best = jnp.zeros(dx.shape, dx.dtype)
     best, _ = jax.lax.scan(circles, best, circle_terms, unroll=True)
     best, _ = jax.lax.scan(edges, best, edge_terms, unroll=True)
     return best
@@ -183,10 +193,10 @@ def culled_terms(origin, obstacles: Obstacles, params: "LidarParams"):
     """Per-primitive constants of the primitives the scan keeps, and the exactness flag."""
     c_terms = _circle_terms(origin, obstacles)
     e_terms = _edge_terms(origin, obstacles)
-    fx, fy, r2, _, c_off = c_terms
-    near_c = jnp.sqrt(fx * fx + fy * fy) - jnp.sqrt(r2) + c_off
-    ax, ay, bx, by = e_terms[:4]
-    near_e = point_segment_distance(jnp.zeros(2), jnp.stack([ax, ay], -1), jnp.stack([bx, by], -1)) + e_terms[-1]
+    fx, fy, r2 = c_terms[:3]
+    near_c = jnp.where(obstacles.circle_mask, jnp.sqrt(fx * fx + fy * fy) - jnp.sqrt(r2), jnp.inf)
+    a, b, _ = obstacles.edges()
+    near_e = jnp.where(e_terms[-1] > 0.0, point_segment_distance(origin, a, b), jnp.inf)
     c_terms, c_exact = _nearest_k(c_terms, near_c, params.max_circles, params.max_range)
     e_terms, e_exact = _nearest_k(e_terms, near_e, params.max_edges, params.max_range)
     return c_terms, e_terms, c_exact & e_exact
@@ -210,7 +220,7 @@ def scan(pose, obstacles: Obstacles, params: LidarParams = LidarParams()) -> Lid
     first = jnp.argmax(all_t, axis=1)
     # Origin inside an obstacle: everything reads 0 and the velocity is that obstacle's.
     f = pose[:2] - obstacles.circle_center
-    in_circle = obstacles.circle_mask & (jnp.sum(f * f, -1) <= obstacles.circle_radius**2)
+    in_circle = obstacles.circle_mask & (squared_norm2(f) <= obstacles.circle_radius**2)
     in_poly = points_in_polygons(pose[:2], obstacles)
     inside = jnp.any(in_circle) | jnp.any(in_poly)
     inside_velocity = jnp.where(jnp.any(in_circle),

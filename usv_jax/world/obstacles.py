@@ -159,15 +159,20 @@ def stack_obstacles(items: Sequence[Obstacles], trim_edges: bool = True) -> Obst
     return stacked.replace(edge_slots=tuple(int(i) for i in np.nonzero(used)[0]) or (0,))
 
 
+def squared_norm2(v):
+    """|v|^2 over a trailing axis of 2, written out: XLA's CPU backend hands ``sum(v * v,
+    -1)`` over such an axis to a library reduction that is several times slower than
+    the two multiplies."""
+    return v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1]
+
+
 def point_segment_distance(p, a, b):
     """Distance from points ``p`` [..., 2] to segments ``a``-``b`` [..., 2] (broadcasting)."""
     ab = b - a
     ap = p - a
-    L2 = jnp.sum(ab * ab, -1)
-    t = jnp.clip(jnp.sum(ap * ab, -1) / jnp.where(L2 > 0, L2, 1.0), 0.0, 1.0)
-    q = a + t[..., None] * ab
-    d = p - q
-    return jnp.sqrt(jnp.sum(d * d, -1) + 1e-12)
+    L2 = squared_norm2(ab)
+    t = jnp.clip((ap[..., 0] * ab[..., 0] + ap[..., 1] * ab[..., 1]) / jnp.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+    return jnp.sqrt(squared_norm2(ap - t[..., None] * ab) + 1e-12)
 
 
 def points_in_polygons(point, obstacles: Obstacles):
@@ -266,10 +271,10 @@ def move_obstacles(obstacles: Obstacles, drift_offset, drift_velocity, key, dt,
     current = jnp.asarray(current)
     kick = 2.0 * uniform_hash(key, drift_velocity.shape) - 1.0
     vel = drift_velocity + drift_sigma * jnp.sqrt(dt) * jnp.sqrt(3.0) * kick
-    speed = jnp.sqrt(jnp.sum(vel * vel, -1, keepdims=True) + 1e-12)
+    speed = jnp.sqrt(squared_norm2(vel)[..., None] + 1e-12)
     vel = vel * jnp.minimum(1.0, drift_max_speed / speed)
     offset = drift_offset + vel * dt
-    dist = jnp.sqrt(jnp.sum(offset * offset, -1, keepdims=True) + 1e-12)
+    dist = jnp.sqrt(squared_norm2(offset)[..., None] + 1e-12)
     offset = offset * jnp.minimum(1.0, drift_radius / dist)
     moving = obstacles.circle_moving[..., None]
     offset = jnp.where(moving, offset, 0.0)
