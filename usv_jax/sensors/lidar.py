@@ -114,29 +114,28 @@ def _circle_inv_t(dx, dy, fx, fy, r2, inv_cc, tol):
 
 
 def _edge_terms(origin, obstacles: Obstacles):
-    """Per-edge constants: endpoints a, b relative to the origin, ordered so that
-    a x b >= 0 and scaled by ``_BIG``; the unit normal n of the edge's line pointing away
-    from the origin divided by the line's distance h; the scaled vertex tolerances
-    (``-_MASKED`` for padding and for edges whose line passes through the origin)."""
-    a, e_end, valid = obstacles.edges()
-    ax = a[:, 0] - origin[0]
-    ay = a[:, 1] - origin[1]
-    bx = e_end[:, 0] - origin[0]
-    by = e_end[:, 1] - origin[1]
-    swap = _cross(ax, ay, bx, by) < 0.0
-    ax, bx = jnp.where(swap, bx, ax), jnp.where(swap, ax, bx)
-    ay, by = jnp.where(swap, by, ay), jnp.where(swap, ay, by)
+    """Per-edge constants: endpoints a, b relative to the origin, scaled by ``_BIG`` and by
+    the sign of a x b (so the wedge test reads the same for either winding); the edge's
+    inverse-distance gradient m = n / h, with n the unit normal of the edge's line and h
+    the origin's signed distance from it, which is (e_y, -e_x) / (a x b) for e = b - a
+    (the length cancels, and so does the sign); the scaled vertex tolerances (``-_MASKED``
+    for padding and for edges whose line passes through the origin)."""
+    ax, ay, bx, by, valid = obstacles.edge_components()
+    ax, ay = ax - origin[0], ay - origin[1]
+    bx, by = bx - origin[0], by - origin[1]
     ex, ey = bx - ax, by - ay
-    length = jnp.sqrt(ex * ex + ey * ey)
-    inv_len = 1.0 / jnp.maximum(length, 1e-12)
-    nx, ny = ey * inv_len, -ex * inv_len
-    h = nx * ax + ny * ay
-    # Edges whose line passes through the origin have no wedge; contact covers them.
-    usable = valid & (length > 1e-9) & (jnp.abs(h) > 1e-6)
-    inv_h = 1.0 / jnp.where(usable, h, 1.0)  # signed: n / h points away from the origin
-    tol_a = jnp.where(usable, _BIG * _S_EPS * jnp.sqrt(ax * ax + ay * ay) * length, -_MASKED)
-    tol_b = jnp.where(usable, _BIG * _S_EPS * jnp.sqrt(bx * bx + by * by) * length, -_MASKED)
-    return _BIG * ax, _BIG * ay, _BIG * bx, _BIG * by, nx * inv_h, ny * inv_h, tol_a, tol_b
+    ab = _cross(ax, ay, bx, by)
+    # Relative tolerances with L1 norms (within sqrt(2) of the Euclidean ones, no sqrt).
+    size_e = jnp.abs(ex) + jnp.abs(ey)
+    # Edges whose line passes through the origin (|h| = |a x b| / |e| tiny) have no wedge;
+    # contact covers them.
+    usable = valid & (size_e > 1e-9) & (jnp.abs(ab) > 1e-6 * size_e)
+    inv_ab = 1.0 / jnp.where(usable, ab, 1.0)
+    sign = jnp.where(ab < 0.0, -_BIG, _BIG)
+    tol = _BIG * _S_EPS * size_e
+    tol_a = jnp.where(usable, tol * (jnp.abs(ax) + jnp.abs(ay)), -_MASKED)
+    tol_b = jnp.where(usable, tol * (jnp.abs(bx) + jnp.abs(by)), -_MASKED)
+    return sign * ax, sign * ay, sign * bx, sign * by, ey * inv_ab, -ex * inv_ab, tol_a, tol_b
 
 
 def _edge_inv_t(dx, dy, ax, ay, bx, by, mx, my, tol_a, tol_b):

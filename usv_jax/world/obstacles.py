@@ -52,22 +52,42 @@ class Obstacles:
     def edges(self):
         """Polygon edges as (start [E, 2], end [E, 2], valid [E]) for one obstacle set,
         E = P * V, or the ``edge_slots`` subset."""
-        a = self.poly_vertices
+        ax, ay, bx, by, valid = self.edge_components()
+        return jnp.stack([ax, ay], -1), jnp.stack([bx, by], -1), valid
+
+    def edge_components(self):
+        """Polygon edges as separate coordinate arrays (ax, ay, bx, by [E] m, valid [E]).
+
+        Built with a static roll and slices rather than gathers, and split into x and y
+        early: XLA's CPU backend neither vectorises gathers nor arrays with a trailing axis
+        of 2, and the lidar and contact read these for every boat every step.
+        """
+        vx, vy = self.poly_vertices[..., 0], self.poly_vertices[..., 1]  # [P, V]
         count = jnp.sum(self.poly_vertex_mask, axis=-1, keepdims=True)
-        k = jnp.arange(a.shape[-2])
-        nxt = jnp.where(k + 1 < count, k + 1, 0)
-        b = jnp.take_along_axis(a, nxt[..., None], axis=-2)
+        wraps = jnp.arange(vx.shape[-1]) + 1 >= count  # the last vertex joins the first
+
+        def ends(c):
+            return c, jnp.where(wraps, c[..., :1], jnp.roll(c, -1, axis=-1))
+
+        (ax, bx), (ay, by) = ends(vx), ends(vy)
         valid = self.poly_vertex_mask & self.poly_mask[..., None]
-        a, b, valid = a.reshape(-1, 2), b.reshape(-1, 2), valid.reshape(-1)
+        flat = [x.reshape(x.shape[:-2] + (-1,)) for x in (ax, ay, bx, by, valid)]
         if self.edge_slots is not None:
-            idx = np.asarray(self.edge_slots, np.int32)
-            a, b, valid = a[idx], b[idx], valid[idx]
-        return a, b, valid
+            flat = [_take_runs(x, self.edge_slots) for x in flat]
+        return tuple(flat)
 
     def edge_polygon(self):
         """Polygon index of each edge returned by :meth:`edges`, numpy [E]."""
         flat = np.repeat(np.arange(self.poly_mask.shape[-1]), self.poly_vertices.shape[-2])
         return flat if self.edge_slots is None else flat[np.asarray(self.edge_slots)]
+
+
+def _take_runs(x, slots):
+    """``x[..., slots]`` for static sorted ``slots``, as slices of consecutive runs."""
+    slots = np.asarray(slots)
+    breaks = np.nonzero(np.diff(slots) != 1)[0] + 1
+    runs = np.split(slots, breaks)
+    return jnp.concatenate([x[..., r[0]:r[-1] + 1] for r in runs], axis=-1)
 
 
 def _err(field, value, allowed):
@@ -177,12 +197,11 @@ def point_segment_distance(p, a, b):
 
 def points_in_polygons(point, obstacles: Obstacles):
     """Crossing-number test for one point [2]: [P] bool, inside each polygon."""
-    a, b, valid = obstacles.edges()
+    ax, ay, bx, by, valid = obstacles.edge_components()
     px, py = point[0], point[1]
-    ay, by = a[:, 1], b[:, 1]
     straddle = (ay > py) != (by > py)
     denom = jnp.where(by != ay, by - ay, 1.0)
-    x_cross = a[:, 0] + (py - ay) * (b[:, 0] - a[:, 0]) / denom
+    x_cross = ax + (py - ay) * (bx - ax) / denom
     crossing = (valid & straddle & (px < x_cross)).astype(jnp.int32)
     count = jax.ops.segment_sum(crossing, obstacles.edge_polygon(), obstacles.poly_mask.shape[-1])
     return (count % 2 == 1) & obstacles.poly_mask
@@ -219,8 +238,7 @@ def hull_clearance(pose, half_length, half_beam, obstacles: Obstacles):
     cx, cy = obstacles.circle_center[:, 0], obstacles.circle_center[:, 1]
     dc = jnp.sqrt(_point_segment_distance2(cx, cy, sx, sy, fx, fy)) - obstacles.circle_radius
     dc = jnp.min(jnp.where(obstacles.circle_mask, dc, jnp.inf))
-    a, b, valid = obstacles.edges()
-    ax, ay, bx, by = a[:, 0], a[:, 1], b[:, 0], b[:, 1]
+    ax, ay, bx, by, valid = obstacles.edge_components()
     d2 = jnp.minimum(
         jnp.minimum(_point_segment_distance2(fx, fy, ax, ay, bx, by),
                     _point_segment_distance2(sx, sy, ax, ay, bx, by)),
