@@ -85,8 +85,11 @@ def batched_scan():
     return jax.jit(jax.vmap(lambda p, o: lidar.scan(p, o, PARAMS)))
 
 
-def test_matches_float64_reference_on_500_random_scenes(batched_scan):
-    scenes, poses, obstacles = _scene_batch(seed=0, count=500)
+# Seed 1 holds a ray that grazes a polygon vertex 0.13 mm (4e-6 rad) off at 32 m: a wedge
+# tolerance that scaled with the edge's length as well once read that ray as a hit.
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_matches_float64_reference_on_500_random_scenes(batched_scan, seed):
+    scenes, poses, obstacles = _scene_batch(seed=seed, count=500)
     got = np.asarray(batched_scan(poses, obstacles).distance, np.float64)
     want = np.stack([reference_scan(np.asarray(poses[i], np.float64), c, p) for i, (_, c, p) in enumerate(scenes)])
     err = np.abs(got - want)

@@ -125,16 +125,19 @@ def _edge_terms(origin, obstacles: Obstacles):
     bx, by = bx - origin[0], by - origin[1]
     ex, ey = bx - ax, by - ay
     ab = _cross(ax, ay, bx, by)
-    # Relative tolerances with L1 norms (within sqrt(2) of the Euclidean ones, no sqrt).
     size_e = jnp.abs(ex) + jnp.abs(ey)
     # Edges whose line passes through the origin (|h| = |a x b| / |e| tiny) have no wedge;
     # contact covers them.
     usable = valid & (size_e > 1e-9) & (jnp.abs(ab) > 1e-6 * size_e)
     inv_ab = 1.0 / jnp.where(usable, ab, 1.0)
     sign = jnp.where(ab < 0.0, -_BIG, _BIG)
-    tol = _BIG * _S_EPS * size_e
-    tol_a = jnp.where(usable, tol * (jnp.abs(ax) + jnp.abs(ay)), -_MASKED)
-    tol_b = jnp.where(usable, tol * (jnp.abs(bx) + jnp.abs(by)), -_MASKED)
+    # a x d = |a| sin(angle between a and d): a tolerance proportional to |a| (L1, so no
+    # square root) is an angle, ~1e-6 rad, a few float32 rounding steps.  Where the
+    # boundary crosses the ray at a vertex, the two edges' tests of that vertex are exact
+    # negatives of each other, so one passes and the ray never leaks; a ray grazing a
+    # vertex counts as a hit only within this angle.
+    tol_a = jnp.where(usable, _BIG * _S_EPS * (jnp.abs(ax) + jnp.abs(ay)), -_MASKED)
+    tol_b = jnp.where(usable, _BIG * _S_EPS * (jnp.abs(bx) + jnp.abs(by)), -_MASKED)
     return sign * ax, sign * ay, sign * bx, sign * by, ey * inv_ab, -ex * inv_ab, tol_a, tol_b
 
 
