@@ -71,6 +71,8 @@ class LidarReading:
 # per-pair work is a few multiply-adds and two min/max.  Those are written as compare and
 # select: XLA lowers ``jnp.maximum`` to LLVM's NaN-propagating ``llvm.maximum``, about five
 # AVX2 instructions, against two for compare-and-blend (2.4x on a 64-deep running max).
+# They do not propagate NaN; inputs are validated finite, and a NaN pose would still show
+# in the rest of the observation.
 _BIG = 1e8
 _MASKED = 1e30  # a clearance that no real primitive reaches: padding slots never hit
 
