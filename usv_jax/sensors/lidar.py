@@ -20,7 +20,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from usv_jax import _validation as V
-from usv_jax.world.obstacles import Obstacles, point_segment_distance, points_in_polygons, squared_norm2
+from usv_jax.world.obstacles import Obstacles, point_segment_distance2, points_in_polygons, squared_norm2
 
 _OWNER = "LidarParams"
 _S_EPS = 1e-6
@@ -199,8 +199,9 @@ def culled_terms(origin, obstacles: Obstacles, params: "LidarParams"):
     e_terms = _edge_terms(origin, obstacles)
     fx, fy, r2 = c_terms[:3]
     near_c = jnp.where(obstacles.circle_mask, jnp.sqrt(fx * fx + fy * fy) - jnp.sqrt(r2), jnp.inf)
-    a, b, _ = obstacles.edges()
-    near_e = jnp.where(e_terms[-1] > 0.0, point_segment_distance(origin, a, b), jnp.inf)
+    ax, ay, bx, by, _ = obstacles.edge_components()
+    near_e = jnp.where(e_terms[-1] > 0.0, jnp.sqrt(point_segment_distance2(origin[0], origin[1], ax, ay, bx, by)),
+                       jnp.inf)
     c_terms, c_exact = _nearest_k(c_terms, near_c, params.max_circles, params.max_range)
     e_terms, e_exact = _nearest_k(e_terms, near_e, params.max_edges, params.max_range)
     return c_terms, e_terms, c_exact & e_exact

@@ -186,15 +186,6 @@ def squared_norm2(v):
     return v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1]
 
 
-def point_segment_distance(p, a, b):
-    """Distance from points ``p`` [..., 2] to segments ``a``-``b`` [..., 2] (broadcasting)."""
-    ab = b - a
-    ap = p - a
-    L2 = squared_norm2(ab)
-    t = jnp.clip((ap[..., 0] * ab[..., 0] + ap[..., 1] * ab[..., 1]) / jnp.where(L2 > 0, L2, 1.0), 0.0, 1.0)
-    return jnp.sqrt(squared_norm2(ap - t[..., None] * ab) + 1e-12)
-
-
 def points_in_polygons(point, obstacles: Obstacles):
     """Crossing-number test for one point [2]: [P] bool, inside each polygon."""
     ax, ay, bx, by, valid = obstacles.edge_components()
@@ -207,7 +198,7 @@ def points_in_polygons(point, obstacles: Obstacles):
     return (count % 2 == 1) & obstacles.poly_mask
 
 
-def _point_segment_distance2(px, py, ax, ay, bx, by):
+def point_segment_distance2(px, py, ax, ay, bx, by):
     """Squared distance from (px, py) to segments a-b, all separate x/y arrays.
 
     Structure-of-arrays on purpose: arrays with a trailing axis of 2 vectorise badly on
@@ -236,13 +227,13 @@ def hull_clearance(pose, half_length, half_beam, obstacles: Obstacles):
     hx, hy = h * jnp.cos(psi), h * jnp.sin(psi)
     sx, sy, fx, fy = x - hx, y - hy, x + hx, y + hy  # stern and bow circle centres
     cx, cy = obstacles.circle_center[:, 0], obstacles.circle_center[:, 1]
-    dc = jnp.sqrt(_point_segment_distance2(cx, cy, sx, sy, fx, fy)) - obstacles.circle_radius
+    dc = jnp.sqrt(point_segment_distance2(cx, cy, sx, sy, fx, fy)) - obstacles.circle_radius
     dc = jnp.min(jnp.where(obstacles.circle_mask, dc, jnp.inf))
     ax, ay, bx, by, valid = obstacles.edge_components()
     d2 = jnp.minimum(
-        jnp.minimum(_point_segment_distance2(fx, fy, ax, ay, bx, by),
-                    _point_segment_distance2(sx, sy, ax, ay, bx, by)),
-        _point_segment_distance2(ax, ay, sx, sy, fx, fy))  # each vertex is some edge's a
+        jnp.minimum(point_segment_distance2(fx, fy, ax, ay, bx, by),
+                    point_segment_distance2(sx, sy, ax, ay, bx, by)),
+        point_segment_distance2(ax, ay, sx, sy, fx, fy))  # each vertex is some edge's a
     # Proper crossing of hull axis and edge: the endpoints lie strictly on opposite sides.
     rx, ry = fx - sx, fy - sy
     o1 = rx * (ay - sy) - ry * (ax - sx)
