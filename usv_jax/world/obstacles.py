@@ -49,14 +49,9 @@ class Obstacles:
     def n_polygons(self) -> int:
         return self.poly_mask.shape[-1]
 
-    def edges(self):
-        """Polygon edges as (start [E, 2], end [E, 2], valid [E]) for one obstacle set,
-        E = P * V, or the ``edge_slots`` subset."""
-        ax, ay, bx, by, valid = self.edge_components()
-        return jnp.stack([ax, ay], -1), jnp.stack([bx, by], -1), valid
-
     def edge_components(self):
-        """Polygon edges as separate coordinate arrays (ax, ay, bx, by [E] m, valid [E]).
+        """Polygon edges as separate coordinate arrays (ax, ay, bx, by [E] m, valid [E]) for
+        one obstacle set, E = P * V, or the ``edge_slots`` subset.
 
         Built with a static roll and slices rather than gathers, and split into x and y
         early: XLA's CPU backend neither vectorises gathers nor arrays with a trailing axis
@@ -77,7 +72,7 @@ class Obstacles:
         return tuple(flat)
 
     def edge_polygon(self):
-        """Polygon index of each edge returned by :meth:`edges`, numpy [E]."""
+        """Polygon index of each edge returned by :meth:`edge_components`, numpy [E]."""
         flat = np.repeat(np.arange(self.poly_mask.shape[-1]), self.poly_vertices.shape[-2])
         return flat if self.edge_slots is None else flat[np.asarray(self.edge_slots)]
 
