@@ -15,14 +15,17 @@ overrides, in its own directory, then one table of held-out success, collision a
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
+import sys
 
 import numpy as np
 
-from usv_jax.analysis import stats
-from usv_jax.analysis.study import load_sweep, per_seed_values
-from usv_jax.training.sweep import SweepConfig, sweep
+sys.path.insert(0, os.path.dirname(__file__))
+import protocol  # noqa: E402
+
+from usv_jax.analysis import stats  # noqa: E402
+from usv_jax.analysis.study import load_sweep, per_seed_values  # noqa: E402
+from usv_jax.sweep import sweep  # noqa: E402
 
 DROPOUT = "env.lidar_dropout=0.3"
 ABLATIONS = {  # name -> [(label, algo, scenario, extra overrides)]
@@ -43,9 +46,8 @@ def run(name, variants, args, done):
     rows = []
     for i, (label, algo, scenario, extra) in enumerate(variants):
         out = done.setdefault((algo, scenario, extra), os.path.join(args.out, name, f"{i}_{algo}"))
-        base = SweepConfig()
-        cfg = dataclasses.replace(base, algos=(algo,), scenarios=(scenario,), seeds=args.seeds,
-                                  total_steps=int(args.total_steps), overrides=base.overrides + tuple(extra))
+        cfg = protocol.sweep_config(algos=(algo,), scenarios=(scenario,), seeds=args.seeds,
+                                    total_steps=int(args.total_steps), overrides=protocol.OVERRIDES + tuple(extra))
         sweep(cfg, out, verbose=not args.quiet, report=False)
         _, runs = load_sweep(out)
         v = per_seed_values(runs[(scenario, algo)])
@@ -64,7 +66,7 @@ def fmt(c, spec):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--total-steps", type=float, default=SweepConfig().total_steps)
+    ap.add_argument("--total-steps", type=float, default=protocol.TOTAL_STEPS)
     ap.add_argument("--only", default=",".join(ABLATIONS))
     ap.add_argument("--out", default="runs/ablations")
     ap.add_argument("--quiet", action="store_true")

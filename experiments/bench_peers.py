@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from usv_jax.analysis import machine
+from usv_jax import machine
 from usv_jax.bench import bench_train
 from usv_jax.training import config as C
 

@@ -17,8 +17,8 @@ import json
 import jax
 import jax.numpy as jnp
 
-from usv_jax.agents.networks import LSTMActorCritic, init_network
-from usv_jax.analysis import machine
+from usv_jax.agents.networks import LSTMActorCritic, policy_of
+from usv_jax import machine
 from usv_jax.bench import bench_env, bench_train, best_time
 from usv_jax.dynamics.integrate import vessel_step
 from usv_jax.sensors import lidar
@@ -70,7 +70,7 @@ def per_step_flops(boats=1024):
     dyn_f, _ = flops(jax.vmap(lambda v, a: vessel_step(v, a, params.vessel, dist, params.dt, params.substeps)),
                      state.vessel, action)
     net = LSTMActorCritic(2, (128, 128, 128), 2, 128, 64)
-    p = init_network(net, jax.random.key(0), env.observation_size)
+    p = policy_of(net).init(jax.random.key(0), env.observation_size)
     carry = net.initialize_carry(boats)
     o = jnp.zeros((1, boats, env.observation_size))
     r = jnp.zeros((1, boats), bool)

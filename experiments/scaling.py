@@ -21,9 +21,9 @@ import jax
 import jax.numpy as jnp
 
 from usv_jax.agents import ppo
-from usv_jax.agents.networks import init_network
+from usv_jax.agents.networks import build_actor_critic, policy_of
 from usv_jax.agents.rollout import collect, init_rollout
-from usv_jax.analysis import machine
+from usv_jax import machine
 from usv_jax.bench import bench_env, bench_train, best_time
 from usv_jax.training import config as C
 
@@ -33,9 +33,11 @@ def breakdown(boats, scenario="paper_simple"):
     env, params = cfg.env.make()
     agent = cfg.agent
     T = agent.rollout_len
-    net = ppo.build_network(agent, env.action_size, env.observation_size)
-    net_params = init_network(net, jax.random.key(0), env.observation_size)
-    rs = init_rollout(env, params, net, jax.random.key(1), boats)
+    net = build_actor_critic(agent.network, env.action_size, env.observation_size, agent.hidden,
+                             2 if agent.use_rnd else 1, agent.lstm_size, agent.embed, agent.frame_stack)
+    policy = policy_of(net)
+    net_params = policy.init(jax.random.key(0), env.observation_size)
+    rs = init_rollout(env, params, policy, jax.random.key(1), boats)
 
     def env_only(key):
         def body(state, k):
@@ -52,7 +54,7 @@ def breakdown(boats, scenario="paper_simple"):
 
     t_env = best_time(jax.jit(env_only), jax.random.key(2), repeats=3)
     t_fwd = best_time(jax.jit(forward_only), rs.obs, repeats=3)
-    t_roll = best_time(jax.jit(lambda r: collect(env, params, net, net_params, r, T, agent.reward_scale,
+    t_roll = best_time(jax.jit(lambda r: collect(env, params, policy, net_params, r, T, agent.reward_scale,
                                                 agent.gamma)[1]), rs, repeats=3)
     algo = ppo.make_algorithm(agent, env, params)
     state = jax.jit(algo.init)(jax.random.key(3))

@@ -1,22 +1,27 @@
 #!/usr/bin/env python
-"""The comparison study behind ``experiments/results/table1/``: the same as
-``usv-jax sweep`` with the flags below (run ``python experiments/table1.py --help``).
+"""The comparison study behind ``experiments/results/table1/``: ``usv-jax sweep`` with the
+study's settings (``experiments/protocol.py``), 4 algorithms x 2 scenarios x 10 seeds.
+Restartable: run the same command again after an interruption.
 
     python experiments/table1.py --out runs/table1
-    cp runs/table1/table1.* runs/table1/fig*.png experiments/results/table1/
 """
 
 import argparse
+import os
 import sys
 
-from usv_jax.cli import add_sweep_arguments, sweep_config
-from usv_jax.training.sweep import sweep
+sys.path.insert(0, os.path.dirname(__file__))
+import protocol  # noqa: E402
+
+from usv_jax.sweep import sweep  # noqa: E402
 
 if __name__ == "__main__":
-    args = add_sweep_arguments(argparse.ArgumentParser(description=__doc__.splitlines()[0]),
-                               out_default="runs/table1").parse_args()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="runs/table1")
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args()
     try:
-        sweep(sweep_config(args), args.out, verbose=not args.quiet, bootstrap_reps=args.bootstrap_reps)
+        sweep(protocol.sweep_config(), args.out, verbose=not args.quiet)
     except ValueError as e:
         print(f"table1.py: error: {e}", file=sys.stderr)
         sys.exit(2)

@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
-# The Table-1 study: 4 algorithms x 2 scenarios x 10 seeds, then the report; the sweep's
-# defaults hold the budget and the tuned learning rates (usv_jax/training/sweep.py,
+# The Table-1 study: 4 algorithms x 2 scenarios x 10 seeds, then the report; the study's
+# budget and tuned learning rates are in experiments/protocol.py (picked by
 # experiments/tune.sh). Restartable: rerun the same command after an interruption.
 # Then copies the table, the figures and the raw per-run data into experiments/results/table1/,
 # from which `usv-jax report experiments/results/table1` redraws everything.
 set -euo pipefail
 OUT=${OUT:-runs/table1}
-usv-jax sweep --algos lstm_ppo,ppo,a2c,sac --seeds 10 --scenarios paper_simple,paper_complex --out "$OUT"
+python "$(dirname "$0")"/table1.py --out "$OUT"
 DEST=experiments/results/table1
 mkdir -p "$DEST"
 cp "$OUT"/sweep.json "$OUT"/table1.md "$OUT"/table1.csv "$OUT"/table1.json "$OUT"/fig*.png "$DEST"/

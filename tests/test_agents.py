@@ -9,7 +9,7 @@ import pytest
 from usv_jax.agents import a2c, ppo, sac
 from usv_jax.agents.common import make_train
 from usv_jax.agents.distributions import SquashedGaussian
-from usv_jax.agents.networks import FrameStackActorCritic, LSTMActorCritic, init_network
+from usv_jax.agents.networks import ActorCritic, FrameStackActorCritic, LSTMActorCritic, policy_of
 from usv_jax.agents.rollout import collect, gae, init_rollout
 from usv_jax.env.cue_memory import CueMemoryEnv
 from usv_jax.evaluation import evaluate_params, summarise
@@ -24,7 +24,7 @@ def open_water():
 def test_squashed_gaussian_log_prob_matches_change_of_variables():
     mean = jnp.array([[0.3, -1.0], [2.0, 0.0]])
     log_std = jnp.array([-0.5, 0.2])
-    pi = SquashedGaussian(mean, log_std)
+    pi = SquashedGaussian.create(mean, log_std)
     raw = jnp.array([[0.1, -2.0], [25.0, -30.0]])  # includes |u| where tanh(u) rounds to 1
     lp = np.asarray(pi.log_prob_raw(raw), np.float64)
     m, s, u = np.asarray(mean, np.float64), np.exp(np.asarray(log_std, np.float64)), np.asarray(raw, np.float64)
@@ -39,7 +39,7 @@ def test_squashed_gaussian_log_prob_matches_change_of_variables():
 
 def test_lstm_carry_resets_inside_the_scan():
     net = LSTMActorCritic(lstm_size=16, embed=8, hidden=(16,))
-    params = init_network(net, jax.random.key(0), 5)
+    params = policy_of(net).init(jax.random.key(0), 5)
     obs = jax.random.normal(jax.random.key(1), (10, 3, 5))
     reset = jnp.zeros((10, 3), bool).at[0].set(True).at[6, 1].set(True)
     _, _, v_full = net.apply(params, net.initialize_carry(3), obs, reset)
@@ -52,7 +52,7 @@ def test_lstm_carry_resets_inside_the_scan():
 
 def test_frame_stack_sees_the_last_frames_and_zeros_after_a_reset():
     net = FrameStackActorCritic(hidden=(16,), frames=3, obs_size=2)
-    params = init_network(net, jax.random.key(0), 2)
+    params = policy_of(net).init(jax.random.key(0), 2)
     obs = jnp.arange(1.0, 13.0).reshape(6, 1, 2)  # frames (1,2), (3,4), ...
     reset = jnp.zeros((6, 1), bool).at[0].set(True).at[4].set(True)
     carry, _, values = net.apply(params, net.initialize_carry(1), obs, reset)
@@ -96,15 +96,16 @@ def test_truncated_steps_bootstrap_from_the_value_of_final_obs(open_water):
 
     zero = RewardParams(**{k: 0.0 for k in ("end", "distance", "proximity", "collision", "direction", "drift", "time")})
     params = params.replace(max_steps=3, reward=zero)
-    net = ppo.build_network(ppo.PPOConfig(network="mlp", hidden=(16,)), env.action_size, env.observation_size)
-    net_params = init_network(net, jax.random.key(0), env.observation_size)
-    rs0 = init_rollout(env, params, net, jax.random.key(1), 4)
+    net = ActorCritic(env.action_size, (16,))
+    policy = policy_of(net)
+    net_params = policy.init(jax.random.key(0), env.observation_size)
+    rs0 = init_rollout(env, params, policy, jax.random.key(1), 4)
     gamma = 0.9
-    _, batch, _, _, _ = collect(env, params, net, net_params, rs0, 5, 1.0, gamma)
+    _, batch, _, _, _ = collect(env, params, policy, net_params, rs0, 5, 1.0, gamma)
     state, key = rs0.env_state, rs0.key
     # Op by op, replaying the env costs more than compiling it.
     step = jax.jit(env.step_batch)
-    value = jax.jit(lambda obs: net.apply(net_params, None, obs[None], jnp.zeros((1, 4), bool))[2][0, :, 0])
+    value = jax.jit(lambda obs: net.apply(net_params, obs)[1][:, 0])
     for t in range(5):
         key, _, k_env = jax.random.split(key, 3)
         _, state, _, term, trunc, info = step(k_env, state, jnp.tanh(batch.raw_action[t]), params)
@@ -162,7 +163,7 @@ def test_ppo_reaches_the_goal_in_open_water(open_water, network):
     env, params = open_water
     steps = {"mlp": 64 * 32 * 60, "lstm": 64 * 32 * 120}[network]
     cfg = ppo.PPOConfig(network=network, num_boats=64, rollout_len=32, hidden=(64, 64), lstm_size=64, embed=64,
-                        total_steps=steps)
+                        total_steps=steps, epochs=4, lr=3e-4)
     algo = ppo.make_algorithm(cfg, env, params)
     state, m = jax.jit(make_train(algo))(jax.random.key(0))
     eval_env, eval_params = EnvConfig(scenario="open_water", n_rays=16).make_eval("open_water")
@@ -189,7 +190,7 @@ def test_only_the_lstm_remembers_a_cue_across_eight_blank_steps(network):
     at chance (50%) with the same budget."""
     env = CueMemoryEnv(delay=8)
     cfg = ppo.PPOConfig(network=network, num_boats=64, rollout_len=16, hidden=(32, 32), lstm_size=32, embed=32,
-                        frame_stack=4, total_steps=64 * 16 * 80, reward_scale=1.0, lr=1e-3)
+                        frame_stack=4, total_steps=64 * 16 * 80, reward_scale=1.0, lr=1e-3, epochs=4)
     algo = ppo.make_algorithm(cfg, env, None)
     state, _ = jax.jit(make_train(algo))(jax.random.key(0))
     success = _greedy_cue_success(algo, algo.params_of(state), env)
@@ -201,7 +202,7 @@ def test_only_the_lstm_remembers_a_cue_across_eight_blank_steps(network):
 
 def test_a2c_improves_the_return(open_water):
     env, params = open_water
-    cfg = a2c.a2c_config(num_boats=64, hidden=(64, 64), total_steps=64 * 8 * 300)
+    cfg = a2c.A2CConfig(num_boats=64, hidden=(64, 64), total_steps=64 * 8 * 300)
     _, m = jax.jit(make_train(a2c.make_algorithm(cfg, env, params)))(jax.random.key(0))
     assert _late_mean(m, "episode_return") > _early_mean(m, "episode_return") + 50.0
 

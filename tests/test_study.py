@@ -10,7 +10,7 @@ from scipy import stats as sps
 
 from usv_jax.analysis import stats
 from usv_jax.cli import main
-from usv_jax.training.sweep import SweepConfig
+from usv_jax.sweep import SweepConfig
 
 
 def test_iqm_matches_scipy_trim_mean():

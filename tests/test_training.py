@@ -10,15 +10,30 @@ import pytest
 
 from usv_jax.agents.ppo import PPOConfig
 from usv_jax.cli import main
+from usv_jax.evaluation import convergence
+from usv_jax.runner import train
 from usv_jax.training import config as C
+from usv_jax.training.callbacks import Callback
 from usv_jax.training.checkpoint import Checkpointer
-from usv_jax.training.loop import convergence, load_run, train
+from usv_jax.training.runs import load_run
+
+
+class StopAfter(Callback):
+    """Asks the run to stop after ``n`` chunks of this call, as Ctrl-C would."""
+
+    def __init__(self, n):
+        self.n, self.seen = n, 0
+
+    def on_chunk(self, run, chunk):
+        self.seen += 1
+        if self.seen >= self.n:
+            run.request_stop()
 
 
 def tiny_config(**changes):
     agent = PPOConfig(network="lstm", num_boats=8, rollout_len=8, epochs=1, minibatches=2, hidden=(16,),
                       lstm_size=16, embed=8, total_steps=8 * 8 * 6, use_rnd=True, rnd_weight=0.1)
-    base = dict(algo="lstm_ppo", env=C.EnvConfig(scenario="open_water", n_rays=8, pool_size=8, max_steps=40),
+    base = dict(algo="lstm_ppo", env=C.EnvConfig(scenario="open_water", n_rays=8, pool_size=8, params={"max_steps": 40}),
                 agent=agent, seeds=2, log_every=2, eval_every=1, eval_episodes=4, checkpoint_every=1)
     base.update(changes)
     return C.TrainConfig(**base)
@@ -50,7 +65,7 @@ def test_run_directory_holds_metrics_checkpoint_summary_and_plots(full_run):
 def test_resumed_run_ends_with_identical_parameters(full_run, tmp_path):
     out_full, _ = full_run
     out = str(tmp_path / "resumed")
-    assert train(tiny_config(), out, verbose=False, stop_after_chunks=1) is None
+    assert train(tiny_config(), out, verbose=False, callbacks=[StopAfter(1)]) is None
     assert not os.path.exists(os.path.join(out, "summary.json"))
     with pytest.raises(ValueError, match="resume"):
         train(tiny_config(), out, verbose=False)

@@ -2,21 +2,22 @@
 
 ``train`` resolves a preset (``--algo``) plus explicit flags plus ``--set section.field=value``
 overrides into a config, saves it in the run directory and runs the host loop
-(:func:`usv_jax.training.loop.train`); ``--resume`` continues a stopped run exactly.
+(:func:`usv_jax.runner.train`); ``--resume`` continues a stopped run exactly.
 ``sweep`` trains algorithms x scenarios with K vmapped seeds each and writes the comparison
-table and figures (:mod:`usv_jax.training.sweep`); ``report`` rewrites them from a sweep
+table and figures (:mod:`usv_jax.sweep`); ``report`` rewrites them from a sweep
 directory.  ``demo`` runs the scripted reactive controller (no learning) and draws a figure.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
 import time
 
-from usv_jax.analysis import machine
+from usv_jax import machine
 
 
 def _rollout_first_episodes(env, params, num_boats: int, seed: int):
@@ -134,49 +135,106 @@ def cmd_bench_env(args) -> int:
     return 0
 
 
-def _train_config(args):
+def _config_flag(parser, flag: str, field, choices=None):
+    """``--flag`` for a config field: its help from the field's metadata, its value kept as
+    text and coerced like a ``--set`` value (so errors name the field)."""
+    help_text = field.metadata.get("help", "") if field.metadata else ""
+    default = field.default if field.default is not dataclasses.MISSING else None
+    if isinstance(default, bool):
+        parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None,
+                            help=f"{help_text} (default: {default})")
+    else:
+        shown = ",".join(default) if isinstance(default, tuple) else default
+        parser.add_argument(flag, default=None, choices=choices, metavar=None if choices else "VALUE",
+                            help=f"{help_text} (default: {shown})")
+
+
+# Train flags besides --set: the run's own fields, and the env and agent fields users set most.
+_TRAIN_PROMOTED = (("scenario", "env"), ("total_steps", "agent"), ("num_boats", "agent"))
+
+
+def add_train_arguments(t):
+    from usv_jax.agents.ppo import PPOConfig
     from usv_jax.training import config as C
 
-    cfg = C.preset(args.algo)
-    sets = [f"env.scenario={json.dumps(args.scenario)}", f"seeds={args.seeds}", f"seed={args.seed}"]
-    if args.total_steps is not None:
-        sets.append(f"agent.total_steps={int(args.total_steps)}")
-    if args.num_boats is not None:
-        sets.append(f"agent.num_boats={args.num_boats}")
-    for name in ("log_every", "eval_every", "eval_episodes"):
+    fields = {f.name: f for f in dataclasses.fields(C.TrainConfig)}
+    _config_flag(t, "--algo", fields["algo"], choices=list(C.ALGOS))
+    sources = {"env": {f.name: f for f in dataclasses.fields(C.EnvConfig)},
+               "agent": {f.name: f for f in dataclasses.fields(PPOConfig)}}
+    for name, section in _TRAIN_PROMOTED:
+        _config_flag(t, "--" + name.replace("_", "-"), sources[section][name])
+    for name, f in fields.items():
+        if name not in ("algo", "env", "agent"):
+            _config_flag(t, "--" + name.replace("_", "-"), f)
+    t.add_argument("--set", nargs="*", metavar="FIELD=VALUE", default=[],
+                   help="any other field: agent.lr=1e-3 env.n_rays=90 env.max_steps=200")
+    t.add_argument("--out", default="runs/train", help="run directory")
+    t.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    t.add_argument("--quiet", action="store_true")
+
+
+def _train_overrides(args) -> list:
+    """The config flags the user gave, as ``--set`` items."""
+    from usv_jax.training import config as C
+
+    out = []
+    for name, section in _TRAIN_PROMOTED:
         if getattr(args, name) is not None:
-            sets.append(f"{name}={getattr(args, name)}")
-    return C.apply_overrides(cfg, sets + list(args.set or ()))
+            out.append(f"{section}.{name}={json.dumps(getattr(args, name))}")
+    for f in dataclasses.fields(C.TrainConfig):
+        if f.name not in ("algo", "env", "agent") and getattr(args, f.name) is not None:
+            out.append(f"{f.name}={json.dumps(getattr(args, f.name))}")
+    return out + list(args.set)
 
 
 def cmd_train(args) -> int:
-    from usv_jax.training.loop import train
+    from usv_jax.runner import train
+    from usv_jax.training import config as C
 
-    cfg = None if args.resume else _train_config(args)
-    if args.resume and not os.path.exists(os.path.join(args.out, "config.json")):
-        raise ValueError(f"--resume: {args.out}/config.json does not exist")
     if args.resume:
-        from usv_jax.training import config as C
-
-        with open(os.path.join(args.out, "config.json")) as f:
-            cfg = C.from_dict(json.load(f))
+        given = _train_overrides(args) + ([f"algo={args.algo}"] if args.algo else [])
+        if given:
+            raise ValueError(f"--resume continues {args.out} with its saved config.json: drop "
+                             f"{', '.join(g.split('=')[0] for g in given)} (or train into a new --out)")
+        cfg = None
+    else:
+        cfg = C.apply_overrides(C.preset(args.algo or "lstm_ppo"), _train_overrides(args))
     train(cfg, args.out, resume=args.resume, verbose=not args.quiet)
     print(f"run directory: {args.out}")
     return 0
 
 
-def sweep_config(args):
-    from usv_jax.training.sweep import STUDY_OVERRIDES, SweepConfig
+def add_sweep_arguments(ap, out_default="runs/sweep"):
+    """The ``usv-jax sweep`` flags, one per :class:`~usv_jax.sweep.SweepConfig` field."""
+    from usv_jax.sweep import SweepConfig
 
-    return SweepConfig(algos=tuple(a for a in args.algos.split(",") if a),
-                       scenarios=tuple(s for s in args.scenarios.split(",") if s), seeds=args.seeds,
-                       seed=args.seed, total_steps=int(args.total_steps), num_boats=args.num_boats,
-                       log_every=args.log_every, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-                       overrides=STUDY_OVERRIDES + tuple(args.set or ()))
+    for f in dataclasses.fields(SweepConfig):
+        if f.name != "overrides":
+            _config_flag(ap, "--" + f.name.replace("_", "-"), f)
+    ap.add_argument("--set", nargs="*", metavar="FIELD=VALUE", default=[],
+                    help="overrides: 'section.field=value' for every algorithm, 'algo:section.field=value' for one")
+    ap.add_argument("--bootstrap-reps", type=int, default=2000, help="bootstrap resamples per interval")
+    ap.add_argument("--out", default=out_default)
+    ap.add_argument("--quiet", action="store_true")
+    return ap
+
+
+def sweep_config(args):
+    from usv_jax.sweep import SweepConfig
+    from usv_jax.training.config import coerce_field
+
+    values = {}
+    for f in dataclasses.fields(SweepConfig):
+        v = getattr(args, f.name, None)
+        if f.name == "overrides" or v is None:
+            continue
+        values[f.name] = tuple(x for x in v.split(",") if x) if isinstance(f.default, tuple) else \
+            coerce_field("sweep", f, v)
+    return SweepConfig(**values, overrides=tuple(args.set))
 
 
 def cmd_sweep(args) -> int:
-    from usv_jax.training.sweep import sweep
+    from usv_jax.sweep import sweep
 
     sweep(sweep_config(args), args.out, verbose=not args.quiet, bootstrap_reps=args.bootstrap_reps)
     return 0
@@ -191,28 +249,6 @@ def cmd_report(args) -> int:
     return 0
 
 
-def add_sweep_arguments(ap, out_default="runs/sweep"):
-    """The ``usv-jax sweep`` flags (also used by ``experiments/table1.py``)."""
-    from usv_jax.training.sweep import SweepConfig
-
-    d = SweepConfig.__dataclass_fields__
-    ap.add_argument("--algos", default=",".join(d["algos"].default))
-    ap.add_argument("--scenarios", default=",".join(d["scenarios"].default))
-    ap.add_argument("--seeds", type=int, default=d["seeds"].default)
-    ap.add_argument("--seed", type=int, default=d["seed"].default)
-    ap.add_argument("--total-steps", type=float, default=d["total_steps"].default, help="env steps per seed")
-    ap.add_argument("--num-boats", type=int, default=d["num_boats"].default, help="boats per seed")
-    ap.add_argument("--log-every", type=int, default=d["log_every"].default, help="updates per chunk")
-    ap.add_argument("--eval-every", type=int, default=d["eval_every"].default, help="chunks between evaluations")
-    ap.add_argument("--eval-episodes", type=int, default=d["eval_episodes"].default)
-    ap.add_argument("--set", nargs="*", metavar="FIELD=VALUE",
-                    help="overrides after the study's (sweep.STUDY_OVERRIDES); 'algo:field=value' for one algorithm")
-    ap.add_argument("--bootstrap-reps", type=int, default=2000, help="bootstrap resamples per interval")
-    ap.add_argument("--out", default=out_default)
-    ap.add_argument("--quiet", action="store_true")
-    return ap
-
-
 def cmd_eval(args) -> int:
     from usv_jax.evaluation import evaluate
 
@@ -220,7 +256,7 @@ def cmd_eval(args) -> int:
     print(f"{args.run_dir}: suite {r['suite']}, {r['episodes']} episodes x {r['seeds']} seed(s)")
     for k in ("success_rate", "collision_rate", "timeout_rate", "path_length_mean", "time_to_goal_mean", "smoothness"):
         print(f"  {k:>18}: {r[k]:.3f}   per seed: {[round(s[k], 3) for s in r['per_seed']]}")
-    print(f"  wrote eval.json, eval_episodes.csv and eval_tracks.npz in {args.run_dir}")
+    print(f"  wrote {', '.join(r['files'])} in {args.run_dir}")
     return 0
 
 
@@ -294,19 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
     bt.add_argument("--json", default=None)
     bt.set_defaults(func=cmd_bench_train)
     t = sub.add_parser("train", help="train an algorithm on a scenario (seeds vmapped)")
-    t.add_argument("--algo", default="lstm_ppo", choices=["lstm_ppo", "ppo", "a2c", "sac"])
-    t.add_argument("--scenario", default="paper_simple")
-    t.add_argument("--seeds", type=int, default=1)
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--total-steps", type=float, default=None, help="env steps per seed (all boats)")
-    t.add_argument("--num-boats", type=int, default=None)
-    t.add_argument("--log-every", type=int, default=None, help="updates per chunk / progress line")
-    t.add_argument("--eval-every", type=int, default=None, help="chunks between held-out evaluations")
-    t.add_argument("--eval-episodes", type=int, default=None)
-    t.add_argument("--set", nargs="*", metavar="FIELD=VALUE", help="overrides, e.g. agent.lr=1e-3 env.n_rays=90")
-    t.add_argument("--out", default="runs/train")
-    t.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
-    t.add_argument("--quiet", action="store_true")
+    add_train_arguments(t)
     t.set_defaults(func=cmd_train)
     sw = sub.add_parser("sweep", help="algorithms x scenarios x seeds, then Table 1 and figures")
     add_sweep_arguments(sw).set_defaults(func=cmd_sweep)

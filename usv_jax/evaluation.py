@@ -7,19 +7,31 @@ length [m], straight-line distance [m], smoothness = mean |yaw rate| [deg/s] and
 heading change [deg]; with ``record`` also the track (x, y per step, NaN after the end).
 
 :func:`evaluate` reads a run directory (config + latest checkpoint), evaluates every seed
-and writes ``eval.json`` (aggregates and per-seed values) and ``eval_episodes.csv``.
+and writes ``eval.json`` (aggregates and per-seed values) and ``eval_episodes.csv`` (for
+another suite than the run's own: ``eval_<suite>.json`` ...).  :class:`EvalCallback` is the
+same evaluation inside the host loop, every ``eval_every`` chunks: ``eval_curve.csv``,
+``eval_history/`` and the summary's held-out success and convergence.
+
+Convergence (``summary.json``): the first evaluation at which a seed's held-out success
+rate reaches ``threshold`` (0.9) and stays there at every later evaluation, in env steps
+(per seed) and wall seconds since the start of training (compile included).
 """
 
 from __future__ import annotations
 
 import csv
-import json
 import os
 import warnings
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from usv_jax.training import runs
+from usv_jax.training.callbacks import Callback
+
+EVAL_CURVE = "eval_curve.csv"
+EVAL_COLUMNS = ("success_rate", "collision_rate", "timeout_rate", "path_length_mean", "smoothness")
 
 EPISODE_FIELDS = ("success", "collision", "out_of_area", "timeout", "steps", "time_to_goal",
                   "path_length", "straight_line", "mean_abs_yaw_rate_deg", "heading_change_deg")
@@ -109,9 +121,10 @@ def evaluate_params(algo, policy_params_by_seed, env, env_params, n_episodes: in
     return make_evaluator(algo, env, env_params, n_episodes, record)(policy_params_by_seed, key)
 
 
-def report(per_seed, env, suite: str, out_dir: str | None = None) -> dict:
+def report(per_seed, env, suite: str, out_dir: str | None = None, suffix: str = "") -> dict:
     """Aggregate per-seed episode dicts into the ``eval.json`` result; with ``out_dir`` write
-    ``eval.json``, ``eval_episodes.csv`` and (when tracks were recorded) ``eval_tracks.npz``."""
+    ``eval{suffix}.json``, ``eval{suffix}_episodes.csv`` and (when tracks were recorded)
+    ``eval{suffix}_tracks.npz``."""
     episodes = len(per_seed[0]["success"])
     seeds = [summarise(e) for e in per_seed]
     with warnings.catch_warnings():  # a metric of successful episodes is NaN for seeds with none
@@ -119,9 +132,10 @@ def report(per_seed, env, suite: str, out_dir: str | None = None) -> dict:
         agg = {k: float(np.nanmean([s[k] for s in seeds])) for k in seeds[0]}
     result = {"suite": suite, "episodes": episodes, "seeds": len(seeds), **agg, "per_seed": seeds}
     if out_dir is not None:
-        with open(os.path.join(out_dir, "eval.json"), "w") as f:
-            json.dump(result, f, indent=2)
-        with open(os.path.join(out_dir, "eval_episodes.csv"), "w", newline="") as f:
+        result["files"] = [f"eval{suffix}.json", f"eval{suffix}_episodes.csv"] + (
+            [f"eval{suffix}_tracks.npz"] if "track" in per_seed[0] else [])
+        runs.write_json(os.path.join(out_dir, f"eval{suffix}.json"), result)
+        with open(os.path.join(out_dir, f"eval{suffix}_episodes.csv"), "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(["seed", "episode", "scenario_seed", *EPISODE_FIELDS])
             for si, e in enumerate(per_seed):
@@ -129,7 +143,7 @@ def report(per_seed, env, suite: str, out_dir: str | None = None) -> dict:
                     w.writerow([si, j, env.scenario_seeds[j % env.num_scenarios],
                                 *[float(e[k][j]) for k in EPISODE_FIELDS]])
         if "track" in per_seed[0]:
-            np.savez_compressed(os.path.join(out_dir, "eval_tracks.npz"),
+            np.savez_compressed(os.path.join(out_dir, f"eval{suffix}_tracks.npz"),
                                 tracks=np.stack([e["track"] for e in per_seed]),
                                 success=np.stack([e["success"] for e in per_seed]),
                                 scenario_seeds=np.asarray(env.scenario_seeds), suite=suite)
@@ -137,24 +151,96 @@ def report(per_seed, env, suite: str, out_dir: str | None = None) -> dict:
 
 
 def evaluate_state(cfg, algo, state, suite: str, episodes: int = 50, record: bool = True,
-                   out_dir: str | None = None) -> dict:
+                   out_dir: str | None = None, suffix: str = "") -> dict:
     """Evaluate the per-seed train ``state`` of an algorithm built from ``cfg`` on the
     held-out ``suite``; see :func:`report` for what is written to ``out_dir``."""
-    if not isinstance(episodes, int) or episodes < 1:
+    if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
         raise ValueError(f"episodes={episodes!r} is invalid: must be an integer >= 1")
     env, env_params = cfg.env.make_eval(suite)
     per_seed = evaluate_params(algo, algo.params_of(state), env, env_params, episodes, record=record)
-    return report(per_seed, env, suite, out_dir)
+    return report(per_seed, env, suite, out_dir, suffix)
 
 
 def evaluate(run_dir: str, suite: str | None = None, episodes: int = 50, record: bool = True) -> dict:
     """Evaluate every seed of the run in ``run_dir`` (config + latest checkpoint) on the
     held-out ``suite`` (default: the run's own) and write the files of
-    :func:`evaluate_state` into ``run_dir``."""
-    from usv_jax.training import loop
-
-    cfg, algo, state = loop.load_run(run_dir)
+    :func:`evaluate_state` into ``run_dir``: ``eval.json`` ... for the run's own suite,
+    ``eval_<suite>.json`` ... for another, so the run's own result is never replaced."""
+    cfg, algo, state = runs.load_run(run_dir)
     suite = suite or cfg.suite
     if suite is None:
         raise ValueError(f"suite=None is invalid for scenario {cfg.env.scenario!r}: name one of the held-out suites")
-    return evaluate_state(cfg, algo, state, suite, episodes, record, out_dir=run_dir)
+    suffix = "" if suite == cfg.suite else f"_{suite}"
+    return evaluate_state(cfg, algo, state, suite, episodes, record, out_dir=run_dir, suffix=suffix)
+
+
+def convergence(eval_rows, threshold=0.9):
+    """Per seed: (env_steps, wall_s) of the first evaluation from which success stays at or
+    above ``threshold``; None if never.  ``eval_rows``: dicts with seed, env_steps, wall_s,
+    success_rate, in time order."""
+    out = {}
+    for seed in sorted({r["seed"] for r in eval_rows}):
+        rows = [r for r in eval_rows if r["seed"] == seed]
+        hit = None
+        for i, r in enumerate(rows):
+            if all(q["success_rate"] >= threshold for q in rows[i:]):
+                hit = {"env_steps": r["env_steps"], "wall_s": r["wall_s"]}
+                break
+        out[seed] = hit
+    return out
+
+
+def _save_eval_history(out_dir, update, env_steps, per_seed, n_tracks: int = 8):
+    """Tracks of the first ``n_tracks`` held-out episodes of every seed at this evaluation
+    (``eval_history/update_XXXXXX.npz``), for pictures of the policy as training goes on."""
+    os.makedirs(os.path.join(out_dir, "eval_history"), exist_ok=True)
+    np.savez_compressed(os.path.join(out_dir, "eval_history", f"update_{update:06d}.npz"),
+                        tracks=np.stack([e["track"][:, :n_tracks] for e in per_seed]),
+                        success=np.stack([e["success"][:n_tracks] for e in per_seed]),
+                        update=update, env_steps=env_steps)
+
+
+class EvalCallback(Callback):
+    """Held-out evaluation of every seed every ``cfg.eval_every`` chunks and at the end, on
+    ``cfg.suite`` (nothing if the scenario has no held-out suite).  Its rows are kept in
+    ``run.meta["eval_rows"]`` so a resumed run's summary covers the whole run."""
+
+    def on_start(self, run):
+        self.suite, self.last_episodes = run.cfg.suite, None
+        run.meta.setdefault("eval_rows", [])
+        if self.suite is None:
+            return
+        self.path = os.path.join(run.out_dir, EVAL_CURVE)
+        if run.resumed:
+            runs.truncate_rows(self.path, "update", run.start_update)
+        # Tracks are recorded at every evaluation so the final one doubles as eval.json.
+        self.env, env_params = run.cfg.env.make_eval(self.suite)
+        self.evaluator = make_evaluator(run.algo, self.env, env_params, run.cfg.eval_episodes, record=True)
+
+    def on_chunk(self, run, chunk):
+        every = run.cfg.eval_every
+        if self.suite is None or not ((every and chunk.index % every == 0) or chunk.last):
+            return
+        self.last_episodes = self.evaluator(run.algo.params_of(run.state))
+        rows = [{"update": chunk.update, "env_steps": chunk.env_steps, "wall_s": round(chunk.wall_s, 3), "seed": s,
+                 **{k: summarise(e)[k] for k in EVAL_COLUMNS}} for s, e in enumerate(self.last_episodes)]
+        run.meta["eval_rows"] = run.meta["eval_rows"] + rows
+        _save_eval_history(run.out_dir, chunk.update, chunk.env_steps, self.last_episodes)
+        runs.append_rows(self.path, list(rows[0]), [list(r.values()) for r in rows])
+        success = float(np.mean([r["success_rate"] for r in rows]))
+        chunk.line.append(f"eval success {success:5.3f} ({self.suite})")
+        chunk.extra["eval/success_rate"] = success
+
+    def on_end(self, run, summary):
+        rows = run.meta["eval_rows"]
+        if self.suite is None:
+            return
+        if rows:
+            last = [r for r in rows if r["update"] == rows[-1]["update"]]
+            summary["eval_suite"] = self.suite
+            summary["eval_success_rate"] = float(np.mean([r["success_rate"] for r in last]))
+            summary["eval_success_rate_per_seed"] = [r["success_rate"] for r in last]
+            summary["convergence_90"] = {str(k): v for k, v in convergence(rows).items()}
+        if self.last_episodes is None:  # resumed after the last chunk: nothing ran here
+            self.last_episodes = self.evaluator(run.algo.params_of(run.state))
+        report(self.last_episodes, self.env, self.suite, run.out_dir)

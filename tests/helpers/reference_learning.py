@@ -32,9 +32,7 @@ ENV = ["env.scenario=\"paper_simple\"", "env.pool_size=4", "env.n_rays=16"]
 
 
 def config(algo: str):
-    cfg = C.preset(algo)
-    spu = None
-    cfg = C.apply_overrides(cfg, ENV + SETTINGS[algo])
+    cfg = C.apply_overrides(C.preset(algo), ENV + SETTINGS[algo])
     spu = cfg.agent.num_boats * cfg.agent.rollout_len
     return C.apply_overrides(cfg, [f"agent.total_steps={spu * UPDATES}"])
 

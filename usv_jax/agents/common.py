@@ -6,13 +6,18 @@ An algorithm is a set of pure functions over its own train-state pytree:
 - ``update(state) -> (state, metrics)``: one iteration (collect + learn), metrics are
   scalars reduced on the device;
 - ``act(params, carry, obs [B, D], reset [B]) -> (carry, action [B, A])``: the
-  deterministic policy used for evaluation, with ``init_carry(batch)``;
+  deterministic policy used for evaluation, with ``init_carry(batch)`` (``None`` for
+  policies without memory);
 - ``num_updates`` and ``steps_per_update`` (environment steps, all boats counted).
 
 ``make_train`` scans ``update`` ``num_updates`` times, PureJaxRL-style, so
 ``jax.jit(jax.vmap(train))(keys)`` trains many seeds in one program.  The host loop in
-:mod:`usv_jax.train.loop` runs the same ``update`` in jitted chunks instead, to log,
+:mod:`usv_jax.training.loop` runs the same ``update`` in jitted chunks instead, to log,
 evaluate and checkpoint between them; both give the same numbers.
+
+Config fields are declared with :func:`static` (fixes shapes or code paths; not a pytree
+leaf) or :func:`leaf` (a number that can be ``vmap``ped); both carry a one-line ``help``
+that the command line shows.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from typing import Callable, NamedTuple
 
 import jax
 import optax
+from flax import struct
 
 
 class Algorithm(NamedTuple):
@@ -31,6 +37,16 @@ class Algorithm(NamedTuple):
     num_updates: int
     steps_per_update: int
     params_of: Callable  # state -> policy params used by ``act``
+
+
+def static(default, help: str = ""):
+    """A config field that is not a pytree leaf (a size, a flag, a name)."""
+    return struct.field(pytree_node=False, default=default, metadata={"help": help})
+
+
+def leaf(default, help: str = ""):
+    """A numeric config field that is a pytree leaf (vmappable)."""
+    return struct.field(pytree_node=True, default=default, metadata={"help": help})
 
 
 class UpdateBudget:
@@ -55,8 +71,7 @@ def make_train(algo: Algorithm, num_updates: int | None = None):
     n = algo.num_updates if num_updates is None else num_updates
 
     def train(key):
-        state = algo.init(key)
-        return jax.lax.scan(lambda s, _: algo.update(s), state, None, n)
+        return run_updates(algo, algo.init(key), n)
 
     return train
 

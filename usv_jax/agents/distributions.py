@@ -16,17 +16,32 @@ from __future__ import annotations
 import distrax
 import jax
 import jax.numpy as jnp
+from flax import struct
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 
 
+@struct.dataclass
 class SquashedGaussian:
-    """pi(a | s) = tanh_# N(mean, exp(log_std)), batched over leading axes of ``mean``."""
+    """pi(a | s) = tanh_# N(mean, exp(log_std)), batched over leading axes of ``mean``.
 
-    def __init__(self, mean, log_std):
-        log_std = jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
-        self.base = distrax.MultivariateNormalDiag(mean, jnp.exp(log_std) * jnp.ones_like(mean))
-        self.dist = distrax.Transformed(self.base, distrax.Block(distrax.Tanh(), ndims=1))
+    A pytree of two same-shaped arrays, so it can be indexed or sliced with ``jax.tree.map``
+    like any other network output; build it with :meth:`create`."""
+
+    mean: jax.Array
+    log_std: jax.Array  # clipped to [LOG_STD_MIN, LOG_STD_MAX], broadcast to mean's shape
+
+    @classmethod
+    def create(cls, mean, log_std):
+        return cls(mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX) * jnp.ones_like(mean))
+
+    @property
+    def base(self):
+        return distrax.MultivariateNormalDiag(self.mean, jnp.exp(self.log_std))
+
+    @property
+    def dist(self):
+        return distrax.Transformed(self.base, distrax.Block(distrax.Tanh(), ndims=1))
 
     def sample_raw(self, key):
         """(raw, log_prob) with raw the pre-squash sample; act with ``jnp.tanh(raw)``."""
@@ -44,7 +59,7 @@ class SquashedGaussian:
 
     def mode(self):
         """Deterministic action tanh(mean) used for evaluation."""
-        return jnp.tanh(self.base.loc)
+        return jnp.tanh(self.mean)
 
     def entropy(self):
         return self.base.entropy()

@@ -2,7 +2,7 @@
 
 - :class:`ActorCritic` (MLP-PPO, A2C): separate actor and critic MLPs (3 x 128, tanh), a
   state-independent log-std, and ``num_values`` critic outputs (2 when RND adds an
-  intrinsic value head).
+  intrinsic value head); no carry.
 - :class:`LSTMActorCritic` (LSTM-PPO): an ``OptimizedLSTMCell`` (hidden 128) scanned over
   time in front of the same heads.  Inputs are time-major ``[T, B, obs]`` with a
   ``reset [T, B]`` flag that is True where an episode starts at that step; the carry is
@@ -12,6 +12,8 @@
   (zeros before an episode's first), the memory baseline between MLP and LSTM; its carry
   is the previous frames, reset the same way as the LSTM's.
 - :class:`SACActor` and :class:`TwinCritic` (an ``nn.vmap``-ped ensemble of Q MLPs).
+- :func:`policy_of`: the one interface (:class:`Policy`) through which the rollout and the
+  losses run any of the actor-critics, with ``carry=None`` for the feed-forward one.
 
 Orthogonal initialisation with small output gains (0.01 for the policy mean, 1 for values)
 follows the PPO implementation-details literature.
@@ -19,7 +21,7 @@ follows the PPO implementation-details literature.
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import flax.linen as nn
 import jax
@@ -62,26 +64,20 @@ class PolicyValueHeads(nn.Module):
         mean = MLP(self.hidden, self.action_size, 0.01, name="actor")(x)
         log_std = self.param("log_std", nn.initializers.constant(-0.5), (self.action_size,))
         values = MLP(self.hidden, self.num_values, 1.0, name="critic")(x)
-        return SquashedGaussian(mean, log_std), values
+        return SquashedGaussian.create(mean, log_std), values
 
 
 class ActorCritic(nn.Module):
-    """Feed-forward actor-critic.  ``__call__(carry, obs, reset)`` mirrors the LSTM's
-    signature (carry is passed through untouched) so one rollout serves both."""
+    """Feed-forward actor-critic: ``__call__(obs [..., D]) -> (pi, values [..., V])`` over
+    any leading axes.  It has no state: :func:`policy_of` gives it ``carry=None``."""
 
     action_size: int = 2
     hidden: Sequence[int] = (128, 128, 128)
     num_values: int = 1
-    recurrent = False
 
     @nn.compact
-    def __call__(self, carry, obs, reset):
-        pi, values = PolicyValueHeads(self.action_size, self.hidden, self.num_values)(obs)
-        return carry, pi, values
-
-    def initialize_carry(self, batch_size: int):
-        # A one-wide dummy rather than zero-wide: orbax refuses to save empty arrays.
-        return jnp.zeros((batch_size, 1), jnp.float32)
+    def __call__(self, obs):
+        return PolicyValueHeads(self.action_size, self.hidden, self.num_values)(obs)
 
 
 class _ResetLSTM(nn.Module):
@@ -110,7 +106,6 @@ class LSTMActorCritic(nn.Module):
     num_values: int = 1
     lstm_size: int = 128
     embed: int = 128
-    recurrent = True
 
     @nn.compact
     def __call__(self, carry, obs, reset):
@@ -135,7 +130,6 @@ class FrameStackActorCritic(nn.Module):
     num_values: int = 1
     frames: int = 4
     obs_size: int = 188
-    recurrent = True
 
     @nn.compact
     def __call__(self, carry, obs, reset):
@@ -162,7 +156,7 @@ class SACActor(nn.Module):
     def __call__(self, obs):
         out = MLP(self.hidden, 2 * self.action_size, 0.01, activation="relu")(obs)
         mean, log_std = jnp.split(out, 2, axis=-1)
-        return SquashedGaussian(mean, log_std)
+        return SquashedGaussian.create(mean, log_std)
 
 
 class TwinCritic(nn.Module):
@@ -179,7 +173,56 @@ class TwinCritic(nn.Module):
         return q[..., 0]
 
 
-def init_network(net, key, obs_size: int):
-    """Parameters of an actor-critic from a dummy [1, 1, obs] batch."""
-    carry = net.initialize_carry(1)
-    return net.init(key, carry, jnp.zeros((1, 1, obs_size)), jnp.zeros((1, 1), bool))
+NETWORKS = ("mlp", "lstm", "stack")
+
+
+def build_actor_critic(kind: str, action_size: int, obs_size: int, hidden: Sequence[int], num_values: int = 1,
+                       lstm_size: int = 128, embed: int = 64, frame_stack: int = 4) -> nn.Module:
+    """The actor-critic named ``kind`` (one of :data:`NETWORKS`)."""
+    if kind == "lstm":
+        return LSTMActorCritic(action_size, tuple(hidden), num_values, lstm_size, embed)
+    if kind == "stack":
+        return FrameStackActorCritic(action_size, tuple(hidden), num_values, frame_stack, obs_size)
+    return ActorCritic(action_size, tuple(hidden), num_values)
+
+
+class Policy(NamedTuple):
+    """How an algorithm runs an actor-critic, recurrent or not, through one interface.
+
+    - ``init(key, obs_size) -> params``;
+    - ``initial_carry(batch) -> carry`` (``None`` for a feed-forward network);
+    - ``step(params, carry, obs [B, D], reset [B]) -> (carry, pi, values [B, V])``: one env
+      step (``reset`` marks boats whose episode starts at ``obs``);
+    - ``sequence(params, carry, obs [T, B, D], reset [T, B]) -> (pi, values [T, B, V])``:
+      a rollout re-run from the carry its boats had at its start.
+    """
+
+    init: Callable
+    initial_carry: Callable
+    step: Callable
+    sequence: Callable
+    recurrent: bool
+
+
+def policy_of(net: nn.Module) -> Policy:
+    """The :class:`Policy` of an :class:`ActorCritic`, :class:`LSTMActorCritic` or
+    :class:`FrameStackActorCritic`."""
+    if isinstance(net, ActorCritic):
+        return Policy(
+            init=lambda key, obs_size: net.init(key, jnp.zeros((1, obs_size))),
+            initial_carry=lambda batch: None,
+            step=lambda params, carry, obs, reset: (None, *net.apply(params, obs)),
+            sequence=lambda params, carry, obs, reset: net.apply(params, obs),
+            recurrent=False)
+
+    def step(params, carry, obs, reset):  # a sequence of one step
+        carry, pi, values = net.apply(params, carry, obs[None], reset[None])
+        return carry, jax.tree.map(lambda x: x[0], pi), values[0]
+
+    return Policy(
+        init=lambda key, obs_size: net.init(key, net.initialize_carry(1), jnp.zeros((1, 1, obs_size)),
+                                            jnp.zeros((1, 1), bool)),
+        initial_carry=net.initialize_carry,
+        step=step,
+        sequence=lambda params, carry, obs, reset: net.apply(params, carry, obs, reset)[1:],
+        recurrent=True)

@@ -18,6 +18,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from usv_jax.agents.distributions import squash
+from usv_jax.agents.networks import Policy
 
 EPISODE_STATS = ("episodes", "success", "collision", "episode_return", "episode_length", "path_length")
 
@@ -27,7 +28,7 @@ class RolloutState:
     env_state: object
     obs: jax.Array  # [B, D] next observation to act on
     reset: jax.Array  # [B] bool: obs is the first of an episode
-    carry: object  # recurrent carry [B, ...] (empty for MLPs)
+    carry: object  # recurrent carry [B, ...] (None for feed-forward networks)
     key: jax.Array
 
 
@@ -43,13 +44,13 @@ class Batch:
     bonus: jax.Array  # [T, B] raw intrinsic novelty of the next observation (0 without RND)
 
 
-def init_rollout(env, env_params, net, key, num_boats: int) -> RolloutState:
+def init_rollout(env, env_params, policy: Policy, key, num_boats: int) -> RolloutState:
     k_env, k_next = jax.random.split(key)
     obs, env_state = env.reset_batch(k_env, num_boats, env_params)
-    return RolloutState(env_state, obs, jnp.ones((num_boats,), bool), net.initialize_carry(num_boats), k_next)
+    return RolloutState(env_state, obs, jnp.ones((num_boats,), bool), policy.initial_carry(num_boats), k_next)
 
 
-def collect(env, env_params, net, params, rs: RolloutState, length: int, reward_scale, gamma,
+def collect(env, env_params, policy: Policy, params, rs: RolloutState, length: int, reward_scale, gamma,
             bonus_fn=None):
     """Run ``length`` steps of all boats.  Returns (rollout state, Batch, last values [B, V],
     carry at the start of the rollout, episode stats summed over the rollout)."""
@@ -57,14 +58,12 @@ def collect(env, env_params, net, params, rs: RolloutState, length: int, reward_
 
     def step(rs, _):
         key, k_act, k_env = jax.random.split(rs.key, 3)
-        carry, pi, values = net.apply(params, rs.carry, rs.obs[None], rs.reset[None])
+        carry, pi, values = policy.step(params, rs.carry, rs.obs, rs.reset)
         raw, log_prob = pi.sample_raw(k_act)
-        raw, log_prob, values = raw[0], log_prob[0], values[0]
         obs, env_state, reward, _, truncated, info = env.step_batch(k_env, rs.env_state, squash(raw), env_params)
 
         def final_value():
-            no_reset = jnp.zeros_like(rs.reset)
-            return net.apply(params, carry, info["final_obs"][None], no_reset[None])[2][0, :, 0]
+            return policy.step(params, carry, info["final_obs"], jnp.zeros_like(rs.reset))[2][:, 0]
 
         v_final = jax.lax.cond(jnp.any(truncated), final_value, lambda: jnp.zeros_like(reward))
         done = info["done"]
@@ -76,8 +75,8 @@ def collect(env, env_params, net, params, rs: RolloutState, length: int, reward_
         return RolloutState(env_state, obs, done, carry, key), (tr, stats)
 
     rs, (batch, stats) = jax.lax.scan(step, rs, None, length)
-    _, _, last_values = net.apply(params, rs.carry, rs.obs[None], rs.reset[None])
-    return rs, batch, last_values[0], start_carry, jax.tree.map(jnp.sum, stats)
+    _, _, last_values = policy.step(params, rs.carry, rs.obs, rs.reset)
+    return rs, batch, last_values, start_carry, jax.tree.map(jnp.sum, stats)
 
 
 def step_stats(info) -> dict:

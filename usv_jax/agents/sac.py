@@ -1,4 +1,8 @@
-"""Soft Actor-Critic (Haarnoja et al. 2018) with vectorised boats.
+"""Soft Actor-Critic (Haarnoja et al. 2018) with vectorised boats: the whole algorithm.
+
+What it uses from where: :mod:`usv_jax.agents.networks` (``SACActor``, ``TwinCritic``),
+:mod:`usv_jax.agents.rollout` (the per-step episode statistics) and
+:mod:`usv_jax.agents.common` (the Algorithm contract); the replay buffer is here.
 
 - Twin critics as one ``nn.vmap``-ped ensemble (:class:`TwinCritic`), Polyak-averaged
   target parameters kept in the train state, the learned temperature as ``log_alpha``
@@ -25,31 +29,32 @@ import optax
 from flax import struct
 
 from usv_jax import _validation as V
-from usv_jax.agents.common import Algorithm, UpdateBudget
+from usv_jax.agents.common import Algorithm, UpdateBudget, leaf, static
 from usv_jax.agents.networks import SACActor, TwinCritic
 from usv_jax.agents.rollout import episode_means, step_stats
 
 _OWNER = "SACConfig"
-static = lambda default: struct.field(pytree_node=False, default=default)  # noqa: E731
 
 
 @struct.dataclass
 class SACConfig(UpdateBudget):
-    num_boats: int = static(128)
-    rollout_len: int = static(4)
-    grad_steps: int = static(8)
-    batch_size: int = static(512)
-    buffer_size: int = static(200_000)
-    learning_starts: int = static(10_000)
-    total_steps: int = static(1_000_000)
-    hidden: Sequence[int] = static((128, 128, 128))
-    lr: float = 3e-4
-    gamma: float = 0.99
-    tau: float = 0.005
-    init_alpha: float = 0.1
-    target_entropy: float | None = None  # None: -action_size
-    reward_scale: float = 0.01
-    max_grad_norm: float = 10.0
+    """SAC hyperparameters; the defaults are the ``sac`` preset."""
+
+    num_boats: int = static(128, "parallel boats per seed")
+    rollout_len: int = static(4, "batched env steps per iteration")
+    grad_steps: int = static(8, "gradient steps per iteration")
+    batch_size: int = static(512, "transitions per gradient step")
+    buffer_size: int = static(200_000, "replay capacity (rounded down to a multiple of num_boats)")
+    learning_starts: int = static(10_000, "transitions stored (uniform random actions) before learning")
+    total_steps: int = static(1_000_000, "environment steps per seed, all boats counted")
+    hidden: Sequence[int] = static((128, 128, 128), "hidden layers of the actor and the critics")
+    lr: float = leaf(3e-4, "Adam learning rate (actor, critics, temperature)")
+    gamma: float = leaf(0.99, "discount")
+    tau: float = leaf(0.005, "Polyak rate of the target critics")
+    init_alpha: float = leaf(0.1, "initial temperature")
+    target_entropy: float | None = leaf(None, "None: -action_size")
+    reward_scale: float = leaf(0.01, "multiplies env rewards before learning")
+    max_grad_norm: float = leaf(10.0, "global gradient-norm clip")
 
     def __post_init__(self):
         V.integers(_OWNER, self, ("num_boats", "rollout_len", "grad_steps", "batch_size", "buffer_size", "total_steps"))
@@ -119,8 +124,8 @@ def make_algorithm(cfg: SACConfig, env, env_params) -> Algorithm:
     actor, critic = SACActor(A, tuple(cfg.hidden)), TwinCritic(tuple(cfg.hidden))
     target_entropy = -float(A) if cfg.target_entropy is None else cfg.target_entropy
 
-    def tx():
-        return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(cfg.lr))
+    # One transformation; the actor, the critics and the temperature each keep their own state.
+    tx = optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(cfg.lr))
 
     def init(key) -> SACState:
         k_a, k_c, k_env, k_next = jax.random.split(key, 4)
@@ -129,7 +134,7 @@ def make_algorithm(cfg: SACConfig, env, env_params) -> Algorithm:
         cp = critic.init(k_c, dummy_o, dummy_a)
         log_alpha = jnp.log(jnp.asarray(cfg.init_alpha, jnp.float32))
         obs, env_state = env.reset_batch(k_env, B, env_params)
-        return SACState(ap, cp, cp, log_alpha, tx().init(ap), tx().init(cp), tx().init(log_alpha),
+        return SACState(ap, cp, cp, log_alpha, tx.init(ap), tx.init(cp), tx.init(log_alpha),
                         ReplayBuffer.create(cfg.capacity, D, A), env_state, obs, k_next,
                         jnp.int32(0), jnp.int32(0))
 
@@ -165,14 +170,14 @@ def make_algorithm(cfg: SACConfig, env, env_params) -> Algorithm:
         key, k_s, k_c, k_a = jax.random.split(state.key, 4)
         batch = state.buffer.sample(k_s, cfg.batch_size)
         (lc, q_mean), gc = jax.value_and_grad(critic_loss, has_aux=True)(state.critic_params, state, batch, k_c)
-        upd, critic_opt = tx().update(gc, state.critic_opt, state.critic_params)
+        upd, critic_opt = tx.update(gc, state.critic_opt, state.critic_params)
         critic_params = optax.apply_updates(state.critic_params, upd)
         state = state.replace(critic_params=critic_params, critic_opt=critic_opt)
         (la, entropy), ga = jax.value_and_grad(actor_loss, has_aux=True)(state.actor_params, state, batch[0], k_a)
-        upd, actor_opt = tx().update(ga, state.actor_opt, state.actor_params)
+        upd, actor_opt = tx.update(ga, state.actor_opt, state.actor_params)
         actor_params = optax.apply_updates(state.actor_params, upd)
         alpha_grad = jax.grad(lambda la_: -la_ * jax.lax.stop_gradient(target_entropy - entropy))(state.log_alpha)
-        upd, alpha_opt = tx().update(alpha_grad, state.alpha_opt, state.log_alpha)
+        upd, alpha_opt = tx.update(alpha_grad, state.alpha_opt, state.log_alpha)
         log_alpha = optax.apply_updates(state.log_alpha, upd)
         target = optax.incremental_update(critic_params, state.target_critic_params, cfg.tau)
         state = state.replace(actor_params=actor_params, actor_opt=actor_opt, log_alpha=log_alpha,
@@ -196,5 +201,5 @@ def make_algorithm(cfg: SACConfig, env, env_params) -> Algorithm:
     def act(actor_params, carry, obs, reset):
         return carry, actor.apply(actor_params, obs).mode()
 
-    return Algorithm(init, update, act, lambda n: jnp.zeros((n, 0)), cfg.num_updates, cfg.steps_per_update,
+    return Algorithm(init, update, act, lambda n: None, cfg.num_updates, cfg.steps_per_update,
                      lambda s: s.actor_params)

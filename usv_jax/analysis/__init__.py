@@ -1,1 +1,1 @@
-"""Analysis: figures (and, later, statistics)."""
+"""Analysis: statistics (IQM, stratified bootstrap, probability of improvement), figures of runs and of the comparison study, episode animations."""

@@ -19,6 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from usv_jax.analysis.plots import plot_scenario, plot_trajectory  # noqa: E402
+from usv_jax.training.callbacks import Callback  # noqa: E402
 
 
 def read_csv(path: str) -> dict:
@@ -105,3 +106,10 @@ def plot_eval_tracks(run_dir: str, n_scenarios: int = 4):
 
 def plot_run(run_dir: str) -> list:
     return [p for p in (plot_learning_curves(run_dir), plot_eval_tracks(run_dir)) if p]
+
+
+class PlotCallback(Callback):
+    """Draws :func:`plot_run` at the end of a run (after the evaluation has written its files)."""
+
+    def on_end(self, run, summary):
+        plot_run(run.out_dir)

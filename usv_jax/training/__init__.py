@@ -1,6 +1,2 @@
-"""Composing agents with envs: configs and presets, the chunked host loop, checkpoints."""
-
-from usv_jax.training.config import EnvConfig, TrainConfig, preset
-from usv_jax.training.loop import train
-
-__all__ = ["EnvConfig", "TrainConfig", "preset", "train"]
+"""Composing agents with envs: configs, the chunked host loop and its callbacks, run
+directories, checkpoints and device placement."""

@@ -1,16 +1,14 @@
 """``usv-jax sweep``: algorithms x scenarios, K seeds of each trained together (vmapped in
 one program), then the comparison report (:mod:`usv_jax.analysis.study`).
 
-Every run gets the same budget: ``total_steps`` environment steps per seed on
-``num_boats`` boats per seed, each algorithm with its preset hyperparameters
-(:func:`usv_jax.training.config.default_agent`) plus the sweep's ``overrides``
+Every run gets the same budget: ``total_steps`` environment steps per seed (and, if set,
+``num_boats`` boats per seed), each algorithm at its preset plus the sweep's ``overrides``
 (``agent.lr=1e-3`` for every algorithm, ``sac:agent.lr=1e-3`` for one; later ones win).
-The defaults are the Table-1 study's (:data:`STUDY_OVERRIDES`); the CLI's ``--set`` adds to
-them.  Runs live
-in ``OUT/<scenario>/<algo>/`` (an ordinary run directory).  The sweep is restartable:
-a run with a ``summary.json`` is skipped, a run with checkpoints resumes from the latest,
-and the sweep's own settings are stored in ``OUT/sweep.json`` so a restart with other
-settings is refused rather than mixed in.
+A study's own settings live with the study (``experiments/table1.sh`` passes them).  Runs
+live in ``OUT/<scenario>/<algo>/`` (an ordinary run directory).  The sweep is
+restartable: a run with a ``summary.json`` is skipped, a run with checkpoints resumes from
+the latest, and the sweep's own settings are stored in ``OUT/sweep.json`` so a restart
+with other settings is refused rather than mixed in.
 """
 
 from __future__ import annotations
@@ -21,32 +19,29 @@ import os
 import time
 
 from usv_jax import _validation as V
+from usv_jax.runner import train
 from usv_jax.training import config as config_lib
 from usv_jax.training.checkpoint import Checkpointer
 from usv_jax.world import scenarios as scn
 
 SWEEP_FILE = "sweep.json"
 
-# The Table-1 study's per-algorithm settings on top of the presets: the learning rates that
-# experiments/tune.sh picked (grid {3e-4, 1e-3}, 2 seeds, 600k steps on paper_simple), and
-# 16-step SAC rollouts (256 boats x 16 steps per update, 8 gradient steps of 512), which
-# keep SAC's cost per env step near PPO's.
-STUDY_OVERRIDES = ("lstm_ppo:agent.lr=0.001", "ppo:agent.lr=0.0003", "a2c:agent.lr=0.0003",
-                   "sac:agent.lr=0.0003", "sac:agent.rollout_len=16")
 
+def _field(default, help: str):
+    return dataclasses.field(default=default, metadata={"help": help})
 
 @dataclasses.dataclass(frozen=True)
 class SweepConfig:
-    algos: tuple = config_lib.ALGOS
-    scenarios: tuple = ("paper_simple", "paper_complex")
-    seeds: int = 10
-    seed: int = 0
-    total_steps: int = 750_000  # environment steps per seed, every algorithm
-    num_boats: int = 256  # parallel boats per seed, every algorithm
-    log_every: int = 10  # updates per chunk
-    eval_every: int = 2  # chunks between held-out evaluations
-    eval_episodes: int = 50
-    overrides: tuple = STUDY_OVERRIDES  # "section.field=value" for all, "algo:section.field=value" for one
+    algos: tuple = _field(config_lib.ALGOS, "comma-separated algorithms")
+    scenarios: tuple = _field(("paper_simple", "paper_complex"), "comma-separated scenarios with a held-out suite")
+    seeds: int = _field(10, "seeds per algorithm and scenario (vmapped)")
+    seed: int = _field(0, "base seed")
+    total_steps: int = _field(750_000, "environment steps per seed, every algorithm")
+    num_boats: int | None = _field(None, "parallel boats per seed, every algorithm (default: each preset's)")
+    log_every: int = _field(10, "updates per chunk")
+    eval_every: int = _field(2, "chunks between held-out evaluations")
+    eval_episodes: int = _field(50, "held-out episodes per evaluation")
+    overrides: tuple = _field((), "section.field=value for all, algo:section.field=value for one")
 
     def __post_init__(self):
         object.__setattr__(self, "algos", tuple(self.algos))
@@ -64,8 +59,9 @@ class SweepConfig:
             if s not in scn.EVAL_SUITES:
                 raise ValueError(f"SweepConfig.scenarios contains {s!r}, which has no held-out suite: "
                                  f"choose from {sorted(scn.EVAL_SUITES)}")
-        V.integers("SweepConfig", self, ("seeds", "total_steps", "num_boats", "log_every", "eval_every",
-                                         "eval_episodes"))
+        V.integers("SweepConfig", self, ("seeds", "total_steps", "log_every", "eval_every", "eval_episodes"))
+        if self.num_boats is not None:
+            V.integers("SweepConfig", self, ("num_boats",))
         V.integers("SweepConfig", self, ("seed",), minimum=0)
         for a in self.algos:  # build every run's config now, so bad overrides fail before training
             self.run_config(a, self.scenarios[0])
@@ -74,8 +70,9 @@ class SweepConfig:
         base = config_lib.preset(algo, env=config_lib.EnvConfig(scenario=scenario), seeds=self.seeds,
                                  seed=self.seed, log_every=self.log_every, eval_every=self.eval_every,
                                  eval_episodes=self.eval_episodes, checkpoint_every=self.eval_every)
-        return config_lib.apply_overrides(base, (f"agent.total_steps={self.total_steps}",
-                                                 f"agent.num_boats={self.num_boats}", *self.overrides_for(algo)))
+        boats = () if self.num_boats is None else (f"agent.num_boats={self.num_boats}",)
+        return config_lib.apply_overrides(base, (f"agent.total_steps={self.total_steps}", *boats,
+                                                 *self.overrides_for(algo)))
 
     def overrides_for(self, algo: str) -> list:
         """The overrides that apply to ``algo``: unprefixed ones, and ``algo:field=value``."""
@@ -128,8 +125,6 @@ def sweep(cfg: SweepConfig, out_dir: str, verbose: bool = True, report: bool = T
     """Train every (algorithm, scenario) of ``cfg`` not finished yet in ``out_dir``, then
     write the report.  Returns ``{(scenario, algo): status}`` with status ``"done"``
     (already finished), ``"trained"`` or ``"resumed"``."""
-    from usv_jax.training.loop import train
-
     log = print if verbose else (lambda *a, **k: None)
     _check_or_write_spec(cfg, out_dir)
     status = {}
