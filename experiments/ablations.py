@@ -29,13 +29,19 @@ from usv_jax.sweep import sweep  # noqa: E402
 
 DROPOUT = "env.lidar_dropout=0.3"
 ABLATIONS = {  # name -> [(label, algo, scenario, extra overrides)]
-    "memory": [("LSTM-PPO", "lstm_ppo", "paper_complex", (DROPOUT,)),
-               ("MLP-PPO", "ppo", "paper_complex", (DROPOUT,)),
-               ("4-frame MLP-PPO", "ppo", "paper_complex", (DROPOUT, 'agent.network="stack"', "agent.frame_stack=4"))],
-    "curiosity": [("LSTM-PPO + RND", "lstm_ppo", "paper_simple", ()),
-                  ("LSTM-PPO, no RND", "lstm_ppo", "paper_simple", ("agent.use_rnd=false",))],
-    "reward": [("progress d(t-1) - d(t)", "lstm_ppo", "paper_simple", ()),
-               ("literal 1 / d(t)", "lstm_ppo", "paper_simple", ('env.distance_mode="inverse"',))],
+    "memory": [
+        ("LSTM-PPO", "lstm_ppo", "paper_complex", (DROPOUT,)),
+        ("MLP-PPO", "ppo", "paper_complex", (DROPOUT,)),
+        ("4-frame MLP-PPO", "ppo", "paper_complex", (DROPOUT, 'agent.network="stack"', "agent.frame_stack=4")),
+    ],
+    "curiosity": [
+        ("LSTM-PPO + RND", "lstm_ppo", "paper_simple", ()),
+        ("LSTM-PPO, no RND", "lstm_ppo", "paper_simple", ("agent.use_rnd=false",)),
+    ],
+    "reward": [
+        ("progress d(t-1) - d(t)", "lstm_ppo", "paper_simple", ()),
+        ("literal 1 / d(t)", "lstm_ppo", "paper_simple", ('env.distance_mode="inverse"',)),
+    ],
     "density": [(f"density {d}", "lstm_ppo", f"random_{d}", ()) for d in ("low", "medium", "high")],
 }
 
@@ -46,8 +52,13 @@ def run(name, variants, args, done):
     rows = []
     for i, (label, algo, scenario, extra) in enumerate(variants):
         out = done.setdefault((algo, scenario, extra), os.path.join(args.out, name, f"{i}_{algo}"))
-        cfg = protocol.sweep_config(algos=(algo,), scenarios=(scenario,), seeds=args.seeds,
-                                    total_steps=int(args.total_steps), overrides=protocol.OVERRIDES + tuple(extra))
+        cfg = protocol.sweep_config(
+            algos=(algo,),
+            scenarios=(scenario,),
+            seeds=args.seeds,
+            total_steps=int(args.total_steps),
+            overrides=protocol.OVERRIDES + tuple(extra),
+        )
         sweep(cfg, out, verbose=not args.quiet, report=False)
         _, runs = load_sweep(out)
         v = per_seed_values(runs[(scenario, algo)])
@@ -71,16 +82,28 @@ def main():
     ap.add_argument("--out", default="runs/ablations")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args()
-    lines = ["# Ablations", "", f"{args.seeds} seeds x {int(args.total_steps):,} env steps per seed, the Table-1 "
-             "settings otherwise; held-out success, collision and path: IQM [95% stratified-bootstrap interval].", ""]
+    lines = [
+        "# Ablations",
+        "",
+        f"{args.seeds} seeds x {int(args.total_steps):,} env steps per seed, the Table-1 "
+        "settings otherwise; held-out success, collision and path: IQM [95% stratified-bootstrap interval].",
+        "",
+    ]
     done = {}
     for name in args.only.split(","):
-        lines += [f"## {name}", "", "| variant | scenario | seeds | success | collision | path [m] | per-seed success |",
-                  "|---|---|---|---|---|---|---|"]
+        lines += [
+            f"## {name}",
+            "",
+            "| variant | scenario | seeds | success | collision | path [m] | per-seed success |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for label, scenario, seeds, c, per_seed in run(name, ABLATIONS[name], args, done):
-            lines.append(f"| {label} | {scenario} | {seeds} | {fmt(c['success_rate'], '.3f')} | "
-                         f"{fmt(c['collision_rate'], '.3f')} | {fmt(c['path_length_mean'], '.1f')} | "
-                         + ", ".join(f"{x:.2f}" for x in per_seed) + " |")
+            lines.append(
+                f"| {label} | {scenario} | {seeds} | {fmt(c['success_rate'], '.3f')} | "
+                f"{fmt(c['collision_rate'], '.3f')} | {fmt(c['path_length_mean'], '.1f')} | "
+                + ", ".join(f"{x:.2f}" for x in per_seed)
+                + " |"
+            )
         lines.append("")
         os.makedirs(args.out, exist_ok=True)
         with open(os.path.join(args.out, "ablations.md"), "w") as f:

@@ -83,17 +83,36 @@ def sb3_recurrent_ppo(scenario, boats, iterations):
     env, params = make_env(scenario)
     vec = Shim(GymnasiumVectorEnv(env, params, num_envs=boats, seed=0))
     model = RecurrentPPO(
-        "MlpLstmPolicy", vec, n_steps=ROLLOUT, batch_size=boats * ROLLOUT // MINIBATCHES, n_epochs=EPOCHS,
-        learning_rate=5e-4, gamma=0.99, gae_lambda=0.95, clip_range=0.2, ent_coef=0.0, verbose=0, device="cpu",
-        policy_kwargs=dict(lstm_hidden_size=LSTM, n_lstm_layers=1, shared_lstm=True, enable_critic_lstm=False,
-                           net_arch=dict(pi=[HIDDEN] * 3, vf=[HIDDEN] * 3)))
+        "MlpLstmPolicy",
+        vec,
+        n_steps=ROLLOUT,
+        batch_size=boats * ROLLOUT // MINIBATCHES,
+        n_epochs=EPOCHS,
+        learning_rate=5e-4,
+        gamma=0.99,
+        gae_lambda=0.95,
+        clip_range=0.2,
+        ent_coef=0.0,
+        verbose=0,
+        device="cpu",
+        policy_kwargs=dict(
+            lstm_hidden_size=LSTM,
+            n_lstm_layers=1,
+            shared_lstm=True,
+            enable_critic_lstm=False,
+            net_arch=dict(pi=[HIDDEN] * 3, vf=[HIDDEN] * 3),
+        ),
+    )
     steps = boats * ROLLOUT
     model.learn(total_timesteps=steps)  # warm-up iteration (set-up, first allocations)
     t = time.perf_counter()
     model.learn(total_timesteps=steps * iterations, reset_num_timesteps=False)
     dt = time.perf_counter() - t
-    return {"env_steps_per_s": steps * iterations / dt, "torch_threads": torch.get_num_threads(),
-            "torch": torch.__version__}
+    return {
+        "env_steps_per_s": steps * iterations / dt,
+        "torch_threads": torch.get_num_threads(),
+        "torch": torch.__version__,
+    }
 
 
 # ---------------------------------------------------------------- rejax PPO / SAC
@@ -131,18 +150,27 @@ def rejax_algo(name, scenario, boats, iterations):
     import rejax
 
     env, params = make_env(scenario)
-    common = dict(env=GymnaxUSV(env), env_params=params, num_envs=boats, learning_rate=5e-4,
-                  agent_kwargs={"activation": "tanh" if name == "ppo" else "relu", "hidden_layer_sizes": (HIDDEN,) * 3},
-                  skip_initial_evaluation=True, total_timesteps=10 ** 9, eval_freq=10 ** 9)
+    common = dict(
+        env=GymnaxUSV(env),
+        env_params=params,
+        num_envs=boats,
+        learning_rate=5e-4,
+        agent_kwargs={"activation": "tanh" if name == "ppo" else "relu", "hidden_layer_sizes": (HIDDEN,) * 3},
+        skip_initial_evaluation=True,
+        total_timesteps=10**9,
+        eval_freq=10**9,
+    )
     if name == "ppo":
-        algo = rejax.PPO.create(**common, num_steps=ROLLOUT, num_epochs=EPOCHS, num_minibatches=MINIBATCHES,
-                                max_grad_norm=0.5)
+        algo = rejax.PPO.create(
+            **common, num_steps=ROLLOUT, num_epochs=EPOCHS, num_minibatches=MINIBATCHES, max_grad_norm=0.5
+        )
         steps = boats * ROLLOUT
     else:
         # Ours: 4 steps per boat, then 8 gradient steps of 512; rejax: one step per boat per
         # iteration, so 2 gradient steps of 512 keep the same updates per env step.
-        algo = rejax.SAC.create(**common, num_epochs=2, batch_size=512, buffer_size=200_000, fill_buffer=0,
-                                hidden_layer_sizes=(HIDDEN,) * 3)
+        algo = rejax.SAC.create(
+            **common, num_epochs=2, batch_size=512, buffer_size=200_000, fill_buffer=0, hidden_layer_sizes=(HIDDEN,) * 3
+        )
         steps = boats
         iterations *= ROLLOUT // 4 * 4  # comparable wall time per timed call
     ts = jax.jit(algo.init_state)(jax.random.key(0))
@@ -176,22 +204,49 @@ def main():
     def compare(what, ours_name, ours_fn, peer_name, peer_fn):
         a, b = ours_fn(), peer_fn()
         ratio = a["env_steps_per_s"] / b["env_steps_per_s"]
-        rows.append({"comparison": what, "boats": args.boats, "ours": ours_name, "ours_result": a,
-                     "peer": peer_name, "peer_result": b, "ratio": ratio})
-        print(f"{what:<10} {args.boats:>6} boats | ours {a['env_steps_per_s']:>10,.0f} env-steps/s | "
-              f"{peer_name} {b['env_steps_per_s']:>10,.0f} | ratio {ratio:6.1f}x", flush=True)
+        rows.append(
+            {
+                "comparison": what,
+                "boats": args.boats,
+                "ours": ours_name,
+                "ours_result": a,
+                "peer": peer_name,
+                "peer_result": b,
+                "ratio": ratio,
+            }
+        )
+        print(
+            f"{what:<10} {args.boats:>6} boats | ours {a['env_steps_per_s']:>10,.0f} env-steps/s | "
+            f"{peer_name} {b['env_steps_per_s']:>10,.0f} | ratio {ratio:6.1f}x",
+            flush=True,
+        )
 
     m = machine.info()
     print(f"side-by-side training throughput on {args.scenario}; jax {m['jax']}, {m['cpu']} ({m['cpu_count']} cores)")
     if "lstm" in only:
-        compare("LSTM-PPO", "usv_jax lstm_ppo", lambda: ours("lstm_ppo", args.scenario, args.boats, args.iterations),
-                "sb3-contrib RecurrentPPO", lambda: sb3_recurrent_ppo(args.scenario, args.boats, args.iterations))
+        compare(
+            "LSTM-PPO",
+            "usv_jax lstm_ppo",
+            lambda: ours("lstm_ppo", args.scenario, args.boats, args.iterations),
+            "sb3-contrib RecurrentPPO",
+            lambda: sb3_recurrent_ppo(args.scenario, args.boats, args.iterations),
+        )
     if "ppo" in only:
-        compare("PPO", "usv_jax ppo", lambda: ours("ppo", args.scenario, args.boats, args.iterations),
-                "rejax PPO", lambda: rejax_algo("ppo", args.scenario, args.boats, args.iterations))
+        compare(
+            "PPO",
+            "usv_jax ppo",
+            lambda: ours("ppo", args.scenario, args.boats, args.iterations),
+            "rejax PPO",
+            lambda: rejax_algo("ppo", args.scenario, args.boats, args.iterations),
+        )
     if "sac" in only:
-        compare("SAC", "usv_jax sac", lambda: ours("sac", args.scenario, args.boats, args.iterations * 8),
-                "rejax SAC", lambda: rejax_algo("sac", args.scenario, args.boats, args.iterations))
+        compare(
+            "SAC",
+            "usv_jax sac",
+            lambda: ours("sac", args.scenario, args.boats, args.iterations * 8),
+            "rejax SAC",
+            lambda: rejax_algo("sac", args.scenario, args.boats, args.iterations),
+        )
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"benchmark": "peers", "scenario": args.scenario, "machine": m, "rows": rows}, f, indent=2)

@@ -56,6 +56,7 @@ def main():
             obs, s2 = step_batch(ks, s, actions, chunk)[:2]
             # Feeding the observation into the carried state keeps XLA from dropping it.
             return (s2.replace(path_length=s2.path_length + jnp.sum(obs, -1)) if use_obs else s2), None
+
         return body
 
     def lidar_only(s, k):
@@ -68,19 +69,32 @@ def main():
     def dynamics_only(s, k):
         actions = jax.random.uniform(k, (B, 2), minval=-1.0, maxval=1.0)
         vs = jax.vmap(vessel_step, in_axes=(0, 0, None, None, None, None))(
-            s.vessel, actions, params.vessel, dist, params.dt, params.substeps)
+            s.vessel, actions, params.vessel, dist, params.dt, params.substeps
+        )
         return s.replace(vessel=vs), None
 
     def obstacles_only(s, k):
         current = jnp.stack([dist.current_x, dist.current_y])
         moved = jax.vmap(move_obstacles, in_axes=(0, 0, 0, 0) + (None,) * 5)(
-            s.obstacles, s.drift_offset, s.drift_velocity, jax.random.split(k, B), params.dt, current,
-            params.drift_sigma, params.drift_max_speed, params.drift_radius)
+            s.obstacles,
+            s.drift_offset,
+            s.drift_velocity,
+            jax.random.split(k, B),
+            params.dt,
+            current,
+            params.drift_sigma,
+            params.drift_max_speed,
+            params.drift_radius,
+        )
         return s.replace(obstacles=moved[0], drift_offset=moved[1], drift_velocity=moved[2]), None
 
-    cases = [("full step", full()), ("full step, observation unused (no lidar)", full(use_obs=False)),
-             ("lidar alone", lidar_only), ("vessel dynamics alone", dynamics_only),
-             ("obstacle motion alone", obstacles_only)]
+    cases = [
+        ("full step", full()),
+        ("full step, observation unused (no lidar)", full(use_obs=False)),
+        ("lidar alone", lidar_only),
+        ("vessel dynamics alone", dynamics_only),
+        ("obstacle motion alone", obstacles_only),
+    ]
     cases += [(f"full step in chunks of {k}", full(int(k))) for k in args.chunks.split(",") if k]
     keys = jax.random.split(jax.random.key(1), S)
     print(f"{args.scenario}, {B} boats, {env.lidar.n_rays} rays, jax {jax.__version__}")

@@ -8,8 +8,13 @@ every algorithm, the learning rates that ``tune.sh`` picked (grid {3e-4, 1e-3}, 
 
 TOTAL_STEPS = 750_000
 NUM_BOATS = 256
-OVERRIDES = ("lstm_ppo:agent.lr=0.001", "ppo:agent.lr=0.0003", "a2c:agent.lr=0.0003",
-             "sac:agent.lr=0.0003", "sac:agent.rollout_len=16")
+OVERRIDES = (
+    "lstm_ppo:agent.lr=0.001",
+    "ppo:agent.lr=0.0003",
+    "a2c:agent.lr=0.0003",
+    "sac:agent.lr=0.0003",
+    "sac:agent.rollout_len=16",
+)
 
 
 def sweep_config(**changes):

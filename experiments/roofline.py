@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import argparse
 import json
+
 import jax
 import jax.numpy as jnp
 
-from usv_jax.agents.networks import LSTMActorCritic, policy_of
 from usv_jax import machine
+from usv_jax.agents.networks import LSTMActorCritic, policy_of
 from usv_jax.bench import bench_env, bench_train, best_time
 from usv_jax.dynamics.integrate import vessel_step
 from usv_jax.sensors import lidar
@@ -36,7 +37,7 @@ def ceilings():
     for n in (512, 1024, 2048):
         a = jax.random.normal(jax.random.key(0), (n, n), jnp.float32)
         t = best_time(jax.jit(lambda x: x @ x), a)
-        out[f"matmul_{n}_gflops"] = 2 * n ** 3 / t / 1e9
+        out[f"matmul_{n}_gflops"] = 2 * n**3 / t / 1e9
     # The shape of the networks' matmuls: a batch of 4096 rows through 128-wide layers.
     x = jax.random.normal(jax.random.key(1), (4096, 192), jnp.float32)
     w = jax.random.normal(jax.random.key(2), (192, 512), jnp.float32)
@@ -67,8 +68,9 @@ def per_step_flops(boats=1024):
     poses = jnp.stack([state.vessel.x, state.vessel.y, state.vessel.psi], -1)
     lidar_f, _ = flops(jax.vmap(lambda p: lidar.scan(p, obstacles, env.lidar)), poses)
     dist = params.disturbance
-    dyn_f, _ = flops(jax.vmap(lambda v, a: vessel_step(v, a, params.vessel, dist, params.dt, params.substeps)),
-                     state.vessel, action)
+    dyn_f, _ = flops(
+        jax.vmap(lambda v, a: vessel_step(v, a, params.vessel, dist, params.dt, params.substeps)), state.vessel, action
+    )
     net = LSTMActorCritic(2, (128, 128, 128), 2, 128, 64)
     p = policy_of(net).init(jax.random.key(0), env.observation_size)
     carry = net.initialize_carry(boats)
@@ -81,9 +83,15 @@ def per_step_flops(boats=1024):
 
     fwd_f, _ = flops(fwd, p, o)
     bwd_f, _ = flops(jax.grad(fwd), p, o)
-    return {"boats": boats, "env_step": env_f / boats, "env_step_bytes": env_b / boats,
-            "lidar": lidar_f / boats, "dynamics": dyn_f / boats,
-            "lstm_ac_forward": fwd_f / boats, "lstm_ac_forward_backward": bwd_f / boats}
+    return {
+        "boats": boats,
+        "env_step": env_f / boats,
+        "env_step_bytes": env_b / boats,
+        "lidar": lidar_f / boats,
+        "dynamics": dyn_f / boats,
+        "lstm_ac_forward": fwd_f / boats,
+        "lstm_ac_forward_backward": bwd_f / boats,
+    }
 
 
 def main():
@@ -99,12 +107,18 @@ def main():
     # in the update (the preset: 2 epochs), plus the env step itself; RND adds two small MLPs.
     lstm_ppo_flops = f["env_step"] + f["lstm_ac_forward"] + 2 * f["lstm_ac_forward_backward"]
     matmul = max(v for k, v in c.items() if k.startswith("matmul"))
-    result = {"machine": m, "ceilings": c, "flops_per_env_step": f,
-              "env_boat_steps_per_s_4096": env_rate, "env_gflops_achieved": env_rate * f["env_step"] / 1e9,
-              "env_fraction_of_in_cache_fma": env_rate * f["env_step"] / 1e9 / c["in_cache_fma_gflops"],
-              "lstm_ppo_env_steps_per_s_1024": train_rate, "lstm_ppo_flops_per_env_step": lstm_ppo_flops,
-              "lstm_ppo_gflops_achieved": train_rate * lstm_ppo_flops / 1e9,
-              "lstm_ppo_fraction_of_matmul": train_rate * lstm_ppo_flops / 1e9 / matmul}
+    result = {
+        "machine": m,
+        "ceilings": c,
+        "flops_per_env_step": f,
+        "env_boat_steps_per_s_4096": env_rate,
+        "env_gflops_achieved": env_rate * f["env_step"] / 1e9,
+        "env_fraction_of_in_cache_fma": env_rate * f["env_step"] / 1e9 / c["in_cache_fma_gflops"],
+        "lstm_ppo_env_steps_per_s_1024": train_rate,
+        "lstm_ppo_flops_per_env_step": lstm_ppo_flops,
+        "lstm_ppo_gflops_achieved": train_rate * lstm_ppo_flops / 1e9,
+        "lstm_ppo_fraction_of_matmul": train_rate * lstm_ppo_flops / 1e9 / matmul,
+    }
     print(json.dumps(result, indent=2))
     if args.json:
         with open(args.json, "w") as fh:

@@ -20,10 +20,10 @@ import json
 import jax
 import jax.numpy as jnp
 
+from usv_jax import machine
 from usv_jax.agents import ppo
 from usv_jax.agents.networks import build_actor_critic, policy_of
 from usv_jax.agents.rollout import collect, init_rollout
-from usv_jax import machine
 from usv_jax.bench import bench_env, bench_train, best_time
 from usv_jax.training import config as C
 
@@ -33,8 +33,16 @@ def breakdown(boats, scenario="paper_simple"):
     env, params = cfg.env.make()
     agent = cfg.agent
     T = agent.rollout_len
-    net = build_actor_critic(agent.network, env.action_size, env.observation_size, agent.hidden,
-                             2 if agent.use_rnd else 1, agent.lstm_size, agent.embed, agent.frame_stack)
+    net = build_actor_critic(
+        agent.network,
+        env.action_size,
+        env.observation_size,
+        agent.hidden,
+        2 if agent.use_rnd else 1,
+        agent.lstm_size,
+        agent.embed,
+        agent.frame_stack,
+    )
     policy = policy_of(net)
     net_params = policy.init(jax.random.key(0), env.observation_size)
     rs = init_rollout(env, params, policy, jax.random.key(1), boats)
@@ -44,25 +52,39 @@ def breakdown(boats, scenario="paper_simple"):
             ka, ks = jax.random.split(k)
             a = jax.random.uniform(ka, (boats, 2), minval=-1, maxval=1)
             return env.step_batch(ks, state, a, params)[1], None
+
         return jax.lax.scan(body, rs.env_state, jax.random.split(key, T))[0]
 
     def forward_only(obs):
         def body(carry, _):
             carry, pi, v = net.apply(net_params, carry, obs[None], jnp.zeros((1, boats), bool))
             return carry, v.sum()
+
         return jax.lax.scan(body, net.initialize_carry(boats), None, T)[1]
 
     t_env = best_time(jax.jit(env_only), jax.random.key(2), repeats=3)
     t_fwd = best_time(jax.jit(forward_only), rs.obs, repeats=3)
-    t_roll = best_time(jax.jit(lambda r: collect(env, params, policy, net_params, r, T, agent.reward_scale,
-                                                agent.gamma)[1]), rs, repeats=3)
+    t_roll = best_time(
+        jax.jit(lambda r: collect(env, params, policy, net_params, r, T, agent.reward_scale, agent.gamma)[1]),
+        rs,
+        repeats=3,
+    )
     algo = ppo.make_algorithm(agent, env, params)
     state = jax.jit(algo.init)(jax.random.key(3))
     t_upd = best_time(jax.jit(lambda s: algo.update(s)[0]), state, repeats=3)
     steps = boats * T
-    return {"boats": boats, "rollout_len": T, "env_s": t_env, "policy_forward_s": t_fwd, "rollout_s": t_roll,
-            "update_s": t_upd, "learning_s": t_upd - t_roll, "bookkeeping_s": t_roll - t_env - t_fwd,
-            "env_steps_per_s": steps / t_upd, "note": "RND on (the preset); forward timed on a fixed obs"}
+    return {
+        "boats": boats,
+        "rollout_len": T,
+        "env_s": t_env,
+        "policy_forward_s": t_fwd,
+        "rollout_s": t_roll,
+        "update_s": t_upd,
+        "learning_s": t_upd - t_roll,
+        "bookkeeping_s": t_roll - t_env - t_fwd,
+        "env_steps_per_s": steps / t_upd,
+        "note": "RND on (the preset); forward timed on a fixed obs",
+    }
 
 
 def main():

@@ -59,13 +59,23 @@ def test_frame_stack_sees_the_last_frames_and_zeros_after_a_reset():
     # The carry after the sequence: the two frames before the last, with step 4's reset
     # having cleared what came before it.
     np.testing.assert_array_equal(np.asarray(carry), [[9.0, 10.0, 11.0, 12.0]])
-    expected_input = np.array([[0, 0, 0, 0, 1, 2], [0, 0, 1, 2, 3, 4], [1, 2, 3, 4, 5, 6], [3, 4, 5, 6, 7, 8],
-                               [0, 0, 0, 0, 9, 10], [0, 0, 9, 10, 11, 12]], np.float32)
+    expected_input = np.array(
+        [
+            [0, 0, 0, 0, 1, 2],
+            [0, 0, 1, 2, 3, 4],
+            [1, 2, 3, 4, 5, 6],
+            [3, 4, 5, 6, 7, 8],
+            [0, 0, 0, 0, 9, 10],
+            [0, 0, 9, 10, 11, 12],
+        ],
+        np.float32,
+    )
     # Same heads on the explicit stacked inputs (as a plain MLP actor-critic with 6 inputs).
     from usv_jax.agents.networks import PolicyValueHeads
 
-    direct = PolicyValueHeads(2, (16,), 1).apply({"params": params["params"]["PolicyValueHeads_0"]},
-                                                 jnp.asarray(expected_input))[1]
+    direct = PolicyValueHeads(2, (16,), 1).apply(
+        {"params": params["params"]["PolicyValueHeads_0"]}, jnp.asarray(expected_input)
+    )[1]
     np.testing.assert_allclose(values[:, 0], direct, rtol=1e-6)
 
 
@@ -148,7 +158,7 @@ def test_learning_rate_can_be_vmapped(open_water):
 
 def _late_mean(metrics, key, frac=0.2):
     v = np.asarray(metrics[key])
-    return float(np.nanmean(v[-max(1, int(len(v) * frac)):]))
+    return float(np.nanmean(v[-max(1, int(len(v) * frac)) :]))
 
 
 def _early_mean(metrics, key, frac=0.2):
@@ -162,8 +172,17 @@ def test_ppo_reaches_the_goal_in_open_water(open_water, network):
     (about 120k / 250k env steps)."""
     env, params = open_water
     steps = {"mlp": 64 * 32 * 60, "lstm": 64 * 32 * 120}[network]
-    cfg = ppo.PPOConfig(network=network, num_boats=64, rollout_len=32, hidden=(64, 64), lstm_size=64, embed=64,
-                        total_steps=steps, epochs=4, lr=3e-4)
+    cfg = ppo.PPOConfig(
+        network=network,
+        num_boats=64,
+        rollout_len=32,
+        hidden=(64, 64),
+        lstm_size=64,
+        embed=64,
+        total_steps=steps,
+        epochs=4,
+        lr=3e-4,
+    )
     algo = ppo.make_algorithm(cfg, env, params)
     state, m = jax.jit(make_train(algo))(jax.random.key(0))
     eval_env, eval_params = EnvConfig(scenario="open_water", n_rays=16).make_eval("open_water")
@@ -189,8 +208,19 @@ def test_only_the_lstm_remembers_a_cue_across_eight_blank_steps(network):
     (82k env steps); the MLP and a 4-frame stack see the same query whatever the cue and stay
     at chance (50%) with the same budget."""
     env = CueMemoryEnv(delay=8)
-    cfg = ppo.PPOConfig(network=network, num_boats=64, rollout_len=16, hidden=(32, 32), lstm_size=32, embed=32,
-                        frame_stack=4, total_steps=64 * 16 * 80, reward_scale=1.0, lr=1e-3, epochs=4)
+    cfg = ppo.PPOConfig(
+        network=network,
+        num_boats=64,
+        rollout_len=16,
+        hidden=(32, 32),
+        lstm_size=32,
+        embed=32,
+        frame_stack=4,
+        total_steps=64 * 16 * 80,
+        reward_scale=1.0,
+        lr=1e-3,
+        epochs=4,
+    )
     algo = ppo.make_algorithm(cfg, env, None)
     state, _ = jax.jit(make_train(algo))(jax.random.key(0))
     success = _greedy_cue_success(algo, algo.params_of(state), env)
@@ -209,8 +239,16 @@ def test_a2c_improves_the_return(open_water):
 
 def test_sac_improves_the_return(open_water):
     env, params = open_water
-    cfg = sac.SACConfig(num_boats=32, rollout_len=4, grad_steps=8, batch_size=256, learning_starts=2048,
-                        total_steps=32 * 4 * 800, hidden=(64, 64), buffer_size=50_000)
+    cfg = sac.SACConfig(
+        num_boats=32,
+        rollout_len=4,
+        grad_steps=8,
+        batch_size=256,
+        learning_starts=2048,
+        total_steps=32 * 4 * 800,
+        hidden=(64, 64),
+        buffer_size=50_000,
+    )
     _, m = jax.jit(make_train(sac.make_algorithm(cfg, env, params)))(jax.random.key(0))
     assert _late_mean(m, "episode_return", 0.3) > _early_mean(m, "episode_return", 0.3) + 30.0
 

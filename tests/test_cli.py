@@ -18,8 +18,25 @@ def test_demo_writes_summary_and_figure(tmp_path, capsys):
 
 def test_bench_env_prints_table_and_json(tmp_path, capsys):
     path = tmp_path / "bench.json"
-    assert main(["bench", "env", "--scenario", "open_water", "--boats", "1,2", "--steps", "2",
-                 "--repeats", "1", "--json", str(path)]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "env",
+                "--scenario",
+                "open_water",
+                "--boats",
+                "1,2",
+                "--steps",
+                "2",
+                "--repeats",
+                "1",
+                "--json",
+                str(path),
+            ]
+        )
+        == 0
+    )
     rows = json.loads(path.read_text())["rows"]
     assert [r["boats"] for r in rows] == [1, 2] and all(r["boat_steps_per_s"] > 0 for r in rows)
     assert "boat-steps/s" in capsys.readouterr().out

@@ -45,6 +45,7 @@ def test_self_propulsion_is_solved_and_holds_speed(kvlcc2):
     # ShipMMG's hard-coded 17.95 rps is known to accelerate the model (reference §1.4).
     assert 8.0 < n < 16.0
     from usv_jax.dynamics import mmg
+
     X = float(mmg.total_forces(jnp.float32(kvlcc2.design_speed), 0.0, 0.0, n, 0.0, kvlcc2)[0])
     assert abs(X) < 0.05
     # Hold the command that keeps n: normalised command n / n_max.
@@ -119,8 +120,10 @@ def test_rudder_and_propeller_respect_rate_limits():
     assert np.max(traj[:, 7]) == pytest.approx(p.delta_max, rel=1e-5)
 
 
-@pytest.mark.parametrize("field,value", [("L", -1.0), ("displacement", 0.0), ("w_P0", 1.5),
-                                         ("n_min", 3.0), ("N_r", float("nan")), ("delta_rate", -0.1)])
+@pytest.mark.parametrize(
+    "field,value",
+    [("L", -1.0), ("displacement", 0.0), ("w_P0", 1.5), ("n_min", 3.0), ("N_r", float("nan")), ("delta_rate", -0.1)],
+)
 def test_bad_vessel_params_raise_naming_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         presets.small_usv().replace(**{field: value})

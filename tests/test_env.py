@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from usv_jax import EnvParams, USVEnv
+from usv_jax.dynamics import Disturbance
 from usv_jax.env.cue_memory import CueMemoryEnv
 from usv_jax.env.reward import TERMS, RewardParams
-from usv_jax.dynamics import Disturbance
 
 
 @pytest.fixture(scope="module")
@@ -29,8 +29,9 @@ def reset(env):
 def _place(state, x, y, psi=0.0):
     """Teleport the boat (keeping the progress term consistent with the new position)."""
     d = jnp.linalg.norm(state.goal - jnp.array([x, y], jnp.float32))
-    return state.replace(vessel=state.vessel.replace(x=jnp.float32(x), y=jnp.float32(y), psi=jnp.float32(psi)),
-                         goal_distance=d)
+    return state.replace(
+        vessel=state.vessel.replace(x=jnp.float32(x), y=jnp.float32(y), psi=jnp.float32(psi)), goal_distance=d
+    )
 
 
 def test_reset_and_step_shapes(env, reset, step):
@@ -124,7 +125,9 @@ def test_4096_boats_under_jit_vmap_without_nan():
             obs, state = c
             ka, ks = jax.random.split(k)
             a = jax.random.uniform(ka, (B, 2), minval=-1, maxval=1)
-            obs, state, r, te, tr, info = jax.vmap(env.step, in_axes=(0, 0, 0, None))(jax.random.split(ks, B), state, a, params)
+            obs, state, r, te, tr, info = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
+                jax.random.split(ks, B), state, a, params
+            )
             return (obs, state), (jnp.all(jnp.isfinite(obs)) & jnp.all(jnp.isfinite(r)), jnp.sum(info["done"]))
 
         _, (finite, dones) = jax.lax.scan(body, (obs, state), jax.random.split(key, 5))
@@ -154,9 +157,16 @@ def test_keys_give_different_scenarios_and_same_key_same_episode(env, reset):
     np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
-@pytest.mark.parametrize("kw,field", [({"dt": 0.0}, "dt"), ({"max_steps": 0}, "max_steps"),
-                                      ({"success_radius": -1.0}, "success_radius"),
-                                      ({"substeps": 0}, "substeps"), ({"drift_radius": float("nan")}, "drift_radius")])
+@pytest.mark.parametrize(
+    "kw,field",
+    [
+        ({"dt": 0.0}, "dt"),
+        ({"max_steps": 0}, "max_steps"),
+        ({"success_radius": -1.0}, "success_radius"),
+        ({"substeps": 0}, "substeps"),
+        ({"drift_radius": float("nan")}, "drift_radius"),
+    ],
+)
 def test_bad_env_params_raise(kw, field):
     with pytest.raises(ValueError, match=field):
         EnvParams(**kw)

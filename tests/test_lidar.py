@@ -59,7 +59,9 @@ def _inside(o, circles, polygons):
 
 
 def _random_scene(rng, n_circles=6, n_polygons=3, max_vertices=7):
-    circles = [(rng.uniform(-35, 35), rng.uniform(-35, 35), rng.uniform(0.5, 6)) for _ in range(rng.integers(0, n_circles + 1))]
+    circles = [
+        (rng.uniform(-35, 35), rng.uniform(-35, 35), rng.uniform(0.5, 6)) for _ in range(rng.integers(0, n_circles + 1))
+    ]
     polygons = []
     for _ in range(rng.integers(0, n_polygons + 1)):
         c = rng.uniform(-35, 35, 2)
@@ -75,8 +77,10 @@ def _scene_batch(seed, count):
     """``count`` random scenes as (scenes, poses [count, 3], stacked obstacles)."""
     rng = np.random.default_rng(seed)
     scenes = [_random_scene(rng) for _ in range(count)]
-    obstacles = stack_obstacles([make_obstacles(circles=c, polygons=p, n_circles=6, n_polygons=3, max_vertices=7)
-                                 for _, c, p in scenes], trim_edges=False)
+    obstacles = stack_obstacles(
+        [make_obstacles(circles=c, polygons=p, n_circles=6, n_polygons=3, max_vertices=7) for _, c, p in scenes],
+        trim_edges=False,
+    )
     return scenes, jnp.asarray(np.stack([s[0] for s in scenes]), jnp.float32), obstacles
 
 
@@ -152,15 +156,21 @@ def test_origin_inside_gives_zero_and_obstacle_velocity():
 
 
 def test_per_ray_velocity_is_that_of_the_obstacle_hit():
-    r = _one([0, 0, 0], circles=[(20, -10, 3), (20, 10, 3)], circle_velocities=[(1, 0), (0, 2)],
-             polygons=[[(40, -5), (45, -5), (45, 5), (40, 5)]], polygon_velocities=[(0.5, 0.5)])
+    r = _one(
+        [0, 0, 0],
+        circles=[(20, -10, 3), (20, 10, 3)],
+        circle_velocities=[(1, 0), (0, 2)],
+        polygons=[[(40, -5), (45, -5), (45, 5), (40, 5)]],
+        polygon_velocities=[(0.5, 0.5)],
+    )
     ang = np.asarray(r.angles)
     d = np.asarray(r.distance)
     v = np.asarray(r.obstacle_velocity)
     left = np.argmin(np.where(ang < 0, d, 99))
     right = np.argmin(np.where(ang > 0, d, 99))
     centre = np.argmin(np.abs(ang))
-    np.testing.assert_allclose(v[left], [1, 0]); np.testing.assert_allclose(v[right], [0, 2])
+    np.testing.assert_allclose(v[left], [1, 0])
+    np.testing.assert_allclose(v[right], [0, 2])
     np.testing.assert_allclose(v[centre], [0.5, 0.5])
 
 
@@ -174,9 +184,17 @@ def test_culling_is_exact_when_few_primitives_are_in_range(batched_scan):
     np.testing.assert_allclose(np.asarray(got.distance)[exact], np.asarray(full.distance)[exact], atol=1e-5)
 
 
-@pytest.mark.parametrize("kw,field", [({"n_rays": 0}, "n_rays"), ({"fov_deg": 0.0}, "fov_deg"),
-                                      ({"fov_deg": 400.0}, "fov_deg"), ({"max_range": -1.0}, "max_range"),
-                                      ({"max_range": float("nan")}, "max_range"), ({"max_edges": 0}, "max_edges")])
+@pytest.mark.parametrize(
+    "kw,field",
+    [
+        ({"n_rays": 0}, "n_rays"),
+        ({"fov_deg": 0.0}, "fov_deg"),
+        ({"fov_deg": 400.0}, "fov_deg"),
+        ({"max_range": -1.0}, "max_range"),
+        ({"max_range": float("nan")}, "max_range"),
+        ({"max_edges": 0}, "max_edges"),
+    ],
+)
 def test_bad_lidar_params_raise(kw, field):
     with pytest.raises(ValueError, match=field):
         lidar.LidarParams(**kw)

@@ -68,10 +68,32 @@ def test_bad_sweep_settings_name_the_field():
     assert cfg.run_config("sac", "paper_simple").agent.lr == 2e-3
 
 
-TINY = ["--scenarios", "open_water", "--seeds", "2", "--total-steps", "256", "--num-boats", "8",
-        "--log-every", "2", "--eval-every", "1", "--eval-episodes", "4", "--bootstrap-reps", "100", "--quiet",
-        "--set", "env.n_rays=8", "env.max_steps=40", "agent.hidden=[16]", "ppo:agent.minibatches=2",
-        "ppo:agent.rollout_len=8", "a2c:agent.rollout_len=8"]
+TINY = [
+    "--scenarios",
+    "open_water",
+    "--seeds",
+    "2",
+    "--total-steps",
+    "256",
+    "--num-boats",
+    "8",
+    "--log-every",
+    "2",
+    "--eval-every",
+    "1",
+    "--eval-episodes",
+    "4",
+    "--bootstrap-reps",
+    "100",
+    "--quiet",
+    "--set",
+    "env.n_rays=8",
+    "env.max_steps=40",
+    "agent.hidden=[16]",
+    "ppo:agent.minibatches=2",
+    "ppo:agent.rollout_len=8",
+    "a2c:agent.rollout_len=8",
+]
 
 
 def test_sweep_writes_table_and_figures_and_skips_finished_runs(tmp_path, capsys):
@@ -98,3 +120,23 @@ def test_sweep_writes_table_and_figures_and_skips_finished_runs(tmp_path, capsys
     assert main(["sweep", "--algos", "ppo", *TINY, "--seeds", "3", "--out", out]) == 2
     assert "seeds" in capsys.readouterr().err
     assert main(["report", out, "--bootstrap-reps", "100"]) == 0
+
+
+def test_statistics_agree_with_rliable():
+    """IQM and probability of improvement equal rliable's (Agarwal et al. 2021); the
+    stratified-bootstrap intervals agree with rliable's to within resampling noise."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    rng = np.random.default_rng(3)
+    x = rng.beta(5, 2, size=(10, 2))  # [runs, tasks], rliable's layout
+    y = rng.beta(4, 3, size=(10, 2))
+    tasks = lambda m: [m[:, j] for j in range(m.shape[1])]  # noqa: E731
+    assert stats.iqm(x) == pytest.approx(metrics.aggregate_iqm(x), abs=1e-12)
+    assert stats.probability_of_improvement(tasks(x), tasks(y), reps=10)[0] == pytest.approx(
+        metrics.probability_of_improvement(x, y), abs=1e-12
+    )
+    point, lo, hi = stats.stratified_bootstrap(tasks(x), stats.iqm, reps=2000)
+    _, cis = rly.get_interval_estimates({"x": x}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=2000)
+    assert (lo, hi) == pytest.approx((cis["x"][0, 0], cis["x"][1, 0]), abs=0.02)
+    assert lo < point < hi

@@ -31,10 +31,29 @@ class StopAfter(Callback):
 
 
 def tiny_config(**changes):
-    agent = PPOConfig(network="lstm", num_boats=8, rollout_len=8, epochs=1, minibatches=2, hidden=(16,),
-                      lstm_size=16, embed=8, total_steps=8 * 8 * 6, use_rnd=True, rnd_weight=0.1)
-    base = dict(algo="lstm_ppo", env=C.EnvConfig(scenario="open_water", n_rays=8, pool_size=8, params={"max_steps": 40}),
-                agent=agent, seeds=2, log_every=2, eval_every=1, eval_episodes=4, checkpoint_every=1)
+    agent = PPOConfig(
+        network="lstm",
+        num_boats=8,
+        rollout_len=8,
+        epochs=1,
+        minibatches=2,
+        hidden=(16,),
+        lstm_size=16,
+        embed=8,
+        total_steps=8 * 8 * 6,
+        use_rnd=True,
+        rnd_weight=0.1,
+    )
+    base = dict(
+        algo="lstm_ppo",
+        env=C.EnvConfig(scenario="open_water", n_rays=8, pool_size=8, params={"max_steps": 40}),
+        agent=agent,
+        seeds=2,
+        log_every=2,
+        eval_every=1,
+        eval_episodes=4,
+        checkpoint_every=1,
+    )
     base.update(changes)
     return C.TrainConfig(**base)
 
@@ -48,8 +67,16 @@ def full_run(tmp_path_factory):
 
 def test_run_directory_holds_metrics_checkpoint_summary_and_plots(full_run):
     out, summary = full_run
-    for name in ("config.json", "metrics.csv", "eval_curve.csv", "summary.json", "eval.json",
-                 "eval_episodes.csv", "learning_curves.png", "eval_trajectories.png"):
+    for name in (
+        "config.json",
+        "metrics.csv",
+        "eval_curve.csv",
+        "summary.json",
+        "eval.json",
+        "eval_episodes.csv",
+        "learning_curves.png",
+        "eval_trajectories.png",
+    ):
         assert os.path.exists(os.path.join(out, name)), name
     assert os.listdir(os.path.join(out, "checkpoints"))
     with open(os.path.join(out, "summary.json")) as f:
@@ -82,8 +109,12 @@ def test_resumed_run_ends_with_identical_parameters(full_run, tmp_path):
 
 
 def test_checkpoint_round_trip_keeps_every_leaf(tmp_path):
-    state = {"w": jnp.arange(6.0).reshape(2, 3), "key": jax.random.split(jax.random.key(4), 2),
-             "n": jnp.int32(7), "nested": {"b": jnp.ones((3,), bool)}}
+    state = {
+        "w": jnp.arange(6.0).reshape(2, 3),
+        "key": jax.random.split(jax.random.key(4), 2),
+        "n": jnp.int32(7),
+        "nested": {"b": jnp.ones((3,), bool)},
+    }
     ck = Checkpointer(str(tmp_path / "ck"))
     ck.save(3, state, {"chunk": 3})
     restored, meta = ck.restore(state)
@@ -114,8 +145,10 @@ def test_config_round_trip_and_overrides():
 
 
 def test_convergence_needs_the_threshold_to_hold():
-    rows = [{"seed": 0, "env_steps": s, "wall_s": s / 10, "success_rate": v}
-            for s, v in ((1, 0.95), (2, 0.5), (3, 0.92), (4, 0.99))]
+    rows = [
+        {"seed": 0, "env_steps": s, "wall_s": s / 10, "success_rate": v}
+        for s, v in ((1, 0.95), (2, 0.5), (3, 0.92), (4, 0.99))
+    ]
     rows.append({"seed": 1, "env_steps": 1, "wall_s": 0.1, "success_rate": 0.2})
     out = convergence(rows)
     assert out[0] == {"env_steps": 3, "wall_s": 0.3} and out[1] is None
@@ -123,9 +156,31 @@ def test_convergence_needs_the_threshold_to_hold():
 
 def test_cli_train_eval_plot(tmp_path, capsys):
     out = str(tmp_path / "cli")
-    rc = main(["train", "--algo", "ppo", "--scenario", "open_water", "--total-steps", "1024", "--num-boats", "16",
-               "--log-every", "2", "--eval-episodes", "4", "--out", out, "--quiet",
-               "--set", "env.n_rays=8", "agent.hidden=[16]", "agent.minibatches=2"])
+    rc = main(
+        [
+            "train",
+            "--algo",
+            "ppo",
+            "--scenario",
+            "open_water",
+            "--total-steps",
+            "1024",
+            "--num-boats",
+            "16",
+            "--log-every",
+            "2",
+            "--eval-episodes",
+            "4",
+            "--out",
+            out,
+            "--quiet",
+            "--tensorboard",
+            "--set",
+            "env.n_rays=8",
+            "agent.hidden=[16]",
+            "agent.minibatches=2",
+        ]
+    )
     assert rc == 0
     with open(os.path.join(out, "config.json")) as f:
         saved = json.load(f)
@@ -133,14 +188,101 @@ def test_cli_train_eval_plot(tmp_path, capsys):
     assert main(["eval", out, "--episodes", "6"]) == 0
     with open(os.path.join(out, "eval.json")) as f:
         ev = json.load(f)
-    for k in ("success_rate", "collision_rate", "timeout_rate", "path_length_mean", "time_to_goal_mean",
-              "smoothness", "per_seed"):
+    for k in (
+        "success_rate",
+        "collision_rate",
+        "timeout_rate",
+        "path_length_mean",
+        "time_to_goal_mean",
+        "smoothness",
+        "per_seed",
+    ):
         assert k in ev
     assert ev["episodes"] == 6
     with open(os.path.join(out, "eval_episodes.csv")) as f:
         assert len(f.read().strip().splitlines()) == 1 + 6
     assert main(["plot", out]) == 0
     assert "learning_curves.png" in capsys.readouterr().out
+    # TensorBoard: the metrics.csv columns as scalars, one point per chunk.
+    tags = _tensorboard_tags(os.path.join(out, "tensorboard"))
+    assert len(tags["train/value_loss"]) == 1024 // (16 * 32 * 2) and "eval/success_rate" in tags
+    # The MLP policy exported (no carry) and an episode animated.
+    policy_path = str(tmp_path / "mlp.bin")
+    assert main(["export", out, "--out", policy_path]) == 0
+    assert _policy_actions_match(out, policy_path, seed=0).carry_shapes == []
+    gif = str(tmp_path / "ep.gif")
+    assert main(["render", out, "--episodes", "2", "--every", "4", "--out", gif]) == 0
+    printed = capsys.readouterr().out
+    frames = int(printed.split("ep.gif: ")[1].split(" frames")[0])
+    from PIL import Image
+
+    with Image.open(gif) as im:  # Pillow merges the repeated end frames of each episode
+        assert frames - 2 * 2 <= im.n_frames <= frames and im.size[0] > 200
+    assert main(["render", out, "--out", str(tmp_path / "ep.avi")]) == 2
     assert main(["train", "--algo", "ppo", "--out", str(tmp_path / "bad"), "--set", "agent.lr=-1"]) == 2
     assert "PPOConfig.lr" in capsys.readouterr().err
     assert main(["train", "--resume", "--out", str(tmp_path / "nothing")]) == 2
+
+
+def _policy_actions_match(run_dir, path, seed, boats=5, steps=6):
+    """Actions of the exported policy and of ``algo.act`` on the same observations, the
+    carry of each carried across ``steps`` env steps of ``boats`` boats."""
+    from usv_jax import policy as P
+
+    exported = P.load(path)
+    cfg, algo, state = load_run(run_dir)
+    params = jax.tree.map(lambda x: x[seed], algo.params_of(state))
+    env, env_params = cfg.env.make()
+    obs, env_state = env.reset_batch(jax.random.key(5), boats, env_params)
+    carry, carry_x, reset = algo.init_carry(boats), exported.initial_carry(boats), jnp.ones((boats,), bool)
+    act = jax.jit(algo.act)
+    for t in range(steps):
+        carry, action = act(params, carry, obs, reset)
+        action_x, carry_x = exported(np.asarray(obs), carry_x)
+        np.testing.assert_allclose(np.asarray(action_x), np.asarray(action), rtol=1e-6, atol=1e-7)
+        for a, b in zip(jax.tree.leaves(carry), carry_x):
+            np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-6, atol=1e-7)
+        obs, env_state, *_ = env.step_batch(jax.random.key(t), env_state, action, env_params)
+        reset = jnp.zeros((boats,), bool)
+    return exported
+
+
+def test_exported_lstm_policy_acts_like_the_training_policy(full_run, tmp_path):
+    out, _ = full_run
+    path = str(tmp_path / "policy.bin")
+    assert main(["export", out, "--out", path, "--seed", "1"]) == 0
+    exported = _policy_actions_match(out, path, seed=1)
+    assert exported.carry_shapes == [(16,), (16,)]  # the LSTM's (c, h) per boat
+    # Loading and running it needs jax only: no flax, no training code.
+    code = (
+        "import sys, numpy as np, usv_jax.policy as P; p = P.load(sys.argv[1]); "
+        "a, c = p(np.zeros((3, p.obs_size), np.float32), p.initial_carry(3)); assert a.shape == (3, 2); "
+        "bad = [m for m in sys.modules if m.startswith(('flax', 'orbax', 'optax', 'usv_jax.training', "
+        "'usv_jax.agents', 'usv_jax.env'))]; assert not bad, bad; print('ok')"
+    )
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", code, path], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "ok" in r.stdout, r.stdout + r.stderr
+    assert main(["export", out, "--out", path, "--seed", "2"]) == 2
+
+
+def _tensorboard_tags(directory):
+    """Scalar tags in the TensorBoard event files under ``directory`` (TFRecord framing:
+    length, its CRC, the Event proto, its CRC)."""
+    import struct
+
+    from tensorboardX.proto.event_pb2 import Event
+
+    tags = {}
+    for name in os.listdir(directory):
+        data = open(os.path.join(directory, name), "rb").read()
+        i = 0
+        while i < len(data):
+            (n,) = struct.unpack("<Q", data[i : i + 8])
+            event = Event.FromString(data[i + 12 : i + 12 + n])
+            for v in event.summary.value:
+                tags.setdefault(v.tag, []).append((event.step, v.simple_value))
+            i += 12 + n + 4
+    return tags

@@ -10,20 +10,24 @@ from usv_jax.world import scenarios as S
 
 
 def test_make_obstacles_pads_and_masks():
-    o = make_obstacles(circles=[(1, 2, 3)], polygons=[[(0, 0), (1, 0), (0, 1)]], n_circles=4, n_polygons=2,
-                       max_vertices=5)
+    o = make_obstacles(
+        circles=[(1, 2, 3)], polygons=[[(0, 0), (1, 0), (0, 1)]], n_circles=4, n_polygons=2, max_vertices=5
+    )
     assert o.circle_center.shape == (4, 2) and o.poly_vertices.shape == (2, 5, 2)
     assert o.circle_mask.tolist() == [True, False, False, False]
     assert o.poly_vertex_mask[0].tolist() == [True, True, True, False, False] and not bool(o.poly_mask[1])
 
 
-@pytest.mark.parametrize("kw,field", [
-    ({"polygons": [[(0, 0), (1, 1)]]}, "polygons\\[0\\]"),
-    ({"circles": [(0, 0, -1)]}, "circles"),
-    ({"circles": [(0, 0, 1)], "circle_velocities": [(1, 0), (0, 1)]}, "circle_velocities"),
-    ({"circles": [(0, 0, 1), (1, 1, 1)], "n_circles": 1}, "n_circles"),
-    ({"polygons": [[(0, 0), (1, 0), (0, float("nan"))]]}, "polygons\\[0\\]"),
-])
+@pytest.mark.parametrize(
+    "kw,field",
+    [
+        ({"polygons": [[(0, 0), (1, 1)]]}, "polygons\\[0\\]"),
+        ({"circles": [(0, 0, -1)]}, "circles"),
+        ({"circles": [(0, 0, 1)], "circle_velocities": [(1, 0), (0, 1)]}, "circle_velocities"),
+        ({"circles": [(0, 0, 1), (1, 1, 1)], "n_circles": 1}, "n_circles"),
+        ({"polygons": [[(0, 0), (1, 0), (0, float("nan"))]]}, "polygons\\[0\\]"),
+    ],
+)
 def test_bad_obstacles_raise_naming_the_field(kw, field):
     with pytest.raises(ValueError, match=field):
         make_obstacles(**kw)
@@ -53,7 +57,8 @@ def test_drifting_floats_follow_the_current_within_a_bounded_walk():
         return move_obstacles(o, off, vel, k, 0.5, current, 0.2, 0.3, 5.0), None
 
     (o2, off, _), _ = jax.jit(lambda c, ks: jax.lax.scan(body, c, ks))(
-        (o, jnp.zeros((2, 2)), jnp.zeros((2, 2))), jax.random.split(jax.random.key(0), 400))
+        (o, jnp.zeros((2, 2)), jnp.zeros((2, 2))), jax.random.split(jax.random.key(0), 400)
+    )
     c = np.asarray(o2.circle_center)
     np.testing.assert_allclose(c[1], [10, 0])  # static stays put
     # 200 s of current moves the float by (40, 20) m, plus a random walk of at most 5 m.
@@ -69,8 +74,9 @@ def test_scenarios_are_feasible_with_clear_start_and_goal(name):
     for seed in range(8):
         sc = S.make_scenario(name, seed)
         assert S.path_exists(sc.circles, sc.polygons, sc.start, sc.goal, sc.area, inflate=1.0)
-        clear = S.clearance_field(sc.circles, sc.polygons, np.array([sc.start[0], sc.goal[0]]),
-                                  np.array([sc.start[1], sc.goal[1]]))
+        clear = S.clearance_field(
+            sc.circles, sc.polygons, np.array([sc.start[0], sc.goal[0]]), np.array([sc.start[1], sc.goal[1]])
+        )
         assert np.all(clear > 10.0)
         if name.startswith("paper"):
             assert 180.0 <= np.linalg.norm(sc.goal - sc.start[:2]) <= 200.0
@@ -91,7 +97,7 @@ def test_path_exists_detects_a_blocked_route():
 
 
 def test_eval_suites_are_held_out():
-    for family, seeds in S.EVAL_SUITES.values():
+    for _family, seeds in S.EVAL_SUITES.values():
         assert min(seeds) >= S.EVAL_SEED_BASE
     with pytest.raises(ValueError, match="scenario"):
         S.make_scenario("atlantis", 0)

@@ -19,8 +19,13 @@ if _FLAG not in _os.environ.get("XLA_FLAGS", ""):
 __version__ = "0.1.0"
 __all__ = ["EnvParams", "EnvState", "USVEnv", "evaluate", "train", "__version__"]
 
-_LAZY = {"EnvParams": "usv_jax.env", "EnvState": "usv_jax.env", "USVEnv": "usv_jax.env",
-         "train": "usv_jax.runner", "evaluate": "usv_jax.evaluation"}
+_LAZY = {
+    "EnvParams": "usv_jax.env",
+    "EnvState": "usv_jax.env",
+    "USVEnv": "usv_jax.env",
+    "train": "usv_jax.runner",
+    "evaluate": "usv_jax.evaluation",
+}
 
 
 def __getattr__(name):

@@ -9,8 +9,8 @@ and the checks cost nothing inside compiled code.
 
 from __future__ import annotations
 
-import numpy as np
 import jax
+import numpy as np
 
 
 def concrete(value):

@@ -25,12 +25,13 @@ def bench_env(scenario: str, batch_sizes, steps: int = 50, repeats: int = 3, poo
     observation, reward, auto-reset) under ``jit(vmap)``, ``steps`` steps per call in a
     ``lax.scan`` with uniform random actions.  Compile time is measured apart; the best of
     ``repeats`` timed calls is reported."""
-    from usv_jax import USVEnv
+    from usv_jax.env import USVEnv
 
     env = USVEnv(scenario, pool_size=pool_size)
     params = env.default_params
     rows = []
     for B in batch_sizes:
+
         def run(key, n=B):
             k0, k1 = jax.random.split(key)
             obs, state = env.reset_batch(k0, n, params)
@@ -57,13 +58,19 @@ def bench_env(scenario: str, batch_sizes, steps: int = 50, repeats: int = 3, poo
             best = min(best, time.perf_counter() - t)
         if int(acc) >= 1_000_000:
             raise RuntimeError(f"non-finite observation or reward at {B} boats")
-        rows.append({"boats": B, "boat_steps_per_s": B * steps / best, "ms_per_step": 1e3 * best / steps,
-                     "compile_s": compile_s, "episodes_ended": int(acc)})
+        rows.append(
+            {
+                "boats": B,
+                "boat_steps_per_s": B * steps / best,
+                "ms_per_step": 1e3 * best / steps,
+                "compile_s": compile_s,
+                "episodes_ended": int(acc),
+            }
+        )
     return rows
 
 
-def bench_train(algos, batch_sizes, scenario: str = "paper_simple", updates: int = 3, repeats: int = 1,
-                overrides=()):
+def bench_train(algos, batch_sizes, scenario: str = "paper_simple", updates: int = 3, repeats: int = 1, overrides=()):
     """Training throughput: env steps per second of ``updates`` full updates (rollout +
     learning) of each algorithm's preset (plus ``overrides``, ``agent.field=value``) at each
     number of boats, one seed, compile time apart; the best of ``repeats`` timed calls."""
@@ -88,7 +95,7 @@ def bench_train(algos, batch_sizes, scenario: str = "paper_simple", updates: int
             algo = C.make_algorithm(cfg, env, env_params)
             state = jax.jit(algo.init)(jax.random.key(0))
             t0 = time.perf_counter()
-            fn = jax.jit(lambda s: run_updates(algo, s, updates)).lower(state).compile()
+            fn = jax.jit(lambda s, algo=algo: run_updates(algo, s, updates)).lower(state).compile()
             compile_s = time.perf_counter() - t0
             state, _ = jax.block_until_ready(fn(state))
             best = float("inf")
@@ -96,7 +103,15 @@ def bench_train(algos, batch_sizes, scenario: str = "paper_simple", updates: int
                 t = time.perf_counter()
                 state, _ = jax.block_until_ready(fn(state))
                 best = min(best, time.perf_counter() - t)
-            rows.append({"algo": algo_name, "overrides": list(overrides), "boats": B, "steps_per_update": algo.steps_per_update,
-                         "env_steps_per_s": updates * algo.steps_per_update / best,
-                         "s_per_update": best / updates, "compile_s": compile_s})
+            rows.append(
+                {
+                    "algo": algo_name,
+                    "overrides": list(overrides),
+                    "boats": B,
+                    "steps_per_update": algo.steps_per_update,
+                    "env_steps_per_s": updates * algo.steps_per_update / best,
+                    "s_per_update": best / updates,
+                    "compile_s": compile_s,
+                }
+            )
     return rows

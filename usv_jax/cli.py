@@ -1,4 +1,5 @@
-"""Command line: ``usv-jax train | sweep | report | eval | plot | bench env|train | maneuver | demo``.
+"""Command line: ``usv-jax train | sweep | report | eval | plot | export | render | bench env|train |
+maneuver | demo``.
 
 ``train`` resolves a preset (``--algo``) plus explicit flags plus ``--set section.field=value``
 overrides into a config, saves it in the run directory and runs the host loop
@@ -40,10 +41,18 @@ def _rollout_first_episodes(env, params, num_boats: int, seed: int):
             obs, state = carry
             x, y = state.vessel.x, state.vessel.y
             obs, state, reward, term, trunc, info = env.step_batch(k, state, act(obs), params)
-            out = {"x": x, "y": y, "done": info["done"], "success": info["success"],
-                   "collision": info["collision"], "out_of_area": info["out_of_area"],
-                   "path_length": info["path_length"], "episode_length": info["episode_length"],
-                   "episode_return": info["episode_return"], "scenario": info["scenario_index"]}
+            out = {
+                "x": x,
+                "y": y,
+                "done": info["done"],
+                "success": info["success"],
+                "collision": info["collision"],
+                "out_of_area": info["out_of_area"],
+                "path_length": info["path_length"],
+                "episode_length": info["episode_length"],
+                "episode_return": info["episode_return"],
+                "scenario": info["scenario_index"],
+            }
             return (obs, state), out
 
         _, traj = jax.lax.scan(body, (obs, state), jax.random.split(k1, steps))
@@ -52,8 +61,22 @@ def _rollout_first_episodes(env, params, num_boats: int, seed: int):
     traj = jax.tree.map(np.asarray, run(jax.random.key(seed)))
     first_end = np.argmax(traj["done"], axis=0)  # every first episode ends within max_steps
     pick = lambda name: traj[name][first_end, np.arange(num_boats)]
-    return traj, first_end, {k: pick(k) for k in ("success", "collision", "out_of_area", "path_length",
-                                                   "episode_length", "episode_return", "scenario")}
+    return (
+        traj,
+        first_end,
+        {
+            k: pick(k)
+            for k in (
+                "success",
+                "collision",
+                "out_of_area",
+                "path_length",
+                "episode_length",
+                "episode_return",
+                "scenario",
+            )
+        },
+    )
 
 
 def cmd_demo(args) -> int:
@@ -65,8 +88,8 @@ def cmd_demo(args) -> int:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from usv_jax import USVEnv
     from usv_jax.analysis.plots import plot_lidar, plot_scenario, plot_trajectory
+    from usv_jax.env import USVEnv
     from usv_jax.sensors import lidar
 
     os.makedirs(args.out, exist_ok=True)
@@ -80,13 +103,18 @@ def cmd_demo(args) -> int:
     wall = time.time() - t1
     steps = traj["x"].shape[0] * args.boats
     summary = {
-        "scenario": args.scenario, "boats": args.boats, "controller": "scripted reactive",
-        "success_rate": float(ep["success"].mean()), "collision_rate": float(ep["collision"].mean()),
+        "scenario": args.scenario,
+        "boats": args.boats,
+        "controller": "scripted reactive",
+        "success_rate": float(ep["success"].mean()),
+        "collision_rate": float(ep["collision"].mean()),
         "out_of_area_rate": float(ep["out_of_area"].mean()),
         "timeout_rate": float(1 - ep["success"].mean() - ep["collision"].mean() - ep["out_of_area"].mean()),
         "path_length_mean_m": float(ep["path_length"][ep["success"]].mean()) if ep["success"].any() else None,
         "episode_return_mean": float(ep["episode_return"].mean()),
-        "boat_steps": int(steps), "wall_seconds_incl_compile": wall, "machine": machine.info(),
+        "boat_steps": int(steps),
+        "wall_seconds_incl_compile": wall,
+        "machine": machine.info(),
     }
     for k in ("success_rate", "collision_rate", "out_of_area_rate", "timeout_rate", "path_length_mean_m"):
         v = summary[k]
@@ -102,8 +130,15 @@ def cmd_demo(args) -> int:
     xy = np.stack([traj["x"][:end, b], traj["y"][:end, b]], -1)
     obstacles = jax.tree.map(lambda a: a[idx], env.pool)
     fig, ax = plt.subplots(figsize=(6, 7), dpi=150)
-    plot_scenario(ax, obstacles, sc.start, sc.goal, float(params.success_radius), area=sc.area,
-                  title=f"{args.scenario} seed {sc.seed}: scripted controller")
+    plot_scenario(
+        ax,
+        obstacles,
+        sc.start,
+        sc.goal,
+        float(params.success_radius),
+        area=sc.area,
+        title=f"{args.scenario} seed {sc.seed}: scripted controller",
+    )
     outcome = "success" if ep["success"][b] else ("collision" if ep["collision"][b] else "failed")
     plot_trajectory(ax, xy, label=f"track ({outcome})", color="tab:blue")
     k = max(1, end // 3)
@@ -122,10 +157,17 @@ def cmd_bench_env(args) -> int:
     from usv_jax.bench import bench_env
 
     rows = bench_env(args.scenario, [int(b) for b in args.boats.split(",")], args.steps, args.repeats)
-    result = {"benchmark": "env", "scenario": args.scenario, "steps_per_call": args.steps,
-              "machine": machine.info(), "rows": rows}
-    print(f"env step throughput, scenario {args.scenario}, jax {result['machine']['jax']}, "
-          f"{result['machine']['cpu']} ({result['machine']['cpu_count']} cores)")
+    result = {
+        "benchmark": "env",
+        "scenario": args.scenario,
+        "steps_per_call": args.steps,
+        "machine": machine.info(),
+        "rows": rows,
+    }
+    print(
+        f"env step throughput, scenario {args.scenario}, jax {result['machine']['jax']}, "
+        f"{result['machine']['cpu']} ({result['machine']['cpu_count']} cores)"
+    )
     print(f"{'boats':>7} {'boat-steps/s':>14} {'ms/step':>9} {'compile s':>10}")
     for r in rows:
         print(f"{r['boats']:>7} {r['boat_steps_per_s']:>14,.0f} {r['ms_per_step']:>9.2f} {r['compile_s']:>10.1f}")
@@ -141,12 +183,18 @@ def _config_flag(parser, flag: str, field, choices=None):
     help_text = field.metadata.get("help", "") if field.metadata else ""
     default = field.default if field.default is not dataclasses.MISSING else None
     if isinstance(default, bool):
-        parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None,
-                            help=f"{help_text} (default: {default})")
+        parser.add_argument(
+            flag, action=argparse.BooleanOptionalAction, default=None, help=f"{help_text} (default: {default})"
+        )
     else:
         shown = ",".join(default) if isinstance(default, tuple) else default
-        parser.add_argument(flag, default=None, choices=choices, metavar=None if choices else "VALUE",
-                            help=f"{help_text} (default: {shown})")
+        parser.add_argument(
+            flag,
+            default=None,
+            choices=choices,
+            metavar=None if choices else "VALUE",
+            help=f"{help_text} (default: {shown})",
+        )
 
 
 # Train flags besides --set: the run's own fields, and the env and agent fields users set most.
@@ -159,15 +207,22 @@ def add_train_arguments(t):
 
     fields = {f.name: f for f in dataclasses.fields(C.TrainConfig)}
     _config_flag(t, "--algo", fields["algo"], choices=list(C.ALGOS))
-    sources = {"env": {f.name: f for f in dataclasses.fields(C.EnvConfig)},
-               "agent": {f.name: f for f in dataclasses.fields(PPOConfig)}}
+    sources = {
+        "env": {f.name: f for f in dataclasses.fields(C.EnvConfig)},
+        "agent": {f.name: f for f in dataclasses.fields(PPOConfig)},
+    }
     for name, section in _TRAIN_PROMOTED:
         _config_flag(t, "--" + name.replace("_", "-"), sources[section][name])
     for name, f in fields.items():
         if name not in ("algo", "env", "agent"):
             _config_flag(t, "--" + name.replace("_", "-"), f)
-    t.add_argument("--set", nargs="*", metavar="FIELD=VALUE", default=[],
-                   help="any other field: agent.lr=1e-3 env.n_rays=90 env.max_steps=200")
+    t.add_argument(
+        "--set",
+        nargs="*",
+        metavar="FIELD=VALUE",
+        default=[],
+        help="any other field: agent.lr=1e-3 env.n_rays=90 env.max_steps=200",
+    )
     t.add_argument("--out", default="runs/train", help="run directory")
     t.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     t.add_argument("--quiet", action="store_true")
@@ -194,8 +249,10 @@ def cmd_train(args) -> int:
     if args.resume:
         given = _train_overrides(args) + ([f"algo={args.algo}"] if args.algo else [])
         if given:
-            raise ValueError(f"--resume continues {args.out} with its saved config.json: drop "
-                             f"{', '.join(g.split('=')[0] for g in given)} (or train into a new --out)")
+            raise ValueError(
+                f"--resume continues {args.out} with its saved config.json: drop "
+                f"{', '.join(g.split('=')[0] for g in given)} (or train into a new --out)"
+            )
         cfg = None
     else:
         cfg = C.apply_overrides(C.preset(args.algo or "lstm_ppo"), _train_overrides(args))
@@ -211,8 +268,13 @@ def add_sweep_arguments(ap, out_default="runs/sweep"):
     for f in dataclasses.fields(SweepConfig):
         if f.name != "overrides":
             _config_flag(ap, "--" + f.name.replace("_", "-"), f)
-    ap.add_argument("--set", nargs="*", metavar="FIELD=VALUE", default=[],
-                    help="overrides: 'section.field=value' for every algorithm, 'algo:section.field=value' for one")
+    ap.add_argument(
+        "--set",
+        nargs="*",
+        metavar="FIELD=VALUE",
+        default=[],
+        help="overrides: 'section.field=value' for every algorithm, 'algo:section.field=value' for one",
+    )
     ap.add_argument("--bootstrap-reps", type=int, default=2000, help="bootstrap resamples per interval")
     ap.add_argument("--out", default=out_default)
     ap.add_argument("--quiet", action="store_true")
@@ -228,8 +290,9 @@ def sweep_config(args):
         v = getattr(args, f.name, None)
         if f.name == "overrides" or v is None:
             continue
-        values[f.name] = tuple(x for x in v.split(",") if x) if isinstance(f.default, tuple) else \
-            coerce_field("sweep", f, v)
+        values[f.name] = (
+            tuple(x for x in v.split(",") if x) if isinstance(f.default, tuple) else coerce_field("sweep", f, v)
+        )
     return SweepConfig(**values, overrides=tuple(args.set))
 
 
@@ -241,11 +304,11 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from usv_jax.analysis.study import write_report
+    from usv_jax.analysis.report import write
 
     if not os.path.exists(os.path.join(args.out, "sweep.json")):
         raise ValueError(f"out={args.out!r} has no sweep.json: is it a sweep directory?")
-    write_report(args.out, reps=args.bootstrap_reps)
+    write(args.out, reps=args.bootstrap_reps)
     return 0
 
 
@@ -257,6 +320,24 @@ def cmd_eval(args) -> int:
     for k in ("success_rate", "collision_rate", "timeout_rate", "path_length_mean", "time_to_goal_mean", "smoothness"):
         print(f"  {k:>18}: {r[k]:.3f}   per seed: {[round(s[k], 3) for s in r['per_seed']]}")
     print(f"  wrote {', '.join(r['files'])} in {args.run_dir}")
+    return 0
+
+
+def cmd_export(args) -> int:
+    from usv_jax.policy import export
+
+    header = export(args.run_dir, args.out, seed=args.seed)
+    print(f"wrote {args.out}: {header['algo']} seed {header['seed']}, obs [B, {header['obs_size']}] -> "
+          f"action [B, {header['action_size']}], carry shapes {header['carry_shapes']} (load with "
+          "usv_jax.policy.load)")
+    return 0
+
+
+def cmd_render(args) -> int:
+    from usv_jax.analysis.render import render_run
+
+    r = render_run(args.run_dir, args.out, args.suite, args.episodes, args.seed, args.every)
+    print(f"wrote {r['path']}: {r['frames']} frames, episodes: {', '.join(r['outcomes'])}")
     return 0
 
 
@@ -273,15 +354,30 @@ def cmd_plot(args) -> int:
 def cmd_bench_train(args) -> int:
     from usv_jax.bench import bench_train
 
-    rows = bench_train(args.algos.split(","), [int(b) for b in args.boats.split(",")], args.scenario,
-                       args.updates, overrides=args.set or ())
-    result = {"benchmark": "train", "overrides": args.set or [], "scenario": args.scenario, "machine": machine.info(), "rows": rows}
-    print(f"training throughput, scenario {args.scenario}, jax {result['machine']['jax']}, "
-          f"{result['machine']['cpu']} ({result['machine']['cpu_count']} cores)")
+    rows = bench_train(
+        args.algos.split(","),
+        [int(b) for b in args.boats.split(",")],
+        args.scenario,
+        args.updates,
+        overrides=args.set or (),
+    )
+    result = {
+        "benchmark": "train",
+        "overrides": args.set or [],
+        "scenario": args.scenario,
+        "machine": machine.info(),
+        "rows": rows,
+    }
+    print(
+        f"training throughput, scenario {args.scenario}, jax {result['machine']['jax']}, "
+        f"{result['machine']['cpu']} ({result['machine']['cpu_count']} cores)"
+    )
     print(f"{'algo':>9} {'boats':>6} {'env-steps/s':>12} {'s/update':>9} {'compile s':>10}")
     for r in rows:
-        print(f"{r['algo']:>9} {r['boats']:>6} {r['env_steps_per_s']:>12,.0f} {r['s_per_update']:>9.3f} "
-              f"{r['compile_s']:>10.1f}")
+        print(
+            f"{r['algo']:>9} {r['boats']:>6} {r['env_steps_per_s']:>12,.0f} {r['s_per_update']:>9.3f} "
+            f"{r['compile_s']:>10.1f}"
+        )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f, indent=2)
@@ -346,6 +442,19 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plot", help="learning curves and evaluation tracks of a run")
     pl.add_argument("run_dir")
     pl.set_defaults(func=cmd_plot)
+    x = sub.add_parser("export", help="serialise a run's deterministic policy (jax.export) for deployment")
+    x.add_argument("run_dir")
+    x.add_argument("--out", default="policy.bin")
+    x.add_argument("--seed", type=int, default=0, help="which seed of the run")
+    x.set_defaults(func=cmd_export)
+    r = sub.add_parser("render", help="animate held-out episodes of a run (GIF, or MP4 with ffmpeg)")
+    r.add_argument("run_dir")
+    r.add_argument("--suite", default=None, help="held-out suite (default: the run's own)")
+    r.add_argument("--episodes", type=int, default=1)
+    r.add_argument("--seed", type=int, default=0, help="which seed of the run")
+    r.add_argument("--every", type=int, default=2, help="env steps per frame")
+    r.add_argument("--out", default="episode.gif")
+    r.set_defaults(func=cmd_render)
     m = sub.add_parser("maneuver", help="turning circle and zig-zag of a vessel preset")
     m.add_argument("--preset", default="kvlcc2_l7")
     m.add_argument("--turn", type=float, default=35.0, help="rudder angle of the turning test [deg]")

@@ -33,8 +33,18 @@ from usv_jax.training.callbacks import Callback
 EVAL_CURVE = "eval_curve.csv"
 EVAL_COLUMNS = ("success_rate", "collision_rate", "timeout_rate", "path_length_mean", "smoothness")
 
-EPISODE_FIELDS = ("success", "collision", "out_of_area", "timeout", "steps", "time_to_goal",
-                  "path_length", "straight_line", "mean_abs_yaw_rate_deg", "heading_change_deg")
+EPISODE_FIELDS = (
+    "success",
+    "collision",
+    "out_of_area",
+    "timeout",
+    "steps",
+    "time_to_goal",
+    "path_length",
+    "straight_line",
+    "mean_abs_yaw_rate_deg",
+    "heading_change_deg",
+)
 
 
 def make_policy_eval(algo, env, env_params, n_episodes: int, record: bool = False):
@@ -47,8 +57,15 @@ def make_policy_eval(algo, env, env_params, n_episodes: int, record: bool = Fals
         obs, state = jax.vmap(env.reset_to, in_axes=(0, None))(idx, env_params)
         carry = algo.init_carry(n_episodes)
         zeros = jnp.zeros((n_episodes,))
-        acc = {"alive": jnp.ones((n_episodes,), bool), "success": zeros, "collision": zeros,
-               "out_of_area": zeros, "steps": zeros, "path_length": zeros, "heading": zeros}
+        acc = {
+            "alive": jnp.ones((n_episodes,), bool),
+            "success": zeros,
+            "collision": zeros,
+            "out_of_area": zeros,
+            "steps": zeros,
+            "path_length": zeros,
+            "heading": zeros,
+        }
 
         def body(c, k):
             obs, state, carry, reset, acc = c
@@ -58,13 +75,15 @@ def make_policy_eval(algo, env, env_params, n_episodes: int, record: bool = Fals
             alive = acc["alive"]
             a = alive.astype(jnp.float32)
             dpsi = jnp.angle(jnp.exp(1j * (jnp.where(info["done"], prev_psi, state_next.vessel.psi) - prev_psi)))
-            new = {"alive": alive & ~info["done"],
-                   "success": acc["success"] + a * info["success"],
-                   "collision": acc["collision"] + a * info["collision"],
-                   "out_of_area": acc["out_of_area"] + a * info["out_of_area"],
-                   "steps": acc["steps"] + a,
-                   "path_length": jnp.where(alive, info["path_length"], acc["path_length"]),
-                   "heading": acc["heading"] + a * jnp.abs(dpsi)}
+            new = {
+                "alive": alive & ~info["done"],
+                "success": acc["success"] + a * info["success"],
+                "collision": acc["collision"] + a * info["collision"],
+                "out_of_area": acc["out_of_area"] + a * info["out_of_area"],
+                "steps": acc["steps"] + a,
+                "path_length": jnp.where(alive, info["path_length"], acc["path_length"]),
+                "heading": acc["heading"] + a * jnp.abs(dpsi),
+            }
             track = jnp.where(alive[:, None], jnp.stack([state.vessel.x, state.vessel.y], -1), jnp.nan)
             return (obs, state_next, carry, jnp.zeros_like(reset), new), (track if record else None)
 
@@ -115,8 +134,7 @@ def make_evaluator(algo, env, env_params, n_episodes: int, record: bool = False)
     return evaluate_seeds
 
 
-def evaluate_params(algo, policy_params_by_seed, env, env_params, n_episodes: int, key=None,
-                    record: bool = False):
+def evaluate_params(algo, policy_params_by_seed, env, env_params, n_episodes: int, key=None, record: bool = False):
     """One-off :func:`make_evaluator` call."""
     return make_evaluator(algo, env, env_params, n_episodes, record)(policy_params_by_seed, key)
 
@@ -133,25 +151,31 @@ def report(per_seed, env, suite: str, out_dir: str | None = None, suffix: str = 
     result = {"suite": suite, "episodes": episodes, "seeds": len(seeds), **agg, "per_seed": seeds}
     if out_dir is not None:
         result["files"] = [f"eval{suffix}.json", f"eval{suffix}_episodes.csv"] + (
-            [f"eval{suffix}_tracks.npz"] if "track" in per_seed[0] else [])
+            [f"eval{suffix}_tracks.npz"] if "track" in per_seed[0] else []
+        )
         runs.write_json(os.path.join(out_dir, f"eval{suffix}.json"), result)
         with open(os.path.join(out_dir, f"eval{suffix}_episodes.csv"), "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(["seed", "episode", "scenario_seed", *EPISODE_FIELDS])
             for si, e in enumerate(per_seed):
                 for j in range(episodes):
-                    w.writerow([si, j, env.scenario_seeds[j % env.num_scenarios],
-                                *[float(e[k][j]) for k in EPISODE_FIELDS]])
+                    w.writerow(
+                        [si, j, env.scenario_seeds[j % env.num_scenarios], *[float(e[k][j]) for k in EPISODE_FIELDS]]
+                    )
         if "track" in per_seed[0]:
-            np.savez_compressed(os.path.join(out_dir, f"eval{suffix}_tracks.npz"),
-                                tracks=np.stack([e["track"] for e in per_seed]),
-                                success=np.stack([e["success"] for e in per_seed]),
-                                scenario_seeds=np.asarray(env.scenario_seeds), suite=suite)
+            np.savez_compressed(
+                os.path.join(out_dir, f"eval{suffix}_tracks.npz"),
+                tracks=np.stack([e["track"] for e in per_seed]),
+                success=np.stack([e["success"] for e in per_seed]),
+                scenario_seeds=np.asarray(env.scenario_seeds),
+                suite=suite,
+            )
     return result
 
 
-def evaluate_state(cfg, algo, state, suite: str, episodes: int = 50, record: bool = True,
-                   out_dir: str | None = None, suffix: str = "") -> dict:
+def evaluate_state(
+    cfg, algo, state, suite: str, episodes: int = 50, record: bool = True, out_dir: str | None = None, suffix: str = ""
+) -> dict:
     """Evaluate the per-seed train ``state`` of an algorithm built from ``cfg`` on the
     held-out ``suite``; see :func:`report` for what is written to ``out_dir``."""
     if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
@@ -194,10 +218,13 @@ def _save_eval_history(out_dir, update, env_steps, per_seed, n_tracks: int = 8):
     """Tracks of the first ``n_tracks`` held-out episodes of every seed at this evaluation
     (``eval_history/update_XXXXXX.npz``), for pictures of the policy as training goes on."""
     os.makedirs(os.path.join(out_dir, "eval_history"), exist_ok=True)
-    np.savez_compressed(os.path.join(out_dir, "eval_history", f"update_{update:06d}.npz"),
-                        tracks=np.stack([e["track"][:, :n_tracks] for e in per_seed]),
-                        success=np.stack([e["success"][:n_tracks] for e in per_seed]),
-                        update=update, env_steps=env_steps)
+    np.savez_compressed(
+        os.path.join(out_dir, "eval_history", f"update_{update:06d}.npz"),
+        tracks=np.stack([e["track"][:, :n_tracks] for e in per_seed]),
+        success=np.stack([e["success"][:n_tracks] for e in per_seed]),
+        update=update,
+        env_steps=env_steps,
+    )
 
 
 class EvalCallback(Callback):
@@ -222,8 +249,16 @@ class EvalCallback(Callback):
         if self.suite is None or not ((every and chunk.index % every == 0) or chunk.last):
             return
         self.last_episodes = self.evaluator(run.algo.params_of(run.state))
-        rows = [{"update": chunk.update, "env_steps": chunk.env_steps, "wall_s": round(chunk.wall_s, 3), "seed": s,
-                 **{k: summarise(e)[k] for k in EVAL_COLUMNS}} for s, e in enumerate(self.last_episodes)]
+        rows = [
+            {
+                "update": chunk.update,
+                "env_steps": chunk.env_steps,
+                "wall_s": round(chunk.wall_s, 3),
+                "seed": s,
+                **{k: summarise(e)[k] for k in EVAL_COLUMNS},
+            }
+            for s, e in enumerate(self.last_episodes)
+        ]
         run.meta["eval_rows"] = run.meta["eval_rows"] + rows
         _save_eval_history(run.out_dir, chunk.update, chunk.env_steps, self.last_episodes)
         runs.append_rows(self.path, list(rows[0]), [list(r.values()) for r in rows])

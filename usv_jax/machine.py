@@ -20,6 +20,11 @@ def cpu_model() -> str:
 def info() -> dict:
     import jax
 
-    return {"jax": jax.__version__, "backend": jax.default_backend(),
-            "devices": [str(d) for d in jax.devices()], "cpu": cpu_model(),
-            "cpu_count": os.cpu_count(), "python": platform.python_version()}
+    return {
+        "jax": jax.__version__,
+        "backend": jax.default_backend(),
+        "devices": [str(d) for d in jax.devices()],
+        "cpu": cpu_model(),
+        "cpu_count": os.cpu_count(),
+        "python": platform.python_version(),
+    }

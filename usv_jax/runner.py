@@ -14,8 +14,9 @@ from usv_jax.training import loop
 from usv_jax.training.runs import read_config
 
 
-def train(cfg, out_dir: str | None = None, resume: bool = False, verbose: bool = True, plots: bool = True,
-          callbacks=()):
+def train(
+    cfg, out_dir: str | None = None, resume: bool = False, verbose: bool = True, plots: bool = True, callbacks=()
+):
     """Train ``cfg`` into ``out_dir`` (``resume``: continue the run there); returns the
     summary, or None if the run was asked to stop early (Ctrl-C or a callback)."""
     from usv_jax.evaluation import EvalCallback

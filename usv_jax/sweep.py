@@ -1,5 +1,5 @@
 """``usv-jax sweep``: algorithms x scenarios, K seeds of each trained together (vmapped in
-one program), then the comparison report (:mod:`usv_jax.analysis.study`).
+one program), then the comparison report (:mod:`usv_jax.analysis.report`).
 
 Every run gets the same budget: ``total_steps`` environment steps per seed (and, if set,
 ``num_boats`` boats per seed), each algorithm at its preset plus the sweep's ``overrides``
@@ -30,6 +30,7 @@ SWEEP_FILE = "sweep.json"
 def _field(default, help: str):
     return dataclasses.field(default=default, metadata={"help": help})
 
+
 @dataclasses.dataclass(frozen=True)
 class SweepConfig:
     algos: tuple = _field(config_lib.ALGOS, "comma-separated algorithms")
@@ -57,8 +58,10 @@ class SweepConfig:
         for s in self.scenarios:
             scn.family_of(s)
             if s not in scn.EVAL_SUITES:
-                raise ValueError(f"SweepConfig.scenarios contains {s!r}, which has no held-out suite: "
-                                 f"choose from {sorted(scn.EVAL_SUITES)}")
+                raise ValueError(
+                    f"SweepConfig.scenarios contains {s!r}, which has no held-out suite: "
+                    f"choose from {sorted(scn.EVAL_SUITES)}"
+                )
         V.integers("SweepConfig", self, ("seeds", "total_steps", "log_every", "eval_every", "eval_episodes"))
         if self.num_boats is not None:
             V.integers("SweepConfig", self, ("num_boats",))
@@ -67,12 +70,20 @@ class SweepConfig:
             self.run_config(a, self.scenarios[0])
 
     def run_config(self, algo: str, scenario: str) -> config_lib.TrainConfig:
-        base = config_lib.preset(algo, env=config_lib.EnvConfig(scenario=scenario), seeds=self.seeds,
-                                 seed=self.seed, log_every=self.log_every, eval_every=self.eval_every,
-                                 eval_episodes=self.eval_episodes, checkpoint_every=self.eval_every)
+        base = config_lib.preset(
+            algo,
+            env=config_lib.EnvConfig(scenario=scenario),
+            seeds=self.seeds,
+            seed=self.seed,
+            log_every=self.log_every,
+            eval_every=self.eval_every,
+            eval_episodes=self.eval_episodes,
+            checkpoint_every=self.eval_every,
+        )
         boats = () if self.num_boats is None else (f"agent.num_boats={self.num_boats}",)
-        return config_lib.apply_overrides(base, (f"agent.total_steps={self.total_steps}", *boats,
-                                                 *self.overrides_for(algo)))
+        return config_lib.apply_overrides(
+            base, (f"agent.total_steps={self.total_steps}", *boats, *self.overrides_for(algo))
+        )
 
     def overrides_for(self, algo: str) -> list:
         """The overrides that apply to ``algo``: unprefixed ones, and ``algo:field=value``."""
@@ -82,8 +93,9 @@ class SweepConfig:
             if ":" in head:
                 prefix, rest = item.split(":", 1)
                 if prefix not in config_lib.ALGOS:
-                    raise ValueError(f"SweepConfig.overrides item {item!r}: prefix {prefix!r} is not one of "
-                                     f"{config_lib.ALGOS}")
+                    raise ValueError(
+                        f"SweepConfig.overrides item {item!r}: prefix {prefix!r} is not one of {config_lib.ALGOS}"
+                    )
                 if prefix == algo:
                     out.append(rest)
             else:
@@ -107,8 +119,10 @@ def _check_or_write_spec(cfg: SweepConfig, out_dir: str):
         have_spec = {k: have.get(k) for k in want if k not in ("algos", "scenarios")}
         diff = {k: (have_spec[k], v) for k, v in want.items() if k in have_spec and have_spec[k] != v}
         if diff:
-            raise ValueError(f"{path} was written with other settings {diff} (saved, requested): "
-                             "choose a new --out or the same settings")
+            raise ValueError(
+                f"{path} was written with other settings {diff} (saved, requested): "
+                "choose a new --out or the same settings"
+            )
         # A restart may add algorithms or scenarios; the union is what the report covers.
         want["algos"] = list(dict.fromkeys([*have.get("algos", []), *want["algos"]]))
         want["scenarios"] = list(dict.fromkeys([*have.get("scenarios", []), *want["scenarios"]]))
@@ -120,8 +134,9 @@ def _check_or_write_spec(cfg: SweepConfig, out_dir: str):
         json.dump(want, f, indent=2)
 
 
-def sweep(cfg: SweepConfig, out_dir: str, verbose: bool = True, report: bool = True,
-          bootstrap_reps: int = 2000) -> dict:
+def sweep(
+    cfg: SweepConfig, out_dir: str, verbose: bool = True, report: bool = True, bootstrap_reps: int = 2000
+) -> dict:
     """Train every (algorithm, scenario) of ``cfg`` not finished yet in ``out_dir``, then
     write the report.  Returns ``{(scenario, algo): status}`` with status ``"done"``
     (already finished), ``"trained"`` or ``"resumed"``."""
@@ -136,14 +151,18 @@ def sweep(cfg: SweepConfig, out_dir: str, verbose: bool = True, report: bool = T
                 status[(scenario, algo)] = "done"
                 log(f"[sweep] {scenario}/{algo}: finished earlier, skipped")
                 continue
-            resume = os.path.isdir(os.path.join(d, "checkpoints")) and \
-                Checkpointer(os.path.join(d, "checkpoints")).latest_step() is not None
-            log(f"[sweep] {scenario}/{algo}: {'resuming' if resume else 'training'} "
-                f"({time.perf_counter() - t0:.0f} s into this sweep)")
+            resume = (
+                os.path.isdir(os.path.join(d, "checkpoints"))
+                and Checkpointer(os.path.join(d, "checkpoints")).latest_step() is not None
+            )
+            log(
+                f"[sweep] {scenario}/{algo}: {'resuming' if resume else 'training'} "
+                f"({time.perf_counter() - t0:.0f} s into this sweep)"
+            )
             train(cfg.run_config(algo, scenario), out_dir=d, resume=resume, verbose=verbose)
             status[(scenario, algo)] = "resumed" if resume else "trained"
     if report:
-        from usv_jax.analysis import study
+        from usv_jax.analysis import report as report_lib
 
-        study.write_report(out_dir, verbose=verbose, reps=bootstrap_reps)
+        report_lib.write(out_dir, verbose=verbose, reps=bootstrap_reps)
     return status

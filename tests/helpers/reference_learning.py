@@ -21,14 +21,24 @@ UPDATES = 3
 # Small enough to run in seconds, large enough that every code path runs: RND on for
 # lstm_ppo, several minibatches and epochs, SAC past its warm-up with gradient steps.
 SETTINGS = {
-    "lstm_ppo": ["agent.num_boats=8", "agent.rollout_len=8", "agent.hidden=[16,16]", "agent.lstm_size=16",
-                 "agent.embed=8"],
+    "lstm_ppo": [
+        "agent.num_boats=8",
+        "agent.rollout_len=8",
+        "agent.hidden=[16,16]",
+        "agent.lstm_size=16",
+        "agent.embed=8",
+    ],
     "ppo": ["agent.num_boats=8", "agent.rollout_len=8", "agent.hidden=[16,16]"],
     "a2c": ["agent.num_boats=8", "agent.hidden=[16,16]"],
-    "sac": ["agent.num_boats=8", "agent.hidden=[16,16]", "agent.learning_starts=32", "agent.batch_size=32",
-            "agent.buffer_size=512"],
+    "sac": [
+        "agent.num_boats=8",
+        "agent.hidden=[16,16]",
+        "agent.learning_starts=32",
+        "agent.batch_size=32",
+        "agent.buffer_size=512",
+    ],
 }
-ENV = ["env.scenario=\"paper_simple\"", "env.pool_size=4", "env.n_rays=16"]
+ENV = ['env.scenario="paper_simple"', "env.pool_size=4", "env.n_rays=16"]
 
 
 def config(algo: str):
@@ -51,7 +61,7 @@ def flat_params(algo: str) -> dict:
 
 if __name__ == "__main__":
     out = {}
-    for algo in (sys.argv[1:] or SETTINGS):
+    for algo in sys.argv[1:] or SETTINGS:
         out.update(flat_params(algo))
     np.savez(PATH, **out)
     print(f"wrote {len(out)} arrays to {PATH}")

@@ -10,15 +10,18 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 from usv_jax.agents.ppo import PPOConfig  # noqa: E402
-from usv_jax.training import config as C  # noqa: E402
 from usv_jax.runner import train  # noqa: E402
+from usv_jax.training import config as C  # noqa: E402
 from usv_jax.training.runs import load_run  # noqa: E402
 
 
 def tiny(seeds, shard):
-    agent = PPOConfig(network="mlp", num_boats=8, rollout_len=8, epochs=1, minibatches=2, hidden=(16,),
-                      total_steps=8 * 8 * 4)
-    env = C.EnvConfig(scenario="two_goals", n_rays=8, pool_size=8, params={"max_steps": 40})  # no held-out suite: no eval
+    agent = PPOConfig(
+        network="mlp", num_boats=8, rollout_len=8, epochs=1, minibatches=2, hidden=(16,), total_steps=8 * 8 * 4
+    )
+    env = C.EnvConfig(
+        scenario="two_goals", n_rays=8, pool_size=8, params={"max_steps": 40}
+    )  # no held-out suite: no eval
     return C.TrainConfig(algo="ppo", env=env, agent=agent, seeds=seeds, log_every=2, shard=shard)
 
 

@@ -15,7 +15,7 @@ What it uses from where:
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp
@@ -76,15 +76,19 @@ class A2CState:
 
 def make_algorithm(cfg: A2CConfig, env, env_params) -> Algorithm:
     obs_size, B, T = env.observation_size, cfg.num_boats, cfg.rollout_len
-    policy = policy_of(build_actor_critic(cfg.network, env.action_size, obs_size, cfg.hidden, 1, cfg.lstm_size,
-                                          cfg.embed, cfg.frame_stack))
+    policy = policy_of(
+        build_actor_critic(
+            cfg.network, env.action_size, obs_size, cfg.hidden, 1, cfg.lstm_size, cfg.embed, cfg.frame_stack
+        )
+    )
     tx = adam(cfg.lr, cfg.max_grad_norm, cfg.num_updates, cfg.anneal_lr)
 
     def init(key) -> A2CState:
         k_net, _, k_roll = jax.random.split(key, 3)  # the middle key is PPO's RND key: same nets from one seed
         params = policy.init(k_net, obs_size)
-        return A2CState(params, tx.init(params), init_rollout(env, env_params, policy, k_roll, B),
-                        jnp.int32(0), jnp.int32(0))
+        return A2CState(
+            params, tx.init(params), init_rollout(env, env_params, policy, k_roll, B), jnp.int32(0), jnp.int32(0)
+        )
 
     def loss_fn(params, batch, start_carry, advantage, target):
         pi, values = policy.sequence(params, start_carry, batch.obs, batch.reset)
@@ -98,9 +102,11 @@ def make_algorithm(cfg: A2CConfig, env, env_params) -> Algorithm:
 
     def update(state: A2CState):
         rollout, batch, last_values, start_carry, stats = collect(
-            env, env_params, policy, state.params, state.rollout, T, cfg.reward_scale, cfg.gamma)
-        advantage, target = gae(batch.value[..., 0], last_values[:, 0], batch.reward, batch.done, cfg.gamma,
-                                cfg.gae_lambda)
+            env, env_params, policy, state.params, state.rollout, T, cfg.reward_scale, cfg.gamma
+        )
+        advantage, target = gae(
+            batch.value[..., 0], last_values[:, 0], batch.reward, batch.done, cfg.gamma, cfg.gae_lambda
+        )
         grads, info = jax.grad(loss_fn, has_aux=True)(state.params, batch, start_carry, advantage, target)
         updates, opt_state = tx.update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)
@@ -115,5 +121,4 @@ def make_algorithm(cfg: A2CConfig, env, env_params) -> Algorithm:
         carry, pi, _ = policy.step(params, carry, obs, reset)
         return carry, pi.mode()
 
-    return Algorithm(init, update, act, policy.initial_carry, cfg.num_updates, cfg.steps_per_update,
-                     lambda s: s.params)
+    return Algorithm(init, update, act, policy.initial_carry, cfg.num_updates, cfg.steps_per_update, lambda s: s.params)

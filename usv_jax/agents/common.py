@@ -22,7 +22,8 @@ that the command line shows.
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import optax
@@ -62,8 +63,10 @@ class UpdateBudget:
 
     def _check_budget(self, owner: str):
         if self.total_steps < self.steps_per_update:
-            raise ValueError(f"{owner}.total_steps={self.total_steps} is invalid: must be at least "
-                             f"num_boats * rollout_len = {self.steps_per_update}")
+            raise ValueError(
+                f"{owner}.total_steps={self.total_steps} is invalid: must be at least "
+                f"num_boats * rollout_len = {self.steps_per_update}"
+            )
 
 
 def make_train(algo: Algorithm, num_updates: int | None = None):

@@ -55,6 +55,7 @@ def novelty(net: RNDNet, predictor_params, target_params, obs):
 
 def normalise(state: RNDState, raw_bonus, rnd_gamma):
     """Divide a rollout's bonus [T, B] by the running std of its discounted return."""
+
     def acc(ret, r):
         ret = ret * rnd_gamma + r
         return ret, ret

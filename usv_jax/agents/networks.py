@@ -21,7 +21,8 @@ follows the PPO implementation-details literature.
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple, Sequence
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
 import flax.linen as nn
 import jax
@@ -30,10 +31,11 @@ import numpy as np
 
 from usv_jax.agents.distributions import SquashedGaussian
 
+SQRT2 = float(np.sqrt(2.0))  # the orthogonal-init gain of tanh/relu hidden layers
 
-def _dense(features, scale=np.sqrt(2.0)):
-    return nn.Dense(features, kernel_init=nn.initializers.orthogonal(scale),
-                    bias_init=nn.initializers.zeros)
+
+def _dense(features, scale=SQRT2):
+    return nn.Dense(features, kernel_init=nn.initializers.orthogonal(scale), bias_init=nn.initializers.zeros)
 
 
 class MLP(nn.Module):
@@ -110,8 +112,7 @@ class LSTMActorCritic(nn.Module):
     @nn.compact
     def __call__(self, carry, obs, reset):
         x = nn.tanh(_dense(self.embed)(obs)) if self.embed else obs
-        scan = nn.scan(_ResetLSTM, variable_broadcast="params", split_rngs={"params": False},
-                       in_axes=0, out_axes=0)
+        scan = nn.scan(_ResetLSTM, variable_broadcast="params", split_rngs={"params": False}, in_axes=0, out_axes=0)
         carry, y = scan(self.lstm_size, name="lstm")(carry, (x, reset))
         pi, values = PolicyValueHeads(self.action_size, self.hidden, self.num_values)(y)
         return carry, pi, values
@@ -136,7 +137,7 @@ class FrameStackActorCritic(nn.Module):
         def push(previous, inputs):
             o, r = inputs
             stacked = jnp.concatenate([jnp.where(r[:, None], 0.0, previous), o], axis=-1)
-            return stacked[:, self.obs_size:], stacked
+            return stacked[:, self.obs_size :], stacked
 
         carry, stacked = jax.lax.scan(push, carry, (obs, reset))
         pi, values = PolicyValueHeads(self.action_size, self.hidden, self.num_values)(stacked)
@@ -167,8 +168,14 @@ class TwinCritic(nn.Module):
 
     @nn.compact
     def __call__(self, obs, action):
-        ensemble = nn.vmap(MLP, variable_axes={"params": 0}, split_rngs={"params": True},
-                           in_axes=None, out_axes=0, axis_size=self.num_critics)
+        ensemble = nn.vmap(
+            MLP,
+            variable_axes={"params": 0},
+            split_rngs={"params": True},
+            in_axes=None,
+            out_axes=0,
+            axis_size=self.num_critics,
+        )
         q = ensemble(self.hidden, 1, 1.0, "relu")(jnp.concatenate([obs, action], -1))
         return q[..., 0]
 
@@ -176,8 +183,16 @@ class TwinCritic(nn.Module):
 NETWORKS = ("mlp", "lstm", "stack")
 
 
-def build_actor_critic(kind: str, action_size: int, obs_size: int, hidden: Sequence[int], num_values: int = 1,
-                       lstm_size: int = 128, embed: int = 64, frame_stack: int = 4) -> nn.Module:
+def build_actor_critic(
+    kind: str,
+    action_size: int,
+    obs_size: int,
+    hidden: Sequence[int],
+    num_values: int = 1,
+    lstm_size: int = 128,
+    embed: int = 64,
+    frame_stack: int = 4,
+) -> nn.Module:
     """The actor-critic named ``kind`` (one of :data:`NETWORKS`)."""
     if kind == "lstm":
         return LSTMActorCritic(action_size, tuple(hidden), num_values, lstm_size, embed)
@@ -213,16 +228,19 @@ def policy_of(net: nn.Module) -> Policy:
             initial_carry=lambda batch: None,
             step=lambda params, carry, obs, reset: (None, *net.apply(params, obs)),
             sequence=lambda params, carry, obs, reset: net.apply(params, obs),
-            recurrent=False)
+            recurrent=False,
+        )
 
     def step(params, carry, obs, reset):  # a sequence of one step
         carry, pi, values = net.apply(params, carry, obs[None], reset[None])
         return carry, jax.tree.map(lambda x: x[0], pi), values[0]
 
     return Policy(
-        init=lambda key, obs_size: net.init(key, net.initialize_carry(1), jnp.zeros((1, 1, obs_size)),
-                                            jnp.zeros((1, 1), bool)),
+        init=lambda key, obs_size: net.init(
+            key, net.initialize_carry(1), jnp.zeros((1, 1, obs_size)), jnp.zeros((1, 1), bool)
+        ),
         initial_carry=net.initialize_carry,
         step=step,
         sequence=lambda params, carry, obs, reset: net.apply(params, carry, obs, reset)[1:],
-        recurrent=True)
+        recurrent=True,
+    )

@@ -27,7 +27,7 @@ exactly reproducible and vmappable; the paper's rewards reach about +-300 per ep
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp
@@ -76,16 +76,21 @@ class PPOConfig(UpdateBudget):
     rnd_coef: float = leaf(1.0, "weight of the RND predictor loss")
 
     def __post_init__(self):
-        V.integers(_OWNER, self, ("num_boats", "rollout_len", "epochs", "minibatches", "total_steps", "lstm_size",
-                                  "frame_stack"))
+        V.integers(
+            _OWNER,
+            self,
+            ("num_boats", "rollout_len", "epochs", "minibatches", "total_steps", "lstm_size", "frame_stack"),
+        )
         if self.network not in NETWORKS:
             raise ValueError(f"{_OWNER}.network={self.network!r} is invalid: choose one of {NETWORKS}")
         if self.network == "stack" and self.frame_stack < 2:
             raise ValueError(f"{_OWNER}.frame_stack={self.frame_stack} is invalid: network='stack' needs >= 2")
         group = self.num_boats if self.recurrent else self.num_boats * self.rollout_len
         if group % self.minibatches:
-            raise ValueError(f"{_OWNER}.minibatches={self.minibatches} is invalid: must divide "
-                             f"{'num_boats' if self.recurrent else 'num_boats * rollout_len'}={group}")
+            raise ValueError(
+                f"{_OWNER}.minibatches={self.minibatches} is invalid: must divide "
+                f"{'num_boats' if self.recurrent else 'num_boats * rollout_len'}={group}"
+            )
         self._check_budget(_OWNER)
         for name in ("lr", "max_grad_norm", "reward_scale"):
             V.positive(_OWNER, name, getattr(self, name))
@@ -136,8 +141,16 @@ class Minibatch:
 
 def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
     obs_size, B, T, M = env.observation_size, cfg.num_boats, cfg.rollout_len, cfg.minibatches
-    net = build_actor_critic(cfg.network, env.action_size, obs_size, cfg.hidden, 2 if cfg.use_rnd else 1,
-                             cfg.lstm_size, cfg.embed, cfg.frame_stack)
+    net = build_actor_critic(
+        cfg.network,
+        env.action_size,
+        obs_size,
+        cfg.hidden,
+        2 if cfg.use_rnd else 1,
+        cfg.lstm_size,
+        cfg.embed,
+        cfg.frame_stack,
+    )
     policy = policy_of(net)
     rnd_net = curiosity.RNDNet()
     tx = adam(cfg.lr, cfg.max_grad_norm, cfg.num_updates * cfg.epochs * M, cfg.anneal_lr)
@@ -174,9 +187,14 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
             rnd_loss = jnp.mean(curiosity.novelty(rnd_net, params["rnd"], rnd_target, d.obs))
             total = total + cfg.rnd_coef * rnd_loss
         approx_kl = jnp.mean((ratio - 1.0) - log_ratio)
-        return total, {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy,
-                       "approx_kl": approx_kl, "clip_fraction": jnp.mean(jnp.abs(ratio - 1.0) > cfg.clip_eps),
-                       "rnd_loss": rnd_loss}
+        return total, {
+            "policy_loss": policy_loss,
+            "value_loss": value_loss,
+            "entropy": entropy,
+            "approx_kl": approx_kl,
+            "clip_fraction": jnp.mean(jnp.abs(ratio - 1.0) > cfg.clip_eps),
+            "rnd_loss": rnd_loss,
+        }
 
     def minibatches(key, data: Transitions, start_carry) -> Minibatch:
         """``M`` minibatches stacked on a leading axis: groups of whole boat sequences for a
@@ -199,17 +217,18 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
 
         # 1. Collect T steps of every boat with the current policy.
         rollout, batch, last_values, start_carry, stats = collect(
-            env, env_params, policy, params["policy"], state.rollout, T, cfg.reward_scale, cfg.gamma, bonus_fn)
+            env, env_params, policy, params["policy"], state.rollout, T, cfg.reward_scale, cfg.gamma, bonus_fn
+        )
 
         # 2. Advantages: extrinsic GAE, plus the weighted non-episodic intrinsic one with RND.
-        adv, target = gae(batch.value[..., 0], last_values[:, 0], batch.reward, batch.done, cfg.gamma,
-                          cfg.gae_lambda)
+        adv, target = gae(batch.value[..., 0], last_values[:, 0], batch.reward, batch.done, cfg.gamma, cfg.gae_lambda)
         targets = target[..., None]
         rnd_state, bonus_mean = state.rnd, jnp.float32(0.0)
         if cfg.use_rnd:
             bonus, rnd_state = curiosity.normalise(state.rnd, batch.bonus, cfg.rnd_gamma)
-            adv_i, target_i = gae(batch.value[..., 1], last_values[:, 1], bonus, jnp.zeros_like(batch.done),
-                                  cfg.rnd_gamma, cfg.gae_lambda)
+            adv_i, target_i = gae(
+                batch.value[..., 1], last_values[:, 1], bonus, jnp.zeros_like(batch.done), cfg.rnd_gamma, cfg.gae_lambda
+            )
             adv = adv + cfg.rnd_weight * adv_i
             targets = jnp.stack([target, target_i], -1)
             bonus_mean = jnp.mean(bonus)
@@ -227,8 +246,9 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
 
         key, k_epochs = jax.random.split(rollout.key)
         rollout = rollout.replace(key=key)
-        (params, opt_state), infos = jax.lax.scan(epoch, (params, state.opt_state),
-                                                  jax.random.split(k_epochs, cfg.epochs))
+        (params, opt_state), infos = jax.lax.scan(
+            epoch, (params, state.opt_state), jax.random.split(k_epochs, cfg.epochs)
+        )
 
         env_steps = state.env_steps + B * T
         metrics = {k: jnp.mean(v) for k, v in infos.items()}
@@ -239,5 +259,6 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
         carry, pi, _ = policy.step(policy_params, carry, obs, reset)
         return carry, pi.mode()
 
-    return Algorithm(init, update, act, policy.initial_carry, cfg.num_updates, cfg.steps_per_update,
-                     lambda s: s.params["policy"])
+    return Algorithm(
+        init, update, act, policy.initial_carry, cfg.num_updates, cfg.steps_per_update, lambda s: s.params["policy"]
+    )

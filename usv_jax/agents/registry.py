@@ -8,7 +8,8 @@ A preset is a named difference from its config's defaults (the ``ppo``, ``a2c`` 
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 from usv_jax.agents import a2c, ppo, sac
 

@@ -50,8 +50,7 @@ def init_rollout(env, env_params, policy: Policy, key, num_boats: int) -> Rollou
     return RolloutState(env_state, obs, jnp.ones((num_boats,), bool), policy.initial_carry(num_boats), k_next)
 
 
-def collect(env, env_params, policy: Policy, params, rs: RolloutState, length: int, reward_scale, gamma,
-            bonus_fn=None):
+def collect(env, env_params, policy: Policy, params, rs: RolloutState, length: int, reward_scale, gamma, bonus_fn=None):
     """Run ``length`` steps of all boats.  Returns (rollout state, Batch, last values [B, V],
     carry at the start of the rollout, episode stats summed over the rollout)."""
     start_carry = rs.carry
@@ -68,9 +67,16 @@ def collect(env, env_params, policy: Policy, params, rs: RolloutState, length: i
         v_final = jax.lax.cond(jnp.any(truncated), final_value, lambda: jnp.zeros_like(reward))
         done = info["done"]
         bonus = bonus_fn(info["final_obs"]) if bonus_fn is not None else jnp.zeros_like(reward)
-        tr = Batch(rs.obs, raw, log_prob, values,
-                   reward * reward_scale + gamma * jnp.where(truncated, v_final, 0.0),
-                   done, rs.reset, bonus)
+        tr = Batch(
+            rs.obs,
+            raw,
+            log_prob,
+            values,
+            reward * reward_scale + gamma * jnp.where(truncated, v_final, 0.0),
+            done,
+            rs.reset,
+            bonus,
+        )
         stats = step_stats(info)
         return RolloutState(env_state, obs, done, carry, key), (tr, stats)
 
@@ -82,16 +88,20 @@ def collect(env, env_params, policy: Policy, params, rs: RolloutState, length: i
 def step_stats(info) -> dict:
     """Sums over boats of the episodes that ended in this step (see :func:`episode_means`)."""
     d = info["done"].astype(jnp.float32)
-    return {"episodes": jnp.sum(d), "success": jnp.sum(d * info["success"]),
-            "collision": jnp.sum(d * info["collision"]),
-            "episode_return": jnp.sum(d * info["episode_return"]),
-            "episode_length": jnp.sum(d * info["episode_length"]),
-            "path_length": jnp.sum(d * info["path_length"] * info["success"])}
+    return {
+        "episodes": jnp.sum(d),
+        "success": jnp.sum(d * info["success"]),
+        "collision": jnp.sum(d * info["collision"]),
+        "episode_return": jnp.sum(d * info["episode_return"]),
+        "episode_length": jnp.sum(d * info["episode_length"]),
+        "path_length": jnp.sum(d * info["path_length"] * info["success"]),
+    }
 
 
 def gae(values, last_value, rewards, dones, gamma, lam):
     """Generalised advantage estimation over time-major [T, B] arrays.
     Returns (advantages, value targets)."""
+
     def body(carry, x):
         adv_next, v_next = carry
         r, d, v = x
@@ -100,8 +110,9 @@ def gae(values, last_value, rewards, dones, gamma, lam):
         adv = delta + gamma * lam * keep * adv_next
         return (adv, v), adv
 
-    _, adv = jax.lax.scan(body, (jnp.zeros_like(last_value), last_value),
-                          (rewards, dones.astype(jnp.float32), values), reverse=True)
+    _, adv = jax.lax.scan(
+        body, (jnp.zeros_like(last_value), last_value), (rewards, dones.astype(jnp.float32), values), reverse=True
+    )
     return adv, adv + values
 
 
@@ -112,5 +123,7 @@ def episode_means(stats: dict) -> dict:
     out = {"episodes": n}
     for k in ("success", "collision", "episode_return", "episode_length"):
         out[k] = jnp.where(n > 0, stats[k] / safe, jnp.nan)
-    out["path_length"] = jnp.where(stats["success"] > 0, stats["path_length"] / jnp.maximum(stats["success"], 1.0), jnp.nan)
+    out["path_length"] = jnp.where(
+        stats["success"] > 0, stats["path_length"] / jnp.maximum(stats["success"], 1.0), jnp.nan
+    )
     return out

@@ -21,7 +21,7 @@ What it uses from where: :mod:`usv_jax.agents.networks` (``SACActor``, ``TwinCri
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp
@@ -60,8 +60,10 @@ class SACConfig(UpdateBudget):
         V.integers(_OWNER, self, ("num_boats", "rollout_len", "grad_steps", "batch_size", "buffer_size", "total_steps"))
         V.integers(_OWNER, self, ("learning_starts",), minimum=0)
         if self.buffer_size < self.num_boats:
-            raise ValueError(f"{_OWNER}.buffer_size={self.buffer_size} is invalid: must hold at least "
-                             f"num_boats={self.num_boats} transitions")
+            raise ValueError(
+                f"{_OWNER}.buffer_size={self.buffer_size} is invalid: must hold at least "
+                f"num_boats={self.num_boats} transitions"
+            )
         self._check_budget(_OWNER)
         for name in ("lr", "init_alpha", "reward_scale", "max_grad_norm"):
             V.positive(_OWNER, name, getattr(self, name))
@@ -93,9 +95,15 @@ class ReplayBuffer:
         multiple of the batch, so a write never wraps mid-batch."""
         n, cap = obs.shape[0], self.obs.shape[0]
         put = lambda buf, x: jax.lax.dynamic_update_slice_in_dim(buf, x.astype(buf.dtype), self.position, 0)  # noqa: E731
-        return self.replace(obs=put(self.obs, obs), action=put(self.action, action), reward=put(self.reward, reward),
-                            next_obs=put(self.next_obs, next_obs), terminated=put(self.terminated, terminated),
-                            position=(self.position + n) % cap, size=jnp.minimum(self.size + n, cap))
+        return self.replace(
+            obs=put(self.obs, obs),
+            action=put(self.action, action),
+            reward=put(self.reward, reward),
+            next_obs=put(self.next_obs, next_obs),
+            terminated=put(self.terminated, terminated),
+            position=(self.position + n) % cap,
+            size=jnp.minimum(self.size + n, cap),
+        )
 
     def sample(self, key, batch_size: int):
         idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(self.size, 1))
@@ -134,9 +142,21 @@ def make_algorithm(cfg: SACConfig, env, env_params) -> Algorithm:
         cp = critic.init(k_c, dummy_o, dummy_a)
         log_alpha = jnp.log(jnp.asarray(cfg.init_alpha, jnp.float32))
         obs, env_state = env.reset_batch(k_env, B, env_params)
-        return SACState(ap, cp, cp, log_alpha, tx.init(ap), tx.init(cp), tx.init(log_alpha),
-                        ReplayBuffer.create(cfg.capacity, D, A), env_state, obs, k_next,
-                        jnp.int32(0), jnp.int32(0))
+        return SACState(
+            ap,
+            cp,
+            cp,
+            log_alpha,
+            tx.init(ap),
+            tx.init(cp),
+            tx.init(log_alpha),
+            ReplayBuffer.create(cfg.capacity, D, A),
+            env_state,
+            obs,
+            k_next,
+            jnp.int32(0),
+            jnp.int32(0),
+        )
 
     def collect_step(carry, _):
         state = carry
@@ -180,18 +200,28 @@ def make_algorithm(cfg: SACConfig, env, env_params) -> Algorithm:
         upd, alpha_opt = tx.update(alpha_grad, state.alpha_opt, state.log_alpha)
         log_alpha = optax.apply_updates(state.log_alpha, upd)
         target = optax.incremental_update(critic_params, state.target_critic_params, cfg.tau)
-        state = state.replace(actor_params=actor_params, actor_opt=actor_opt, log_alpha=log_alpha,
-                              alpha_opt=alpha_opt, target_critic_params=target, key=key)
-        acc = jax.tree.map(lambda a, x: a + x / cfg.grad_steps, acc,
-                           {"critic_loss": lc, "actor_loss": la, "entropy": entropy, "q_mean": q_mean})
+        state = state.replace(
+            actor_params=actor_params,
+            actor_opt=actor_opt,
+            log_alpha=log_alpha,
+            alpha_opt=alpha_opt,
+            target_critic_params=target,
+            key=key,
+        )
+        acc = jax.tree.map(
+            lambda a, x: a + x / cfg.grad_steps,
+            acc,
+            {"critic_loss": lc, "actor_loss": la, "entropy": entropy, "q_mean": q_mean},
+        )
         return state, acc
 
     def update(state: SACState):
         state, stats = jax.lax.scan(collect_step, state, None, cfg.rollout_len)
         zero = {k: jnp.float32(0.0) for k in ("critic_loss", "actor_loss", "entropy", "q_mean")}
         ready = state.buffer.size >= jnp.maximum(cfg.learning_starts, cfg.batch_size)
-        state, losses = jax.lax.cond(ready, lambda s: jax.lax.fori_loop(0, cfg.grad_steps, grad_step, (s, zero)),
-                                     lambda s: (s, zero), state)
+        state, losses = jax.lax.cond(
+            ready, lambda s: jax.lax.fori_loop(0, cfg.grad_steps, grad_step, (s, zero)), lambda s: (s, zero), state
+        )
         env_steps = state.env_steps + B * cfg.rollout_len
         state = state.replace(update=state.update + 1, env_steps=env_steps)
         metrics = dict(losses, alpha=jnp.exp(state.log_alpha), env_steps=env_steps)
@@ -201,5 +231,4 @@ def make_algorithm(cfg: SACConfig, env, env_params) -> Algorithm:
     def act(actor_params, carry, obs, reset):
         return carry, actor.apply(actor_params, obs).mode()
 
-    return Algorithm(init, update, act, lambda n: None, cfg.num_updates, cfg.steps_per_update,
-                     lambda s: s.actor_params)
+    return Algorithm(init, update, act, lambda n: None, cfg.num_updates, cfg.steps_per_update, lambda s: s.actor_params)

@@ -13,7 +13,7 @@ import jax.numpy as jnp
 def reactive_action(obs, n_rays: int = 180, fov_deg: float = 180.0, repulsion: float = 3.0):
     """Action in [-1, 1]^2 from one ego observation (see :mod:`usv_jax.env.observation`)."""
     goal_bearing = jnp.arctan2(obs[2], obs[1])  # body frame, + to starboard
-    closeness = obs[8:8 + n_rays]
+    closeness = obs[8 : 8 + n_rays]
     half = jnp.deg2rad(fov_deg) / 2
     angles = jnp.linspace(-half, half, n_rays) if n_rays > 1 else jnp.zeros(1)
     weight = jnp.cos(angles) ** 2

@@ -1,1 +1,2 @@
-"""Analysis: statistics (IQM, stratified bootstrap, probability of improvement), figures of runs and of the comparison study, episode animations."""
+"""Analysis: statistics (IQM, stratified bootstrap, probability of improvement), figures of
+runs and of the comparison study, episode animations."""

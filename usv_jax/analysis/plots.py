@@ -25,18 +25,22 @@ def _ax(ax):
     return ax
 
 
-def plot_scenario(ax, obstacles, start=None, goal=None, success_radius: float = 8.0,
-                  area=None, title: str | None = None):
+def plot_scenario(
+    ax, obstacles, start=None, goal=None, success_radius: float = 8.0, area=None, title: str | None = None
+):
     """Islands and reefs (polygons), buoys and floating blocks (circles; drifting ones in
     orange), the start pose (triangle) and the goal with its success radius."""
     ax = _ax(ax)
     ax.set_facecolor("#e8f1f8")
-    cc = np.asarray(obstacles.circle_center); cr = np.asarray(obstacles.circle_radius)
-    cm = np.asarray(obstacles.circle_mask); cmov = np.asarray(obstacles.circle_moving)
+    cc = np.asarray(obstacles.circle_center)
+    cr = np.asarray(obstacles.circle_radius)
+    cm = np.asarray(obstacles.circle_mask)
+    cmov = np.asarray(obstacles.circle_moving)
     for (x, y), r, m, mov in zip(cc, cr, cm, cmov):
         if m:
             ax.add_patch(Circle((y, x), r, fc=FLOAT if mov else STATIC, ec="k", lw=0.5, zorder=2))
-    pv = np.asarray(obstacles.poly_vertices); pvm = np.asarray(obstacles.poly_vertex_mask)
+    pv = np.asarray(obstacles.poly_vertices)
+    pvm = np.asarray(obstacles.poly_vertex_mask)
     for verts, vm, m, mov in zip(pv, pvm, np.asarray(obstacles.poly_mask), np.asarray(obstacles.poly_moving)):
         if m:
             v = verts[vm]
@@ -53,7 +57,8 @@ def plot_scenario(ax, obstacles, start=None, goal=None, success_radius: float = 
         ax.annotate("goal", (gy, gx), textcoords="offset points", xytext=(8, 4), fontsize=8)
     if area is not None:
         x0, x1, y0, y1 = np.asarray(area, float)
-        ax.set_xlim(y0, y1); ax.set_ylim(x0, x1)
+        ax.set_xlim(y0, y1)
+        ax.set_ylim(x0, x1)
     else:
         ax.autoscale_view()
     if title:

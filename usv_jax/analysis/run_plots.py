@@ -92,8 +92,9 @@ def plot_eval_tracks(run_dir: str, n_scenarios: int = 4):
     fig, axes = plt.subplots(1, n, figsize=(4 * n, 5), dpi=120, squeeze=False)
     for j in range(n):
         sc = make_scenario(family, int(seeds[j]))
-        ax = plot_scenario(axes[0, j], scenario_obstacles(sc), sc.start, sc.goal, area=sc.area,
-                           title=f"{suite} #{int(seeds[j])}")
+        ax = plot_scenario(
+            axes[0, j], scenario_obstacles(sc), sc.start, sc.goal, area=sc.area, title=f"{suite} #{int(seeds[j])}"
+        )
         xy = tracks[:, j]
         xy = xy[np.isfinite(xy[:, 0])]
         plot_trajectory(ax, xy, color="tab:green" if success[j] > 0.5 else "tab:red")

@@ -25,7 +25,7 @@ def trimmed_mean(x, proportion: float = 0.25) -> float:
     if n == 0:
         return float("nan")
     cut = int(proportion * n)
-    return float(np.mean(x[cut:n - cut]))
+    return float(np.mean(x[cut : n - cut]))
 
 
 def iqm(x) -> float:
@@ -61,8 +61,9 @@ def _percentile_interval(replicates, confidence):
     return float(lo), float(hi)
 
 
-def stratified_bootstrap(scores_by_task, statistic=iqm, reps: int = 2000, confidence: float = 0.95,
-                         seed: int = 0) -> tuple[float, float, float]:
+def stratified_bootstrap(
+    scores_by_task, statistic=iqm, reps: int = 2000, confidence: float = 0.95, seed: int = 0
+) -> tuple[float, float, float]:
     """(point, low, high): ``statistic`` of all runs pooled, and the percentile interval
     of ``statistic`` over ``reps`` stratified resamples."""
     if not 0.0 < confidence < 1.0:
@@ -85,8 +86,9 @@ def _prob_greater(x, y) -> float:
     return float(np.mean((diff > 0) + 0.5 * (diff == 0)))
 
 
-def probability_of_improvement(scores_x_by_task, scores_y_by_task, reps: int = 2000,
-                               confidence: float = 0.95, seed: int = 0) -> tuple[float, float, float]:
+def probability_of_improvement(
+    scores_x_by_task, scores_y_by_task, reps: int = 2000, confidence: float = 0.95, seed: int = 0
+) -> tuple[float, float, float]:
     """(point, low, high) of P(X > Y): the chance that a run of X scores higher than a run
     of Y on the same task, averaged over tasks, with a stratified-bootstrap interval
     (runs of X and Y resampled independently within each task)."""
@@ -102,6 +104,10 @@ def probability_of_improvement(scores_x_by_task, scores_y_by_task, reps: int = 2
         return mean(vals)
 
     point = stat(xs, ys)
-    reps_values = np.array([stat([x[rng.integers(0, x.size, x.size)] for x in xs],
-                                 [y[rng.integers(0, y.size, y.size)] for y in ys]) for _ in range(reps)])
+    reps_values = np.array(
+        [
+            stat([x[rng.integers(0, x.size, x.size)] for x in xs], [y[rng.integers(0, y.size, y.size)] for y in ys])
+            for _ in range(reps)
+        ]
+    )
     return (point, *_percentile_interval(reps_values, confidence))

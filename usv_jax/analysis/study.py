@@ -27,9 +27,10 @@ import time
 
 import numpy as np
 
+from usv_jax.agents import registry
 from usv_jax.analysis import stats
 
-ALGO_NAMES = {"lstm_ppo": "LSTM-PPO", "ppo": "PPO", "a2c": "A2C", "sac": "SAC"}
+ALGO_NAMES = {name: spec.title for name, spec in registry.ALGOS.items()}
 PAPER = {  # Table 1 of the paper
     "lstm_ppo": {"convergence_h": 1.5, "path_length_m": 198.52, "success_rate": 0.867},
     "ppo": {"convergence_h": 1.9, "path_length_m": 224.72, "success_rate": 0.674},
@@ -63,8 +64,11 @@ def load_sweep(out_dir: str) -> tuple[dict, dict]:
             d = os.path.join(out_dir, scenario, algo)
             if not (os.path.exists(os.path.join(d, "summary.json")) and os.path.exists(os.path.join(d, "eval.json"))):
                 continue
-            runs[(scenario, algo)] = {"dir": d, "summary": _read_json(os.path.join(d, "summary.json")),
-                                      "eval": _read_json(os.path.join(d, "eval.json"))}
+            runs[(scenario, algo)] = {
+                "dir": d,
+                "summary": _read_json(os.path.join(d, "summary.json")),
+                "eval": _read_json(os.path.join(d, "eval.json")),
+            }
     return spec, runs
 
 
@@ -100,24 +104,36 @@ def build_table(out_dir: str, reps: int = 2000, seed: int = 0) -> dict:
             row = {"scenario": group, "algo": algo, "seeds": [len(values[(s, algo)]["success_rate"]) for s in tasks]}
             for key, _, _ in METRICS:
                 by_task = [values[(s, algo)][key] for s in tasks]
-                row[key] = {"iqm": _interval(by_task, stats.iqm, reps, seed),
-                            "mean": _interval(by_task, stats.mean, reps, seed),
-                            "n_finite": int(sum(np.isfinite(v).sum() for v in by_task)),
-                            "per_seed": {s: [None if not np.isfinite(x) else float(x) for x in values[(s, algo)][key]]
-                                         for s in tasks}}
+                row[key] = {
+                    "iqm": _interval(by_task, stats.iqm, reps, seed),
+                    "mean": _interval(by_task, stats.mean, reps, seed),
+                    "n_finite": int(sum(np.isfinite(v).sum() for v in by_task)),
+                    "per_seed": {
+                        s: [None if not np.isfinite(x) else float(x) for x in values[(s, algo)][key]] for s in tasks
+                    },
+                }
             if algo != "lstm_ppo" and all((s, "lstm_ppo") in runs for s in tasks):
                 p, lo, hi = stats.probability_of_improvement(
                     [values[(s, "lstm_ppo")]["success_rate"] for s in tasks],
-                    [values[(s, algo)]["success_rate"] for s in tasks], reps=reps, seed=seed)
+                    [values[(s, algo)]["success_rate"] for s in tasks],
+                    reps=reps,
+                    seed=seed,
+                )
                 row["p_lstm_ppo_better_success"] = {"point": p, "low": lo, "high": hi}
             row["wall_s"] = float(sum(runs[(s, algo)]["summary"]["wall_s"] for s in tasks))
             row["env_steps_per_seed"] = int(runs[(tasks[0], algo)]["summary"]["env_steps_per_seed"])
             rows.append(row)
     first = next(iter(runs.values()))["summary"]
-    return {"spec": spec, "rows": rows, "paper": PAPER, "machine": first.get("machine"),
-            "total_wall_s": float(sum(r["summary"]["wall_s"] for r in runs.values())),
-            "eval_episodes_per_seed": first.get("eval_episodes", spec.get("eval_episodes")),
-            "bootstrap_reps": reps, "written": time.strftime("%Y-%m-%d %H:%M:%S")}
+    return {
+        "spec": spec,
+        "rows": rows,
+        "paper": PAPER,
+        "machine": first.get("machine"),
+        "total_wall_s": float(sum(r["summary"]["wall_s"] for r in runs.values())),
+        "eval_episodes_per_seed": first.get("eval_episodes", spec.get("eval_episodes")),
+        "bootstrap_reps": reps,
+        "written": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
 
 
 def _fmt_interval(cell: dict, fmt: str, agg: str = "iqm") -> str:
@@ -132,13 +148,17 @@ def _fmt_interval(cell: dict, fmt: str, agg: str = "iqm") -> str:
 
 def _markdown(table: dict) -> str:
     spec, m = table["spec"], table["machine"] or {}
-    lines = ["# Table 1: LSTM-PPO vs PPO, SAC and A2C", "",
-             f"{spec['seeds']} seeds per algorithm and scenario, {spec['total_steps']:,} environment steps per seed "
-             f"on {spec['num_boats']} boats per seed; final policy evaluated deterministically on "
-             f"{spec['eval_episodes']} held-out scenarios per seed (yaw rate: mean absolute, a smoothness measure). "
-             "Cells: IQM over seeds [95% stratified-bootstrap interval]. "
-             f"Machine: {m.get('cpu', '?')} ({m.get('cpu_count', '?')} cores), JAX {m.get('jax', '?')} "
-             f"on {m.get('backend', '?')}. Total training wall time {table['total_wall_s'] / 60:.1f} min.", ""]
+    lines = [
+        "# Table 1: LSTM-PPO vs PPO, SAC and A2C",
+        "",
+        f"{spec['seeds']} seeds per algorithm and scenario, {spec['total_steps']:,} environment steps per seed "
+        f"on {spec['num_boats']} boats per seed; final policy evaluated deterministically on "
+        f"{spec['eval_episodes']} held-out scenarios per seed (yaw rate: mean absolute, a smoothness measure). "
+        "Cells: IQM over seeds [95% stratified-bootstrap interval]. "
+        f"Machine: {m.get('cpu', '?')} ({m.get('cpu_count', '?')} cores), JAX {m.get('jax', '?')} "
+        f"on {m.get('backend', '?')}. Total training wall time {table['total_wall_s'] / 60:.1f} min.",
+        "",
+    ]
     head = ["scenario", "algorithm", *[label for _, label, _ in METRICS], "P(LSTM-PPO > X), success"]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in table["rows"]:
@@ -154,13 +174,26 @@ def _markdown(table: dict) -> str:
         p = row.get("p_lstm_ppo_better_success")
         cells.append(f"{p['point']:.2f} [{p['low']:.2f}, {p['high']:.2f}]" if p and np.isfinite(p["point"]) else "-")
         lines.append("| " + " | ".join(cells) + " |")
-    lines += ["", "Means instead of IQMs (same intervals' method):", "",
-              "| scenario | algorithm | success | collision | path [m] |", "|---|---|---|---|---|"]
+    lines += [
+        "",
+        "Means instead of IQMs (same intervals' method):",
+        "",
+        "| scenario | algorithm | success | collision | path [m] |",
+        "|---|---|---|---|---|",
+    ]
     for row in table["rows"]:
-        lines.append(f"| {row['scenario']} | {ALGO_NAMES[row['algo']]} | "
-                     + " | ".join(_fmt_interval(row[k], f, "mean") for k, _, f in METRICS[:3]) + " |")
-    lines += ["", "The paper's Table 1 (one run each; convergence and path on its route, success in its "
-              "complex environment):", "", "| algorithm | convergence [h] | path [m] | success |", "|---|---|---|---|"]
+        lines.append(
+            f"| {row['scenario']} | {ALGO_NAMES[row['algo']]} | "
+            + " | ".join(_fmt_interval(row[k], f, "mean") for k, _, f in METRICS[:3])
+            + " |"
+        )
+    lines += [
+        "",
+        "The paper's Table 1 (one run each; convergence and path on its route, success in its complex environment):",
+        "",
+        "| algorithm | convergence [h] | path [m] | success |",
+        "|---|---|---|---|",
+    ]
     for algo, p in table["paper"].items():
         lines.append(f"| {ALGO_NAMES[algo]} | {p['convergence_h']} | {p['path_length_m']} | {p['success_rate']:.1%} |")
     lines += ["", "Raw per-seed held-out success rates:", ""]
@@ -172,21 +205,43 @@ def _markdown(table: dict) -> str:
 
 
 def _csv_rows(table: dict):
-    yield ["scenario", "algo", "metric", "iqm", "iqm_low", "iqm_high", "mean", "mean_low", "mean_high",
-           "n_finite", "per_seed"]
+    yield [
+        "scenario",
+        "algo",
+        "metric",
+        "iqm",
+        "iqm_low",
+        "iqm_high",
+        "mean",
+        "mean_low",
+        "mean_high",
+        "n_finite",
+        "per_seed",
+    ]
     for row in table["rows"]:
         for key, _, _ in METRICS:
             c = row[key]
             per_seed = [v for s in c["per_seed"].values() for v in s]
-            yield [row["scenario"], row["algo"], key, c["iqm"]["point"], c["iqm"]["low"], c["iqm"]["high"],
-                   c["mean"]["point"], c["mean"]["low"], c["mean"]["high"], c["n_finite"],
-                   ";".join("nan" if v is None else repr(v) for v in per_seed)]
+            yield [
+                row["scenario"],
+                row["algo"],
+                key,
+                c["iqm"]["point"],
+                c["iqm"]["low"],
+                c["iqm"]["high"],
+                c["mean"]["point"],
+                c["mean"]["low"],
+                c["mean"]["high"],
+                c["n_finite"],
+                ";".join("nan" if v is None else repr(v) for v in per_seed),
+            ]
 
 
-def write_report(out_dir: str, verbose: bool = True, figures: bool = True, reps: int = 2000) -> dict:
+def write_report(out_dir: str, verbose: bool = True, reps: int = 2000) -> dict:
+    """Write ``table1.md``, ``table1.csv`` and ``table1.json`` into ``out_dir`` (the figures:
+    :func:`usv_jax.analysis.report.write`)."""
     if not isinstance(reps, int) or reps < 1:
         raise ValueError(f"reps={reps!r} is invalid: bootstrap resamples must be an integer >= 1")
-    """Write ``table1.md``, ``table1.csv``, ``table1.json`` and the figures into ``out_dir``."""
     table = build_table(out_dir, reps=reps)
     with open(os.path.join(out_dir, "table1.json"), "w") as f:
         json.dump(table, f, indent=1)
@@ -195,13 +250,7 @@ def write_report(out_dir: str, verbose: bool = True, figures: bool = True, reps:
     md = _markdown(table)
     with open(os.path.join(out_dir, "table1.md"), "w") as f:
         f.write(md)
-    paths = []
-    if figures:
-        from usv_jax.analysis import study_plots
-
-        paths = study_plots.plot_all(out_dir, reps=max(100, reps // 10))
     if verbose:
         print(md)
-        print("wrote", ", ".join(os.path.join(out_dir, p) for p in ("table1.md", "table1.csv", "table1.json")),
-              *paths)
+        print("wrote", ", ".join(os.path.join(out_dir, p) for p in ("table1.md", "table1.csv", "table1.json")))
     return table

@@ -21,16 +21,20 @@ import os
 import numpy as np
 
 from usv_jax.analysis import stats
-from usv_jax.analysis.run_plots import _by_seed, plt, read_csv
 from usv_jax.analysis.plots import plot_scenario, plot_trajectory
+from usv_jax.analysis.run_plots import _by_seed, plt, read_csv
 from usv_jax.analysis.study import ALGO_NAMES, load_sweep
 
 COLORS = {"lstm_ppo": "tab:blue", "ppo": "tab:orange", "sac": "tab:green", "a2c": "tab:red"}
 
 
 def _iqm_band(ax, xs, grid, label, color, reps=300):
-    pts = [stats.stratified_bootstrap(grid[:, j], stats.iqm, reps=reps) if np.isfinite(grid[:, j]).any()
-           else (np.nan, np.nan, np.nan) for j in range(grid.shape[1])]
+    pts = [
+        stats.stratified_bootstrap(grid[:, j], stats.iqm, reps=reps)
+        if np.isfinite(grid[:, j]).any()
+        else (np.nan, np.nan, np.nan)
+        for j in range(grid.shape[1])
+    ]
     mid, lo, hi = (np.array(v) for v in zip(*pts))
     ax.plot(xs, mid, color=color, label=label, lw=1.6)
     ax.fill_between(xs, lo, hi, color=color, alpha=0.2, lw=0)
@@ -65,8 +69,9 @@ def fig12_learning_curves(out_dir, spec, runs, reps=300):
                 if e:
                     _iqm_band(axes[2 * i, col], *_by_seed(e, x, "success_rate"), ALGO_NAMES[algo], COLORS[algo], reps)
                 if m:
-                    _iqm_band(axes[2 * i + 1, col], *_by_seed(m, x, "episode_return"), ALGO_NAMES[algo],
-                              COLORS[algo], reps)
+                    _iqm_band(
+                        axes[2 * i + 1, col], *_by_seed(m, x, "episode_return"), ALGO_NAMES[algo], COLORS[algo], reps
+                    )
         for col, xlabel in enumerate(("environment steps per seed", f"wall time [s], {spec['seeds']} seeds together")):
             axes[2 * i, col].set_ylabel(f"{scenario}\nheld-out success")
             axes[2 * i, col].set_ylim(-0.02, 1.02)
@@ -81,7 +86,9 @@ def fig12_learning_curves(out_dir, spec, runs, reps=300):
 def fig13_trajectories(out_dir, spec, runs, scenario="paper_simple", episode=0):
     from usv_jax.world.scenarios import EVAL_SUITES
 
-    data = {a: t for a in spec["algos"] if (scenario, a) in runs and (t := _tracks(runs[(scenario, a)]["dir"])) is not None}
+    data = {
+        a: t for a in spec["algos"] if (scenario, a) in runs and (t := _tracks(runs[(scenario, a)]["dir"])) is not None
+    }
     if not data:
         return None
     have = list(data)
@@ -90,8 +97,12 @@ def fig13_trajectories(out_dir, spec, runs, scenario="paper_simple", episode=0):
     _scenario_axes(ax, EVAL_SUITES[scenario][0], seeds[episode], f"{scenario} held-out #{int(seeds[episode])}, seed 0")
     for a in have:
         ok = data[a]["success"][0, episode] > 0.5
-        plot_trajectory(ax, _finite(data[a]["tracks"][0, :, episode]), color=COLORS[a],
-                        label=f"{ALGO_NAMES[a]} ({'reached' if ok else 'failed'})")
+        plot_trajectory(
+            ax,
+            _finite(data[a]["tracks"][0, :, episode]),
+            color=COLORS[a],
+            label=f"{ALGO_NAMES[a]} ({'reached' if ok else 'failed'})",
+        )
     fig.tight_layout()
     return _save(fig, out_dir, "fig13_trajectories.png")
 
@@ -108,11 +119,13 @@ def fig14_complex_tracks(out_dir, spec, runs, scenario="paper_complex", algo="ls
     order = np.argsort(-failures, kind="stable")[:panels]
     fig, axes = plt.subplots(1, len(order), figsize=(4 * len(order), 5), dpi=120, squeeze=False)
     for ax, j in zip(axes[0], order):
-        _scenario_axes(ax, EVAL_SUITES[scenario][0], seeds[j],
-                       f"#{int(seeds[j])}: {failures[j]}/{tracks.shape[0]} seeds failed")
+        _scenario_axes(
+            ax, EVAL_SUITES[scenario][0], seeds[j], f"#{int(seeds[j])}: {failures[j]}/{tracks.shape[0]} seeds failed"
+        )
         for s in range(tracks.shape[0]):
-            plot_trajectory(ax, _finite(tracks[s, :, j]), color="tab:green" if success[s, j] > 0.5 else "tab:red",
-                            lw=1.0, alpha=0.8)
+            plot_trajectory(
+                ax, _finite(tracks[s, :, j]), color="tab:green" if success[s, j] > 0.5 else "tab:red", lw=1.0, alpha=0.8
+            )
     fig.suptitle(f"{ALGO_NAMES[algo]} on {scenario}: successful (green) and failed (red) tracks, all seeds")
     fig.tight_layout()
     return _save(fig, out_dir, "fig14_complex_tracks.png")
@@ -131,13 +144,21 @@ def fig15_training_progress(out_dir, spec, runs, scenario="paper_simple", algo="
     episode = int(np.argmax(final > 0.5)) if (final > 0.5).any() else 0
     seeds = EVAL_SUITES[scenario][1]
     fig, ax = plt.subplots(figsize=(6, 7), dpi=130)
-    _scenario_axes(ax, EVAL_SUITES[scenario][0], seeds[episode],
-                   f"{ALGO_NAMES[algo]}, {scenario} held-out #{seeds[episode]}, seed 0")
+    _scenario_axes(
+        ax,
+        EVAL_SUITES[scenario][0],
+        seeds[episode],
+        f"{ALGO_NAMES[algo]}, {scenario} held-out #{seeds[episode]}, seed 0",
+    )
     for path, color in zip(picks, ("tab:orange", "gold", "tab:cyan", "tab:blue")):
         h = np.load(path)
         ok = h["success"][0, episode] > 0.5
-        plot_trajectory(ax, _finite(h["tracks"][0, :, episode]), color=color,
-                        label=f"after {int(h['env_steps']):,} steps ({'reached' if ok else 'failed'})")
+        plot_trajectory(
+            ax,
+            _finite(h["tracks"][0, :, episode]),
+            color=color,
+            label=f"after {int(h['env_steps']):,} steps ({'reached' if ok else 'failed'})",
+        )
     fig.tight_layout()
     return _save(fig, out_dir, "fig15_training_progress.png")
 
@@ -151,6 +172,10 @@ def _save(fig, out_dir, name):
 
 def plot_all(out_dir: str, reps: int = 300) -> list:
     spec, runs = load_sweep(out_dir)
-    figs = (fig12_learning_curves(out_dir, spec, runs, reps), fig13_trajectories(out_dir, spec, runs),
-            fig14_complex_tracks(out_dir, spec, runs), fig15_training_progress(out_dir, spec, runs))
+    figs = (
+        fig12_learning_curves(out_dir, spec, runs, reps),
+        fig13_trajectories(out_dir, spec, runs),
+        fig14_complex_tracks(out_dir, spec, runs),
+        fig15_training_progress(out_dir, spec, runs),
+    )
     return [p for p in figs if p]

@@ -5,5 +5,15 @@ from usv_jax.dynamics.disturbances import Disturbance
 from usv_jax.dynamics.integrate import VesselState, vessel_step
 from usv_jax.dynamics.mmg import MMGParams
 
-__all__ = ["actuators", "disturbances", "integrate", "maneuvers", "mmg", "presets",
-           "Disturbance", "VesselState", "vessel_step", "MMGParams"]
+__all__ = [
+    "actuators",
+    "disturbances",
+    "integrate",
+    "maneuvers",
+    "mmg",
+    "presets",
+    "Disturbance",
+    "VesselState",
+    "vessel_step",
+    "MMGParams",
+]

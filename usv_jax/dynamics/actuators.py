@@ -28,6 +28,5 @@ def actuator_step(n, delta, command, p: MMGParams, dt):
     """Advance propeller speed and rudder angle by ``dt`` seconds towards the command."""
     n_target, delta_target = command_targets(command, p)
     n_new = jnp.clip(rate_limited(n, n_target, p.n_rate, dt), p.n_min, p.n_max)
-    delta_new = jnp.clip(rate_limited(delta, delta_target, p.delta_rate, dt),
-                         -p.delta_max, p.delta_max)
+    delta_new = jnp.clip(rate_limited(delta, delta_target, p.delta_rate, dt), -p.delta_max, p.delta_max)
     return n_new, delta_new

@@ -72,8 +72,7 @@ def wave_drift_force(psi, p: MMGParams, dist: Disturbance):
     """
     chi = dist.wave_direction - psi
     q = 0.5 * p.rho * GRAVITY * p.L * dist.wave_amplitude**2
-    return (q * p.wave_C_X * jnp.cos(chi), q * p.wave_C_Y * jnp.sin(chi),
-            q * p.L * p.wave_C_N * jnp.sin(2.0 * chi))
+    return (q * p.wave_C_X * jnp.cos(chi), q * p.wave_C_Y * jnp.sin(chi), q * p.L * p.wave_C_N * jnp.sin(2.0 * chi))
 
 
 def environmental_force(psi, u, v, p: MMGParams, dist: Disturbance):

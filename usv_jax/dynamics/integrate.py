@@ -60,8 +60,7 @@ def rk4(f, y, dt):
     return y + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def vessel_step(state: VesselState, command, p: mmg.MMGParams, dist: Disturbance,
-                dt, substeps: int = 1) -> VesselState:
+def vessel_step(state: VesselState, command, p: mmg.MMGParams, dist: Disturbance, dt, substeps: int = 1) -> VesselState:
     """Advance ``state`` by ``dt`` seconds under the normalised ``command`` in [-1, 1]^2.
 
     ``substeps`` (static) RK4 steps of ``dt / substeps`` each.

@@ -72,8 +72,9 @@ def _crossing(values, level, target):
     return float(target[i - 1] + f * (target[i] - target[i - 1]))
 
 
-def turning_circle(p: mmg.MMGParams, rudder_deg: float = 35.0, duration_s: float | None = None,
-                   dt: float = 0.05) -> dict:
+def turning_circle(
+    p: mmg.MMGParams, rudder_deg: float = 35.0, duration_s: float | None = None, dt: float = 0.05
+) -> dict:
     """Turning test with the rudder ordered to ``rudder_deg`` (positive: starboard).
 
     Returns advance and transfer at 90 deg heading change, tactical diameter (transfer at
@@ -92,16 +93,25 @@ def turning_circle(p: mmg.MMGParams, rudder_deg: float = 35.0, duration_s: float
     L = float(p.L)
     U = np.hypot(tr["u"], tr["v"])
     return {
-        "advance_m": advance, "transfer_m": transfer, "tactical_diameter_m": tactical,
-        "advance_over_L": advance / L, "transfer_over_L": transfer / L,
+        "advance_m": advance,
+        "transfer_m": transfer,
+        "tactical_diameter_m": tactical,
+        "advance_over_L": advance / L,
+        "transfer_over_L": transfer / L,
         "tactical_diameter_over_L": tactical / L,
         "steady_speed_ratio": float(U[-1] / float(p.design_speed)),
-        "self_propulsion_rps": tr["n_rps"], "trajectory": tr,
+        "self_propulsion_rps": tr["n_rps"],
+        "trajectory": tr,
     }
 
 
-def zigzag(p: mmg.MMGParams, angle_deg: float = 20.0, heading_deg: float | None = None,
-           duration_s: float | None = None, dt: float = 0.05) -> dict:
+def zigzag(
+    p: mmg.MMGParams,
+    angle_deg: float = 20.0,
+    heading_deg: float | None = None,
+    duration_s: float | None = None,
+    dt: float = 0.05,
+) -> dict:
     """Zig-zag test ``angle_deg``/``heading_deg`` (default equal), starboard first.
 
     Returns the first and second overshoot angles [deg] and the trajectory.
@@ -133,8 +143,12 @@ def zigzag(p: mmg.MMGParams, angle_deg: float = 20.0, heading_deg: float | None 
     i2 = i1 + second[0] if len(second) else len(psi) - 1
     third = np.nonzero(psi[i2:] >= np.rad2deg(check))[0]
     i3 = i2 + third[0] if len(third) else len(psi) - 1
-    first_overshoot = float(psi[i1:i2 + 1].max() - np.rad2deg(check))
-    second_overshoot = float(-np.rad2deg(check) - psi[i2:i3 + 1].min())
-    return {"first_overshoot_deg": first_overshoot, "second_overshoot_deg": second_overshoot,
-            "rudder_reversals": int(len(reversals)),
-            "self_propulsion_rps": tr["n_rps"], "trajectory": tr}
+    first_overshoot = float(psi[i1 : i2 + 1].max() - np.rad2deg(check))
+    second_overshoot = float(-np.rad2deg(check) - psi[i2 : i3 + 1].min())
+    return {
+        "first_overshoot_deg": first_overshoot,
+        "second_overshoot_deg": second_overshoot,
+        "rudder_reversals": int(len(reversals)),
+        "self_propulsion_rps": tr["n_rps"],
+        "trajectory": tr,
+    }

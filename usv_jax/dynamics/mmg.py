@@ -113,9 +113,24 @@ class MMGParams:
 
     def __post_init__(self):
         V.all_finite_fields(self, _OWNER)
-        for name in ("rho", "L", "B", "d", "displacement", "k_zz", "D_P", "H_R", "A_R",
-                     "n_max", "n_rate", "delta_max", "delta_rate", "design_speed",
-                     "U_floor", "U_blend"):
+        for name in (
+            "rho",
+            "L",
+            "B",
+            "d",
+            "displacement",
+            "k_zz",
+            "D_P",
+            "H_R",
+            "A_R",
+            "n_max",
+            "n_rate",
+            "delta_max",
+            "delta_rate",
+            "design_speed",
+            "U_floor",
+            "U_blend",
+        ):
             V.positive(_OWNER, name, getattr(self, name))
         V.in_range(_OWNER, "w_P0", self.w_P0, 0.0, 1.0, high_open=True)
         V.in_range(_OWNER, "n_min", self.n_min, -1e9, 0.0)
@@ -149,12 +164,18 @@ def hull_forces(u, v, r, p: MMGParams):
     vp = v / Uh
     rp = r * p.L / Uh
     q = 0.5 * p.rho * p.L * p.d
-    X = q * (-p.R0 * Uh * u
-             + Uh2 * (p.X_vv * vp**2 + p.X_vr * vp * rp + p.X_rr * rp**2 + p.X_vvvv * vp**4))
-    Y = q * Uh2 * (p.Y_v * vp + p.Y_r * rp + p.Y_vvv * vp**3 + p.Y_vvr * vp**2 * rp
-                   + p.Y_vrr * vp * rp**2 + p.Y_rrr * rp**3)
-    N = q * p.L * Uh2 * (p.N_v * vp + p.N_r * rp + p.N_vvv * vp**3 + p.N_vvr * vp**2 * rp
-                         + p.N_vrr * vp * rp**2 + p.N_rrr * rp**3)
+    X = q * (-p.R0 * Uh * u + Uh2 * (p.X_vv * vp**2 + p.X_vr * vp * rp + p.X_rr * rp**2 + p.X_vvvv * vp**4))
+    Y = (
+        q
+        * Uh2
+        * (p.Y_v * vp + p.Y_r * rp + p.Y_vvv * vp**3 + p.Y_vvr * vp**2 * rp + p.Y_vrr * vp * rp**2 + p.Y_rrr * rp**3)
+    )
+    N = (
+        q
+        * p.L
+        * Uh2
+        * (p.N_v * vp + p.N_r * rp + p.N_vvv * vp**3 + p.N_vvr * vp**2 * rp + p.N_vrr * vp * rp**2 + p.N_rrr * rp**3)
+    )
     # Smooth hand-over to the cross-flow model at low speed; s ~ 1 at service speed.
     s = U2 * U2 / (U2 * U2 + p.U_blend**4)
     Y_cf, N_cf = _cross_flow_drag(u, v, r, p)
@@ -175,8 +196,7 @@ def propeller(u, v, r, n, p: MMGParams):
     one_minus_w = (1.0 - p.w_P0) * (1.0 + (1.0 - jnp.exp(-p.C1 * jnp.abs(beta_P))) * (C2 - 1.0))
     u_P = u * one_minus_w
     D = p.D_P
-    thrust = p.rho * D**4 * (p.k0 * n * jnp.abs(n) + p.k1 * jnp.abs(n) * u_P / D
-                             + p.k2 * u_P * jnp.abs(u_P) / D**2)
+    thrust = p.rho * D**4 * (p.k0 * n * jnp.abs(n) + p.k1 * jnp.abs(n) * u_P / D + p.k2 * u_P * jnp.abs(u_P) / D**2)
     return thrust, (1.0 - p.t_P) * thrust, u_P
 
 
@@ -187,8 +207,7 @@ def rudder(u, v, r, delta, thrust, u_P, p: MMGParams):
     eta = p.D_P / p.H_R
     u_Pf = jnp.maximum(u_P, 0.0)
     slip = jnp.sqrt(u_Pf**2 + jnp.maximum(8.0 * thrust / (p.rho * jnp.pi * p.D_P**2), 0.0) + 1e-12)
-    u_R_ahead = p.epsilon * jnp.sqrt(eta * (u_Pf + p.kappa * (slip - u_Pf)) ** 2
-                                     + (1.0 - eta) * u_Pf**2)
+    u_R_ahead = p.epsilon * jnp.sqrt(eta * (u_Pf + p.kappa * (slip - u_Pf)) ** 2 + (1.0 - eta) * u_Pf**2)
     # Going astern the rudder sees the flow from behind, without propeller race.
     u_R = jnp.where(u_P >= 0.0, u_R_ahead, p.epsilon * u_P)
     beta_R = _drift_angle(u, v) - p.l_R * r * p.L / Uh

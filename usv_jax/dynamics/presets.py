@@ -30,12 +30,24 @@ def small_usv() -> MMGParams:
     s = 4.0 / 7.0
     base = MMGParams()
     return base.replace(
-        L=base.L * s, B=base.B * s, d=base.d * s, displacement=base.displacement * s**3,
-        x_G=base.x_G * s, D_P=base.D_P * s, H_R=base.H_R * s, A_R=2.0 * base.A_R * s**2,
-        A_F=base.A_F * s**2, A_L=base.A_L * s**2,
-        design_speed=2.0, n_max=50.0, n_min=-25.0, n_rate=25.0,
-        delta_max=float(np.deg2rad(35.0)), delta_rate=float(np.deg2rad(30.0)),
-        U_floor=0.03, U_blend=0.15,
+        L=base.L * s,
+        B=base.B * s,
+        d=base.d * s,
+        displacement=base.displacement * s**3,
+        x_G=base.x_G * s,
+        D_P=base.D_P * s,
+        H_R=base.H_R * s,
+        A_R=2.0 * base.A_R * s**2,
+        A_F=base.A_F * s**2,
+        A_L=base.A_L * s**2,
+        design_speed=2.0,
+        n_max=50.0,
+        n_min=-25.0,
+        n_rate=25.0,
+        delta_max=float(np.deg2rad(35.0)),
+        delta_rate=float(np.deg2rad(30.0)),
+        U_floor=0.03,
+        U_blend=0.15,
     )
 
 

@@ -43,8 +43,7 @@ class CueMemoryEnv(BatchAPI):
         V.integers("CueMemoryEnv", self, ("delay",))
 
     def _observe(self, cue, t):
-        return jnp.stack([jnp.where(t == 0, cue, 0.0), t / self.delay,
-                          (t == self.delay).astype(jnp.float32)])
+        return jnp.stack([jnp.where(t == 0, cue, 0.0), t / self.delay, (t == self.delay).astype(jnp.float32)])
 
     def reset(self, key, params=None):
         cue = jnp.where(jax.random.bernoulli(key), 1.0, -1.0)
@@ -59,10 +58,18 @@ class CueMemoryEnv(BatchAPI):
         t = state.step + 1
         episode_return = state.episode_return + reward
         reset_obs, reset_state = self.reset(key)
-        next_state = jax.tree.map(lambda r, s: jnp.where(answered, r, s), reset_state,
-                                  CueMemoryState(state.cue, t, episode_return))
+        next_state = jax.tree.map(
+            lambda r, s: jnp.where(answered, r, s), reset_state, CueMemoryState(state.cue, t, episode_return)
+        )
         final_obs = self._observe(state.cue, t)
         false = jnp.zeros((), bool)
-        info = {"success": answered & correct, "collision": false, "done": answered, "final_obs": final_obs,
-                "episode_return": episode_return, "episode_length": t, "path_length": jnp.float32(0.0)}
+        info = {
+            "success": answered & correct,
+            "collision": false,
+            "done": answered,
+            "final_obs": final_obs,
+            "episode_return": episode_return,
+            "episode_length": t,
+            "path_length": jnp.float32(0.0),
+        }
         return jnp.where(answered, reset_obs, final_obs), next_state, reward, answered, false, info

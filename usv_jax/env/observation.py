@@ -28,8 +28,7 @@ def observation_size(mode: str, n_rays: int, ray_velocity: bool) -> int:
     return 10 + n_rays
 
 
-def encode(mode: str, ray_velocity: bool, vessel_state, ground_velocity, goal, reading,
-           vessel, lidar_params):
+def encode(mode: str, ray_velocity: bool, vessel_state, ground_velocity, goal, reading, vessel, lidar_params):
     """Observation vector (float32) for one boat."""
     s = vessel_state
     U0 = vessel.design_speed
@@ -37,10 +36,21 @@ def encode(mode: str, ray_velocity: bool, vessel_state, ground_velocity, goal, r
         dx, dy = goal[0] - s.x, goal[1] - s.y
         bx, by = world_to_body(s.psi, dx, dy)
         dist = jnp.sqrt(dx * dx + dy * dy + 1e-12)
-        parts = [jnp.stack([
-            jnp.minimum(dist / GOAL_SCALE, 2.0), bx / dist, by / dist,
-            s.u / U0, s.v / U0, s.r * vessel.L / U0, s.n / vessel.n_max, s.delta / vessel.delta_max]),
-            1.0 - reading.distance / lidar_params.max_range]
+        parts = [
+            jnp.stack(
+                [
+                    jnp.minimum(dist / GOAL_SCALE, 2.0),
+                    bx / dist,
+                    by / dist,
+                    s.u / U0,
+                    s.v / U0,
+                    s.r * vessel.L / U0,
+                    s.n / vessel.n_max,
+                    s.delta / vessel.delta_max,
+                ]
+            ),
+            1.0 - reading.distance / lidar_params.max_range,
+        ]
         if ray_velocity:
             world = s.psi + reading.angles
             rel_x = reading.obstacle_velocity[:, 0] - ground_velocity[0]

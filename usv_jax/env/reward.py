@@ -42,12 +42,14 @@ class RewardParams:
             V.finite(_OWNER, name, getattr(self, name))
         V.positive(_OWNER, "proximity_range", self.proximity_range)
         if self.distance_mode not in ("progress", "inverse"):
-            raise ValueError(f"{_OWNER}.distance_mode={self.distance_mode!r} is invalid: "
-                             "choose 'progress' or 'inverse'")
+            raise ValueError(
+                f"{_OWNER}.distance_mode={self.distance_mode!r} is invalid: choose 'progress' or 'inverse'"
+            )
 
 
-def reward_terms(prev_goal_distance, goal_distance, clearance, heading_error, u, v,
-                 success, failure, params: RewardParams) -> dict:
+def reward_terms(
+    prev_goal_distance, goal_distance, clearance, heading_error, u, v, success, failure, params: RewardParams
+) -> dict:
     """Unweighted terms (see module docstring); all scalars."""
     if params.distance_mode == "progress":
         distance = prev_goal_distance - goal_distance
@@ -57,7 +59,7 @@ def reward_terms(prev_goal_distance, goal_distance, clearance, heading_error, u,
     return {
         "end": success.astype(jnp.float32),
         "distance": distance,
-        "proximity": -closeness**2,
+        "proximity": -(closeness**2),
         "collision": -failure.astype(jnp.float32),
         "direction": jnp.cos(heading_error),
         "drift": -(jnp.abs(v) > jnp.abs(u)).astype(jnp.float32),

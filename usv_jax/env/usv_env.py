@@ -133,12 +133,26 @@ class USVEnv(BatchAPI):
 
     action_size = 2
 
-    def __init__(self, scenario: str = "paper_simple", vessel="small_usv", *, pool_size: int = 64,
-                 pool_seed: int = 0, scenario_seeds=None, obs_mode: str = "ego",
-                 ray_velocity: bool = False, n_rays: int = 180, fov_deg: float = 180.0,
-                 max_range: float = 50.0, distance_mode: str = "progress", substeps: int = 2,
-                 allow_eval_seeds: bool = False, goal_cue_steps: int | None = None,
-                 lidar_noise_std: float = 0.0, lidar_dropout: float = 0.0):
+    def __init__(
+        self,
+        scenario: str = "paper_simple",
+        vessel="small_usv",
+        *,
+        pool_size: int = 64,
+        pool_seed: int = 0,
+        scenario_seeds=None,
+        obs_mode: str = "ego",
+        ray_velocity: bool = False,
+        n_rays: int = 180,
+        fov_deg: float = 180.0,
+        max_range: float = 50.0,
+        distance_mode: str = "progress",
+        substeps: int = 2,
+        allow_eval_seeds: bool = False,
+        goal_cue_steps: int | None = None,
+        lidar_noise_std: float = 0.0,
+        lidar_dropout: float = 0.0,
+    ):
         scn.family_of(scenario)  # validates the name
         if obs_mode not in obs_lib.MODES:
             raise ValueError(f"obs_mode={obs_mode!r} is invalid: choose one of {obs_lib.MODES}")
@@ -155,12 +169,14 @@ class USVEnv(BatchAPI):
         if len(scenario_seeds) == 0:
             raise ValueError("scenario_seeds=() is invalid: give at least one seed")
         if not allow_eval_seeds and max(scenario_seeds) >= scn.EVAL_SEED_BASE:
-            raise ValueError(f"scenario_seeds reach {max(scenario_seeds)}: seeds >= {scn.EVAL_SEED_BASE} "
-                             "are held out for evaluation (pass allow_eval_seeds=True to evaluate)")
-        if goal_cue_steps is not None and (obs_mode != "ego" or not isinstance(goal_cue_steps, int)
-                                           or goal_cue_steps < 1):
-            raise ValueError(f"goal_cue_steps={goal_cue_steps!r} is invalid: an integer >= 1, "
-                             "with obs_mode='ego'")
+            raise ValueError(
+                f"scenario_seeds reach {max(scenario_seeds)}: seeds >= {scn.EVAL_SEED_BASE} "
+                "are held out for evaluation (pass allow_eval_seeds=True to evaluate)"
+            )
+        if goal_cue_steps is not None and (
+            obs_mode != "ego" or not isinstance(goal_cue_steps, int) or goal_cue_steps < 1
+        ):
+            raise ValueError(f"goal_cue_steps={goal_cue_steps!r} is invalid: an integer >= 1, with obs_mode='ego'")
         self.goal_cue_steps = goal_cue_steps
         V.non_negative("USVEnv", "lidar_noise_std", lidar_noise_std)
         if not (isinstance(lidar_dropout, (int, float)) and 0.0 <= lidar_dropout < 1.0):
@@ -204,17 +220,20 @@ class USVEnv(BatchAPI):
     # -- core ----------------------------------------------------------------------------
     def _observe(self, vessel_state, goal, reading, params):
         ground = vessel_state.ground_velocity(params.disturbance)
-        return obs_lib.encode(self.obs_mode, self.ray_velocity, vessel_state, ground, goal,
-                              reading, params.vessel, self.lidar)
+        return obs_lib.encode(
+            self.obs_mode, self.ray_velocity, vessel_state, ground, goal, reading, params.vessel, self.lidar
+        )
 
     def _corrupt(self, reading, key):
         k_noise, k_drop = jax.random.split(key)
         n, rng = self.lidar.n_rays, self.lidar.max_range
         distance = jnp.clip(reading.distance + self.lidar_noise_std * jax.random.normal(k_noise, (n,)), 0.0, rng)
         dropped = jax.random.uniform(k_drop, (n,)) < self.lidar_dropout
-        return reading.replace(distance=jnp.where(dropped | ~reading.hit, rng, distance),
-                               hit=reading.hit & ~dropped,
-                               obstacle_velocity=jnp.where(dropped[:, None], 0.0, reading.obstacle_velocity))
+        return reading.replace(
+            distance=jnp.where(dropped | ~reading.hit, rng, distance),
+            hit=reading.hit & ~dropped,
+            obstacle_velocity=jnp.where(dropped[:, None], 0.0, reading.obstacle_velocity),
+        )
 
     def reset(self, key, params: EnvParams | None = None):
         """Start an episode on a pool scenario drawn with ``key``.  Returns (obs, state)."""
@@ -233,10 +252,20 @@ class USVEnv(BatchAPI):
         reading = jax.tree.map(lambda a: a[idx], self.pool_reading)
         zeros = jnp.zeros_like(obstacles.circle_center)
         d0 = jnp.linalg.norm(goal - start[:2])
-        state = EnvState(vessel=vs, obstacles=obstacles, drift_offset=zeros, drift_velocity=zeros,
-                         goal=goal, start=start, area=self.pool_area[idx], goal_distance=d0,
-                         step=jnp.int32(0), episode_return=jnp.float32(0.0),
-                         path_length=jnp.float32(0.0), scenario_index=idx)
+        state = EnvState(
+            vessel=vs,
+            obstacles=obstacles,
+            drift_offset=zeros,
+            drift_velocity=zeros,
+            goal=goal,
+            start=start,
+            area=self.pool_area[idx],
+            goal_distance=d0,
+            step=jnp.int32(0),
+            episode_return=jnp.float32(0.0),
+            path_length=jnp.float32(0.0),
+            scenario_index=idx,
+        )
         return self._observe(vs, goal, reading, params), state
 
     def step(self, key, state: EnvState, action, params: EnvParams | None = None):
@@ -245,12 +274,18 @@ class USVEnv(BatchAPI):
         k_drift, k_reset = jax.random.split(key)
         p = params.vessel
         dist = params.disturbance
-        vs = vessel_step(state.vessel, jnp.asarray(action, jnp.float32), p, dist, params.dt,
-                         params.substeps)
+        vs = vessel_step(state.vessel, jnp.asarray(action, jnp.float32), p, dist, params.dt, params.substeps)
         obstacles, offset, drift_vel = move_obstacles(
-            state.obstacles, state.drift_offset, state.drift_velocity, k_drift, params.dt,
-            jnp.stack([dist.current_x, dist.current_y]), params.drift_sigma,
-            params.drift_max_speed, params.drift_radius)
+            state.obstacles,
+            state.drift_offset,
+            state.drift_velocity,
+            k_drift,
+            params.dt,
+            jnp.stack([dist.current_x, dist.current_y]),
+            params.drift_sigma,
+            params.drift_max_speed,
+            params.drift_radius,
+        )
         pose = jnp.stack([vs.x, vs.y, vs.psi])
         reading = lidar.scan(pose, obstacles, self.lidar)
         if self.lidar_noise_std or self.lidar_dropout:  # static: the clean env draws nothing extra
@@ -268,26 +303,41 @@ class USVEnv(BatchAPI):
         t = state.step + 1
         truncated = ~terminated & (t >= params.max_steps)
         heading_error = jnp.arctan2(dy, dx) - vs.psi
-        terms = reward_terms(state.goal_distance, goal_distance, clearance, heading_error, vs.u, vs.v,
-                             success, failure, params.reward)
+        terms = reward_terms(
+            state.goal_distance, goal_distance, clearance, heading_error, vs.u, vs.v, success, failure, params.reward
+        )
         reward = total_reward(terms, params.reward)
         obs = self._observe(vs, state.goal, reading, params)
         if self.goal_cue_steps is not None:
             obs = jnp.where((t >= self.goal_cue_steps) & (jnp.arange(obs.shape[0]) < 8), 0.0, obs)
         path_length = state.path_length + jnp.hypot(vs.x - state.vessel.x, vs.y - state.vessel.y)
         episode_return = state.episode_return + reward
-        stepped = state.replace(vessel=vs, obstacles=obstacles, drift_offset=offset,
-                                drift_velocity=drift_vel, goal_distance=goal_distance, step=t,
-                                episode_return=episode_return, path_length=path_length)
+        stepped = state.replace(
+            vessel=vs,
+            obstacles=obstacles,
+            drift_offset=offset,
+            drift_velocity=drift_vel,
+            goal_distance=goal_distance,
+            step=t,
+            episode_return=episode_return,
+            path_length=path_length,
+        )
         done = terminated | truncated
         reset_obs, reset_state = self.reset(k_reset, params)
         next_state = jax.tree.map(lambda r, s: jnp.where(done, r, s), reset_state, stepped)
         next_obs = jnp.where(done, reset_obs, obs)
         info = {
-            "success": success, "collision": contact & ~success, "out_of_area": out & ~contact & ~success,
-            "reward_terms": terms, "final_obs": obs, "done": done,
-            "episode_return": episode_return, "episode_length": t, "path_length": path_length,
+            "success": success,
+            "collision": contact & ~success,
+            "out_of_area": out & ~contact & ~success,
+            "reward_terms": terms,
+            "final_obs": obs,
+            "done": done,
+            "episode_return": episode_return,
+            "episode_length": t,
+            "path_length": path_length,
             "straight_line": jnp.linalg.norm(state.goal - state.start[:2]),
-            "scenario_index": state.scenario_index, "clearance": clearance,
+            "scenario_index": state.scenario_index,
+            "clearance": clearance,
         }
         return next_obs, next_state, reward, terminated, truncated, info

@@ -15,7 +15,6 @@ import numpy as np
 
 from usv_jax.env.usv_env import EnvParams, USVEnv
 
-
 try:  # gymnasium is optional: everything else in usv_jax works without it.
     import gymnasium
     from gymnasium.vector import AutoresetMode, VectorEnv
@@ -61,10 +60,11 @@ class GymnasiumVectorEnv(VectorEnv):
         obs, self._state, reward, terminated, truncated, info = self._step(k, self._state, actions, self.params)
         done = np.asarray(info["done"])
         infos = {
-            "final_obs": np.asarray(info["final_obs"]), "_final_obs": done,
-            "success": np.asarray(info["success"]), "collision": np.asarray(info["collision"]),
+            "final_obs": np.asarray(info["final_obs"]),
+            "_final_obs": done,
+            "success": np.asarray(info["success"]),
+            "collision": np.asarray(info["collision"]),
             "episode_return": np.asarray(info["episode_return"]),
             "episode_length": np.asarray(info["episode_length"]),
         }
-        return (np.asarray(obs), np.asarray(reward, np.float64), np.asarray(terminated),
-                np.asarray(truncated), infos)
+        return (np.asarray(obs), np.asarray(reward, np.float64), np.asarray(terminated), np.asarray(truncated), infos)

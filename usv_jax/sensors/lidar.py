@@ -157,8 +157,10 @@ def ray_distances(origin, directions, obstacles: Obstacles):
     index of the primitive hit is needed (obstacle velocity).
     """
     dx, dy = directions[:, 0:1], directions[:, 1:2]
-    return (_circle_inv_t(dx, dy, *_circle_terms(origin, obstacles)),
-            _edge_inv_t(dx, dy, *_edge_terms(origin, obstacles)))
+    return (
+        _circle_inv_t(dx, dy, *_circle_terms(origin, obstacles)),
+        _edge_inv_t(dx, dy, *_edge_terms(origin, obstacles)),
+    )
 
 
 def nearest_hit(directions, circle_terms, edge_terms):
@@ -193,21 +195,25 @@ def _nearest_k(terms, near, k, max_range):
     return kept, jnp.sum(near <= max_range) <= k
 
 
-def culled_terms(origin, obstacles: Obstacles, params: "LidarParams"):
+def culled_terms(origin, obstacles: Obstacles, params: LidarParams):
     """Per-primitive constants of the primitives the scan keeps, and the exactness flag."""
     c_terms = _circle_terms(origin, obstacles)
     e_terms = _edge_terms(origin, obstacles)
     fx, fy, r2 = c_terms[:3]
     near_c = jnp.where(obstacles.circle_mask, jnp.sqrt(fx * fx + fy * fy) - jnp.sqrt(r2), jnp.inf)
     ax, ay, bx, by, _ = obstacles.edge_components()
-    near_e = jnp.where(e_terms[-1] > 0.0, jnp.sqrt(point_segment_distance2(origin[0], origin[1], ax, ay, bx, by)),
-                       jnp.inf)
+    near_e = jnp.where(
+        e_terms[-1] > 0.0, jnp.sqrt(point_segment_distance2(origin[0], origin[1], ax, ay, bx, by)), jnp.inf
+    )
     c_terms, c_exact = _nearest_k(c_terms, near_c, params.max_circles, params.max_range)
     e_terms, e_exact = _nearest_k(e_terms, near_e, params.max_edges, params.max_range)
     return c_terms, e_terms, c_exact & e_exact
 
 
-def scan(pose, obstacles: Obstacles, params: LidarParams = LidarParams()) -> LidarReading:
+DEFAULT_LIDAR = LidarParams()  # 180 rays over 180 deg, 50 m (frozen, so one instance serves)
+
+
+def scan(pose, obstacles: Obstacles, params: LidarParams = DEFAULT_LIDAR) -> LidarReading:
     """Scan from ``pose = [x, y, psi]`` (m, m, rad).  Pure; ``vmap`` over poses or scenes."""
     pose = jnp.asarray(pose, jnp.float32)
     angles = params.angles()
@@ -220,20 +226,19 @@ def scan(pose, obstacles: Obstacles, params: LidarParams = LidarParams()) -> Lid
     # pass when the caller does not use the velocity.
     circle_t, edge_t = ray_distances(pose[:2], directions, obstacles)
     all_t = jnp.concatenate([circle_t, edge_t], axis=1)
-    velocities = jnp.concatenate(
-        [obstacles.circle_velocity, obstacles.poly_velocity[obstacles.edge_polygon()]], axis=0)
+    velocities = jnp.concatenate([obstacles.circle_velocity, obstacles.poly_velocity[obstacles.edge_polygon()]], axis=0)
     first = jnp.argmax(all_t, axis=1)
     # Origin inside an obstacle: everything reads 0 and the velocity is that obstacle's.
     f = pose[:2] - obstacles.circle_center
     in_circle = obstacles.circle_mask & (squared_norm2(f) <= obstacles.circle_radius**2)
     in_poly = points_in_polygons(pose[:2], obstacles)
     inside = jnp.any(in_circle) | jnp.any(in_poly)
-    inside_velocity = jnp.where(jnp.any(in_circle),
-                                obstacles.circle_velocity[jnp.argmax(in_circle)],
-                                obstacles.poly_velocity[jnp.argmax(in_poly)])
+    inside_velocity = jnp.where(
+        jnp.any(in_circle),
+        obstacles.circle_velocity[jnp.argmax(in_circle)],
+        obstacles.poly_velocity[jnp.argmax(in_poly)],
+    )
     hit = (t_min <= params.max_range) | inside
     distance = jnp.where(inside, 0.0, jnp.where(hit, t_min, params.max_range))
-    velocity = jnp.where(inside, inside_velocity[None, :],
-                         jnp.where(hit[:, None], velocities[first], 0.0))
-    return LidarReading(distance=distance, hit=hit, angles=angles, obstacle_velocity=velocity,
-                        exact=exact)
+    velocity = jnp.where(inside, inside_velocity[None, :], jnp.where(hit[:, None], velocities[first], 0.0))
+    return LidarReading(distance=distance, hit=hit, angles=angles, obstacle_velocity=velocity, exact=exact)

@@ -47,8 +47,17 @@ class MetricsCSV(Callback):
 
     def on_chunk(self, run, chunk):
         keys = sorted(chunk.means)
-        rows = [[chunk.index, chunk.update, chunk.env_steps, round(chunk.wall_s, 3), s,
-                 *[float(chunk.means[k][s]) for k in keys]] for s in range(run.cfg.seeds)]
+        rows = [
+            [
+                chunk.index,
+                chunk.update,
+                chunk.env_steps,
+                round(chunk.wall_s, 3),
+                s,
+                *[float(chunk.means[k][s]) for k in keys],
+            ]
+            for s in range(run.cfg.seeds)
+        ]
         runs.append_rows(self.path, ["chunk", "update", "env_steps", "wall_s", "seed", *keys], rows)
 
 

@@ -23,7 +23,7 @@ def _to_saveable(tree):
 
 
 def _from_saved(saved, like):
-    return jax.tree.map(lambda s, l: jax.random.wrap_key_data(s) if _is_key(l) else s, saved, like)
+    return jax.tree.map(lambda s, ref: jax.random.wrap_key_data(s) if _is_key(ref) else s, saved, like)
 
 
 class Checkpointer:
@@ -31,12 +31,14 @@ class Checkpointer:
 
     def __init__(self, directory: str, max_to_keep: int = 2):
         self.manager = ocp.CheckpointManager(
-            os.path.abspath(directory),
-            options=ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True))
+            os.path.abspath(directory), options=ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True)
+        )
 
     def save(self, step: int, state, meta: dict):
-        self.manager.save(step, args=ocp.args.Composite(
-            state=ocp.args.StandardSave(_to_saveable(state)), meta=ocp.args.JsonSave(meta)))
+        self.manager.save(
+            step,
+            args=ocp.args.Composite(state=ocp.args.StandardSave(_to_saveable(state)), meta=ocp.args.JsonSave(meta)),
+        )
         self.manager.wait_until_finished()
 
     def latest_step(self):
@@ -49,8 +51,9 @@ class Checkpointer:
         if step is None:
             raise FileNotFoundError(f"no checkpoint under {self.manager.directory}")
         abstract = jax.eval_shape(_to_saveable, like)
-        out = self.manager.restore(step, args=ocp.args.Composite(
-            state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore()))
+        out = self.manager.restore(
+            step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore())
+        )
         return _from_saved(out["state"], like), out["meta"]
 
     def close(self):

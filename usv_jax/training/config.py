@@ -74,14 +74,23 @@ def _env_fields():
     for name, p in inspect.signature(USVEnv.__init__).parameters.items():
         if name not in _NOT_CONFIG:
             out.append((name, p.annotation, _field(p.default, f"USVEnv({name}=...), see its docstring")))
-    out.append(("params", dict, dataclasses.field(
-        default_factory=dict, metadata={"help": "EnvParams leaves by dotted path, e.g. max_steps"})))
+    out.append(
+        (
+            "params",
+            dict,
+            dataclasses.field(
+                default_factory=dict, metadata={"help": "EnvParams leaves by dotted path, e.g. max_steps"}
+            ),
+        )
+    )
     return out
 
 
 EnvConfig = dataclasses.make_dataclass("EnvConfig", _env_fields(), bases=(_EnvConfigMethods,), frozen=True)
-EnvConfig.__doc__ = ("Everything needed to build the training env and its held-out evaluation env: "
-                     "USVEnv's keyword arguments (same names and defaults) and EnvParams overrides.")
+EnvConfig.__doc__ = (
+    "Everything needed to build the training env and its held-out evaluation env: "
+    "USVEnv's keyword arguments (same names and defaults) and EnvParams overrides."
+)
 EnvConfig.__module__ = __name__
 
 
@@ -95,8 +104,10 @@ def _param_leaf(path: str):
             raise ValueError(f"env.{path} is not a field: {where} has {sorted(names)}")
         node = getattr(node, key)
     if dataclasses.is_dataclass(node):
-        raise ValueError(f"env.{path} is a section, not a field: set one of its fields, e.g. "
-                         f"env.{path}.{dataclasses.fields(node)[0].name}")
+        raise ValueError(
+            f"env.{path} is a section, not a field: set one of its fields, e.g. "
+            f"env.{path}.{dataclasses.fields(node)[0].name}"
+        )
     return node
 
 
@@ -116,6 +127,7 @@ _TRUE, _FALSE = ("true", "yes", "on", "1"), ("false", "no", "off", "0")
 def coerce(name: str, value, default):
     """``value`` (parsed JSON or a string from the command line) as the type of ``default``;
     a ``ValueError`` naming ``name`` where it cannot be one."""
+
     def bad(what):
         return ValueError(f"{name}={value!r} is invalid: {what}")
 
@@ -205,14 +217,15 @@ class TrainConfig:
         if self.agent is None:
             object.__setattr__(self, "agent", registry.agent_config(self.algo))
         if not isinstance(self.agent, spec.config_cls):
-            raise ValueError(f"TrainConfig.agent is a {type(self.agent).__name__}: algo {self.algo!r} "
-                             f"needs a {spec.config_cls.__name__}")
+            raise ValueError(
+                f"TrainConfig.agent is a {type(self.agent).__name__}: algo {self.algo!r} "
+                f"needs a {spec.config_cls.__name__}"
+            )
         V.integers("TrainConfig", self, ("seeds", "log_every", "eval_episodes", "checkpoint_every"))
         V.integers("TrainConfig", self, ("seed", "eval_every"), minimum=0)
         suite = self.suite
         if suite is not None and suite not in scn.EVAL_SUITES:
-            raise ValueError(f"TrainConfig.eval_suite={suite!r} is unknown: choose one of "
-                             f"{sorted(scn.EVAL_SUITES)}")
+            raise ValueError(f"TrainConfig.eval_suite={suite!r} is unknown: choose one of {sorted(scn.EVAL_SUITES)}")
 
     @property
     def suite(self) -> str | None:
@@ -262,8 +275,12 @@ def _env_from_dict(values: dict) -> EnvConfig:
     values = dict(values)
     params = dict(values.pop("params", None) or {})
     names = {f.name for f in dataclasses.fields(EnvConfig)}
-    legacy = {"current_x": "disturbance.current_x", "current_y": "disturbance.current_y",
-              "wind_x": "disturbance.wind_x", "wind_y": "disturbance.wind_y"}
+    legacy = {
+        "current_x": "disturbance.current_x",
+        "current_y": "disturbance.current_y",
+        "wind_x": "disturbance.wind_x",
+        "wind_y": "disturbance.wind_y",
+    }
     for k in [k for k in values if k not in names]:
         v = values.pop(k)
         path = legacy.get(k, k)
@@ -275,9 +292,19 @@ def _env_from_dict(values: dict) -> EnvConfig:
 # Agent fields of earlier versions, when A2C ran through the PPO code: the value each had
 # to have for the run to mean what it means now (None: any value; the field was unused).
 _LEGACY_AGENT = {
-    "lstm_ppo": {"loss": "ppo"}, "ppo": {"loss": "ppo"},
-    "a2c": {"loss": "a2c", "epochs": 1, "minibatches": 1, "clip_value": False, "use_rnd": False, "clip_eps": None,
-            "rnd_weight": None, "rnd_gamma": None, "rnd_coef": None},
+    "lstm_ppo": {"loss": "ppo"},
+    "ppo": {"loss": "ppo"},
+    "a2c": {
+        "loss": "a2c",
+        "epochs": 1,
+        "minibatches": 1,
+        "clip_value": False,
+        "use_rnd": False,
+        "clip_eps": None,
+        "rnd_weight": None,
+        "rnd_gamma": None,
+        "rnd_coef": None,
+    },
 }
 
 
@@ -287,8 +314,10 @@ def _migrate_agent(algo: str, values: dict) -> dict:
         if k in values and k not in {f.name for f in dataclasses.fields(registry.spec(algo).config_cls)}:
             v = values.pop(k)
             if want is not None and v != want:
-                raise ValueError(f"agent.{k}={v!r} is from an earlier version and cannot be loaded: only "
-                                 f"{want!r} means what {algo!r} means now")
+                raise ValueError(
+                    f"agent.{k}={v!r} is from an earlier version and cannot be loaded: only "
+                    f"{want!r} means what {algo!r} means now"
+                )
     return values
 
 
@@ -296,8 +325,12 @@ def from_dict(d: dict) -> TrainConfig:
     """The config saved by :func:`to_dict` (or by an earlier version; see ``_LEGACY_AGENT``)."""
     d = dict(d)
     algo = d.pop("algo", "lstm_ppo")
-    agent = _build(registry.spec(algo).config_cls, _migrate_agent(algo, d.pop("agent", None) or {}), "agent",
-                   base=registry.agent_config(algo))
+    agent = _build(
+        registry.spec(algo).config_cls,
+        _migrate_agent(algo, d.pop("agent", None) or {}),
+        "agent",
+        base=registry.agent_config(algo),
+    )
     env = _env_from_dict(d.pop("env", None) or {})
     return _build(TrainConfig, d, "config", algo=algo, env=env, agent=agent)
 

@@ -100,8 +100,9 @@ def open_run(cfg, out_dir: str, resume: bool) -> tuple:
     if resume:
         return runs.read_config(out_dir), ckpt
     if ckpt.latest_step() is not None:
-        raise ValueError(f"out_dir={out_dir!r} already holds checkpoints: pass resume=True (--resume) "
-                         "or choose a new directory")
+        raise ValueError(
+            f"out_dir={out_dir!r} already holds checkpoints: pass resume=True (--resume) or choose a new directory"
+        )
     runs.write_json(os.path.join(out_dir, runs.CONFIG), config_lib.to_dict(cfg))
     return cfg, ckpt
 
@@ -112,12 +113,18 @@ def summarise(run: Run) -> dict:
     nan = [float("nan")] * cfg.seeds  # a checkpoint of an earlier version has no final means
     final = meta.get("final_means") or {"episode_return": nan, "success": nan}
     return {
-        "algo": cfg.algo, "scenario": cfg.env.scenario, "seeds": cfg.seeds,
-        "env_steps_per_seed": steps, "updates": algo.num_updates,
-        "wall_s": meta["wall_s"], "compile_s": meta["compile_s"],
+        "algo": cfg.algo,
+        "scenario": cfg.env.scenario,
+        "seeds": cfg.seeds,
+        "env_steps_per_seed": steps,
+        "updates": algo.num_updates,
+        "wall_s": meta["wall_s"],
+        "compile_s": meta["compile_s"],
         "env_steps_per_s": cfg.seeds * steps / max(meta["wall_s"] - meta["compile_s"], 1e-9),
-        "final_return": float(nanmean(final["episode_return"])), "final_return_per_seed": final["episode_return"],
-        "success_rate": float(nanmean(final["success"])), "success_rate_per_seed": final["success"],
+        "final_return": float(nanmean(final["episode_return"])),
+        "final_return_per_seed": final["episode_return"],
+        "success_rate": float(nanmean(final["success"])),
+        "success_rate_per_seed": final["success"],
         "machine": machine.info(),
     }
 
@@ -158,8 +165,17 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), v
     cfg, ckpt = open_run(cfg, out_dir, resume)
     env, env_params, algo = runs.build(cfg)
     n_updates, per_chunk = algo.num_updates, cfg.log_every
-    run = Run(cfg, out_dir, algo, env, env_params, math.ceil(n_updates / per_chunk), resume, ckpt,
-              {"chunk": 0, "wall_s": 0.0, "compile_s": 0.0})
+    run = Run(
+        cfg,
+        out_dir,
+        algo,
+        env,
+        env_params,
+        math.ceil(n_updates / per_chunk),
+        resume,
+        ckpt,
+        {"chunk": 0, "wall_s": 0.0, "compile_s": 0.0},
+    )
     log = print if verbose else (lambda *a, **k: None)
 
     # Initialise, or restore the latest checkpoint.
@@ -187,9 +203,11 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), v
         return compiled[n]
 
     wall0 = run.meta["wall_s"] - (time.perf_counter() - t_start)
-    log(f"[{cfg.algo}] {cfg.env.scenario}: {cfg.seeds} seed(s) x {n_updates} updates x "
+    log(
+        f"[{cfg.algo}] {cfg.env.scenario}: {cfg.seeds} seed(s) x {n_updates} updates x "
         f"{algo.steps_per_update} env steps ({n_updates * algo.steps_per_update:,} per seed), "
-        f"chunks of {per_chunk} updates -> {out_dir}")
+        f"chunks of {per_chunk} updates -> {out_dir}"
+    )
     with _StopOnSigint(run):
         for c in range(run.meta["chunk"], run.n_chunks):
             n = min(per_chunk, n_updates - c * per_chunk)
@@ -199,14 +217,27 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), v
             metrics = jax.tree.map(np.asarray, jax.block_until_ready(metrics))
             dt = time.perf_counter() - t
             means = {k: nanmean(v, axis=1) for k, v in metrics.items() if k != "env_steps"}
-            chunk = Chunk(c + 1, c * per_chunk + n, int(metrics["env_steps"][0, -1]),
-                          wall0 + time.perf_counter() - t_start, means, c + 1 == run.n_chunks, [])
-            chunk.line += [f"update {chunk.update:>5}/{n_updates}", f"{chunk.env_steps:>11,} steps/seed",
-                           f"{cfg.seeds * n * algo.steps_per_update / dt:>8,.0f} steps/s",
-                           f"return {fmt(nanmean(means['episode_return']), '7.1f')}",
-                           f"success {fmt(nanmean(means['success']), '5.3f')}"]
-            run.meta.update(chunk=c + 1, wall_s=wall0 + time.perf_counter() - t_start,
-                            final_means={k: [float(x) for x in means[k]] for k in ("episode_return", "success")})
+            chunk = Chunk(
+                c + 1,
+                c * per_chunk + n,
+                int(metrics["env_steps"][0, -1]),
+                wall0 + time.perf_counter() - t_start,
+                means,
+                c + 1 == run.n_chunks,
+                [],
+            )
+            chunk.line += [
+                f"update {chunk.update:>5}/{n_updates}",
+                f"{chunk.env_steps:>11,} steps/seed",
+                f"{cfg.seeds * n * algo.steps_per_update / dt:>8,.0f} steps/s",
+                f"return {fmt(nanmean(means['episode_return']), '7.1f')}",
+                f"success {fmt(nanmean(means['success']), '5.3f')}",
+            ]
+            run.meta.update(
+                chunk=c + 1,
+                wall_s=wall0 + time.perf_counter() - t_start,
+                final_means={k: [float(x) for x in means[k]] for k in ("episode_return", "success")},
+            )
             for p in pieces:
                 p.on_chunk(run, chunk)
             if run.stop_requested and not chunk.last:
@@ -219,7 +250,9 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), v
         p.on_end(run, summary)
     runs.write_json(os.path.join(out_dir, runs.SUMMARY), summary)
     ckpt.close()
-    log(f"done in {summary['wall_s']:.1f} s (compile {summary['compile_s']:.1f} s): return "
+    log(
+        f"done in {summary['wall_s']:.1f} s (compile {summary['compile_s']:.1f} s): return "
         f"{summary['final_return']:.1f}, train success {summary['success_rate']:.3f}"
-        + (f", held-out success {summary['eval_success_rate']:.3f}" if "eval_success_rate" in summary else ""))
+        + (f", held-out success {summary['eval_success_rate']:.3f}" if "eval_success_rate" in summary else "")
+    )
     return summary

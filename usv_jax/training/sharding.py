@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import jax
 import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
 
 AXIS = "devices"
 
@@ -49,6 +50,7 @@ def shard_state(state, seeds: int, num_boats: int, mesh: Mesh | None = None):
     if how == "seed":
         return jax.device_put(state, NamedSharding(mesh, P(AXIS))), how
     if how == "boat":
+
         def put_rollout(x):
             boats = x.ndim >= 2 and x.shape[1] == num_boats
             return jax.device_put(x, NamedSharding(mesh, P(None, AXIS)) if boats else replicated)

@@ -8,7 +8,7 @@ to vertex (i + 1) mod k.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp
@@ -82,17 +82,25 @@ def _take_runs(x, slots):
     slots = np.asarray(slots)
     breaks = np.nonzero(np.diff(slots) != 1)[0] + 1
     runs = np.split(slots, breaks)
-    return jnp.concatenate([x[..., r[0]:r[-1] + 1] for r in runs], axis=-1)
+    return jnp.concatenate([x[..., r[0] : r[-1] + 1] for r in runs], axis=-1)
 
 
 def _err(field, value, allowed):
     raise ValueError(f"make_obstacles: {field}={value!r} is invalid: {allowed}")
 
 
-def make_obstacles(circles: Sequence = (), polygons: Sequence = (), *, circle_velocities=None,
-                   circle_moving=None, polygon_velocities=None, polygon_moving=None,
-                   n_circles: int | None = None, n_polygons: int | None = None,
-                   max_vertices: int | None = None) -> Obstacles:
+def make_obstacles(
+    circles: Sequence = (),
+    polygons: Sequence = (),
+    *,
+    circle_velocities=None,
+    circle_moving=None,
+    polygon_velocities=None,
+    polygon_moving=None,
+    n_circles: int | None = None,
+    n_polygons: int | None = None,
+    max_vertices: int | None = None,
+) -> Obstacles:
     """Build a padded :class:`Obstacles` from Python lists (host side, validated).
 
     circles: sequence of (x, y, radius) [m]; polygons: sequence of vertex lists
@@ -141,23 +149,43 @@ def make_obstacles(circles: Sequence = (), polygons: Sequence = (), *, circle_ve
     pv = per_item(polygon_velocities, len(polys), 2, "polygon_velocities")
     pm = per_item(polygon_moving, len(polys), 0, "polygon_moving")
 
-    cc = np.zeros((nc, 2)); cr = np.ones(nc); cvel = np.zeros((nc, 2))
-    cmask = np.zeros(nc, bool); cmov = np.zeros(nc, bool)
+    cc = np.zeros((nc, 2))
+    cr = np.ones(nc)
+    cvel = np.zeros((nc, 2))
+    cmask = np.zeros(nc, bool)
+    cmov = np.zeros(nc, bool)
     # Padding sits far away with a tiny radius so even an unmasked use could not hit it.
     cc[:] = 1e6
-    cc[:len(circles)] = circles[:, :2]; cr[:len(circles)] = circles[:, 2]
-    cvel[:len(circles)] = cv; cmask[:len(circles)] = True; cmov[:len(circles)] = cm
-    pvx = np.full((np_, nv, 2), 1e6); pvm = np.zeros((np_, nv), bool)
-    pvel = np.zeros((np_, 2)); pmask = np.zeros(np_, bool); pmov = np.zeros(np_, bool)
+    cc[: len(circles)] = circles[:, :2]
+    cr[: len(circles)] = circles[:, 2]
+    cvel[: len(circles)] = cv
+    cmask[: len(circles)] = True
+    cmov[: len(circles)] = cm
+    pvx = np.full((np_, nv, 2), 1e6)
+    pvm = np.zeros((np_, nv), bool)
+    pvel = np.zeros((np_, 2))
+    pmask = np.zeros(np_, bool)
+    pmov = np.zeros(np_, bool)
     for i, p in enumerate(polys):
-        pvx[i, :len(p)] = p
-        pvx[i, len(p):] = p[-1]
-        pvm[i, :len(p)] = True
+        pvx[i, : len(p)] = p
+        pvx[i, len(p) :] = p[-1]
+        pvm[i, : len(p)] = True
         pmask[i] = True
-    pvel[:len(polys)] = pv; pmov[:len(polys)] = pm
+    pvel[: len(polys)] = pv
+    pmov[: len(polys)] = pm
     f32 = lambda a: jnp.asarray(a, jnp.float32)
-    return Obstacles(f32(cc), f32(cr), f32(cvel), jnp.asarray(cmask), jnp.asarray(cmov),
-                     f32(pvx), jnp.asarray(pvm), f32(pvel), jnp.asarray(pmask), jnp.asarray(pmov))
+    return Obstacles(
+        f32(cc),
+        f32(cr),
+        f32(cvel),
+        jnp.asarray(cmask),
+        jnp.asarray(cmov),
+        f32(pvx),
+        jnp.asarray(pvm),
+        f32(pvel),
+        jnp.asarray(pmask),
+        jnp.asarray(pmov),
+    )
 
 
 def stack_obstacles(items: Sequence[Obstacles], trim_edges: bool = True) -> Obstacles:
@@ -226,9 +254,9 @@ def hull_clearance(pose, half_length, half_beam, obstacles: Obstacles):
     dc = jnp.min(jnp.where(obstacles.circle_mask, dc, jnp.inf))
     ax, ay, bx, by, valid = obstacles.edge_components()
     d2 = jnp.minimum(
-        jnp.minimum(point_segment_distance2(fx, fy, ax, ay, bx, by),
-                    point_segment_distance2(sx, sy, ax, ay, bx, by)),
-        point_segment_distance2(ax, ay, sx, sy, fx, fy))  # each vertex is some edge's a
+        jnp.minimum(point_segment_distance2(fx, fy, ax, ay, bx, by), point_segment_distance2(sx, sy, ax, ay, bx, by)),
+        point_segment_distance2(ax, ay, sx, sy, fx, fy),
+    )  # each vertex is some edge's a
     # Proper crossing of hull axis and edge: the endpoints lie strictly on opposite sides.
     rx, ry = fx - sx, fy - sy
     o1 = rx * (ay - sy) - ry * (ax - sx)
@@ -261,8 +289,9 @@ def uniform_hash(key, shape):
     return ((x >> 8).astype(jnp.float32) * (1.0 / (1 << 24))).reshape(shape)
 
 
-def move_obstacles(obstacles: Obstacles, drift_offset, drift_velocity, key, dt,
-                   current, drift_sigma, drift_max_speed, drift_radius):
+def move_obstacles(
+    obstacles: Obstacles, drift_offset, drift_velocity, key, dt, current, drift_sigma, drift_max_speed, drift_radius
+):
     """Advance moving obstacles by ``dt`` [s].
 
     Moving circles drift with the current plus a bounded random walk: the random-walk
@@ -289,5 +318,10 @@ def move_obstacles(obstacles: Obstacles, drift_offset, drift_velocity, key, dt,
     circle_velocity = (center - old_center) / dt
     pvel = jnp.where(obstacles.poly_moving[..., None], current, 0.0)
     vertices = obstacles.poly_vertices + pvel[..., None, :] * dt
-    return (obstacles.replace(circle_center=center, circle_velocity=circle_velocity,
-                              poly_vertices=vertices, poly_velocity=pvel), offset, vel)
+    return (
+        obstacles.replace(
+            circle_center=center, circle_velocity=circle_velocity, poly_vertices=vertices, poly_velocity=pvel
+        ),
+        offset,
+        vel,
+    )

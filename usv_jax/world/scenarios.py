@@ -85,7 +85,9 @@ def family_of(name: str) -> tuple[str, float]:
         return "random", DENSITIES["medium"]
     if name.startswith("random_") and name[7:] in DENSITIES:
         return "random", DENSITIES[name[7:]]
-    allowed = ["open_water", "two_goals", "paper_simple", "paper_complex", "random"] + [f"random_{k}" for k in DENSITIES]
+    allowed = ["open_water", "two_goals", "paper_simple", "paper_complex", "random"] + [
+        f"random_{k}" for k in DENSITIES
+    ]
     raise ValueError(f"scenario={name!r} is unknown: choose one of {allowed}")
 
 
@@ -158,7 +160,8 @@ def _generate(family: str, density: float, rng) -> tuple:
         n_rocks = 6 if family == "paper_simple" else 4
         for _ in range(n_rocks):
             c = _along(rng, start, goal, 0.15, 0.9, 25.0)
-            circles.append((c[0], c[1], rng.uniform(1.5, 3.0))); cmov.append(False)
+            circles.append((c[0], c[1], rng.uniform(1.5, 3.0)))
+            cmov.append(False)
     if family == "paper_complex":
         for i in range(2):  # pontoons
             c = _along(rng, start, goal, 0.25, 0.8, 30.0)
@@ -166,17 +169,20 @@ def _generate(family: str, density: float, rng) -> tuple:
             pmov.append(i == 0)
         for _ in range(8):  # buoys
             c = _along(rng, start, goal, 0.1, 0.95, 35.0)
-            circles.append((c[0], c[1], rng.uniform(0.5, 1.0))); cmov.append(False)
+            circles.append((c[0], c[1], rng.uniform(0.5, 1.0)))
+            cmov.append(False)
         for i in range(10):  # floating blocks
             c = _along(rng, start, goal, 0.15, 0.9, 30.0)
-            circles.append((c[0], c[1], rng.uniform(1.0, 2.5))); cmov.append(i < 7)
+            circles.append((c[0], c[1], rng.uniform(1.0, 2.5)))
+            cmov.append(i < 7)
     if family == "random":
         fam = FAMILIES["random"]
         n_c = int(round(min(fam.n_circles, 14 * density)))
         n_p = int(round(min(fam.n_polygons, 3 * density)))
         for _ in range(n_c):
             c = _along(rng, start, goal, 0.1, 0.9, 45.0)
-            circles.append((c[0], c[1], rng.uniform(1.0, 4.0))); cmov.append(bool(rng.uniform() < 0.3))
+            circles.append((c[0], c[1], rng.uniform(1.0, 4.0)))
+            cmov.append(bool(rng.uniform() < 0.3))
         for _ in range(n_p):
             c = _along(rng, start, goal, 0.15, 0.85, 45.0)
             polys.append(_blob(rng, c[0], c[1], rng.uniform(4.0, 10.0), fam.max_vertices, 0.3))
@@ -230,8 +236,10 @@ def path_exists(circles, polygons, start, goal, area, inflate, resolution=2.0) -
     reached[s] = True
     while True:
         grown = reached.copy()
-        grown[1:] |= reached[:-1]; grown[:-1] |= reached[1:]
-        grown[:, 1:] |= reached[:, :-1]; grown[:, :-1] |= reached[:, 1:]
+        grown[1:] |= reached[:-1]
+        grown[:-1] |= reached[1:]
+        grown[:, 1:] |= reached[:, :-1]
+        grown[:, :-1] |= reached[:, 1:]
         grown &= free
         if grown[g]:
             return True
@@ -240,8 +248,9 @@ def path_exists(circles, polygons, start, goal, area, inflate, resolution=2.0) -
         reached = grown
 
 
-def make_scenario(name: str, seed: int, *, hull_half_beam: float = 0.5, clearance: float = 10.0,
-                  max_tries: int = 50) -> Scenario:
+def make_scenario(
+    name: str, seed: int, *, hull_half_beam: float = 0.5, clearance: float = 10.0, max_tries: int = 50
+) -> Scenario:
     """The scenario of family ``name`` for integer ``seed`` (feasible by check, see module doc)."""
     family, density = family_of(name)
     if not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -252,13 +261,25 @@ def make_scenario(name: str, seed: int, *, hull_half_beam: float = 0.5, clearanc
         pts_x = np.array([start[0], goal[0]])
         pts_y = np.array([start[1], goal[1]])
         clear = clearance_field(circles, polys, pts_x, pts_y)
-        moving_ok = all(np.min(np.hypot(pts_x - x, pts_y - y)) - r > clearance + 10.0
-                        for (x, y, r), m in zip(circles, cmov) if m)
-        if np.all(clear > clearance) and moving_ok and path_exists(
-                circles, polys, start, goal, area, inflate=hull_half_beam + 1.0):
-            return Scenario(name, int(seed), np.asarray(circles, np.float64).reshape(-1, 3),
-                            np.asarray(cmov, bool), tuple(np.asarray(p) for p in polys),
-                            np.asarray(pmov, bool), start, goal, area)
+        moving_ok = all(
+            np.min(np.hypot(pts_x - x, pts_y - y)) - r > clearance + 10.0 for (x, y, r), m in zip(circles, cmov) if m
+        )
+        if (
+            np.all(clear > clearance)
+            and moving_ok
+            and path_exists(circles, polys, start, goal, area, inflate=hull_half_beam + 1.0)
+        ):
+            return Scenario(
+                name,
+                int(seed),
+                np.asarray(circles, np.float64).reshape(-1, 3),
+                np.asarray(cmov, bool),
+                tuple(np.asarray(p) for p in polys),
+                np.asarray(pmov, bool),
+                start,
+                goal,
+                area,
+            )
     raise RuntimeError(f"no feasible layout for scenario {name!r} seed {seed} in {max_tries} tries")
 
 
@@ -267,9 +288,15 @@ def scenario_obstacles(sc: Scenario):
     from usv_jax.world.obstacles import make_obstacles
 
     fam = FAMILIES[family_of(sc.name)[0]]
-    return make_obstacles(circles=sc.circles, polygons=sc.polygons, circle_moving=sc.circle_moving,
-                          polygon_moving=sc.polygon_moving, n_circles=fam.n_circles,
-                          n_polygons=fam.n_polygons, max_vertices=fam.max_vertices)
+    return make_obstacles(
+        circles=sc.circles,
+        polygons=sc.polygons,
+        circle_moving=sc.circle_moving,
+        polygon_moving=sc.polygon_moving,
+        n_circles=fam.n_circles,
+        n_polygons=fam.n_polygons,
+        max_vertices=fam.max_vertices,
+    )
 
 
 @functools.lru_cache(maxsize=64)
