@@ -120,18 +120,23 @@ def test_the_env_imports_neither_orbax_nor_the_host_loop():
 def test_every_module_named_in_the_readme_layout_exists():
     text = open(os.path.join(REPO, "README.md")).read()
     block = text.split("## Layout", 1)[1].split("```", 2)[1]
-    names = 0
+    checked, folder = [], None
     for line in block.splitlines():
-        m = re.match(r"(usv_jax/[\w/]*?)(\w+\.py)?\s", line + " ")
-        folder = m.group(1) if m else None
+        head = line.split()[0] if line.strip() else ""
+        if line and not line[0].isspace():  # a new entry: a folder, or a module of usv_jax/
+            folder = os.path.dirname(head) if head.endswith(".py") else head.rstrip("/")
+            if not head.startswith(("usv_jax", "experiments", "notebooks")):
+                folder = None
         if folder is None:
             continue
-        for f in re.findall(r"(\w+\.py)", line):
-            path = os.path.join(REPO, folder if not m.group(2) or f != m.group(2) else "", f)
-            if m.group(2) and f == m.group(2):
-                path = os.path.join(REPO, folder, f)
+        for name in re.findall(r"\b([\w]+\.(?:py|sh|md))\b", line):
+            path = os.path.join(REPO, folder, name)
+            if name.endswith(".md") and not os.path.exists(path):
+                continue  # markdown names in prose
+            if "*" in name:
+                continue
             assert os.path.exists(path), f"README layout names {path}, which does not exist"
-            names += 1
-        if not m.group(2):
-            assert os.path.isdir(os.path.join(REPO, folder)), folder
-    assert names > 20
+            checked.append(path)
+    for f in ("ppo.py", "a2c.py", "sac.py", "loop.py", "callbacks.py", "render.py", "policy.py"):
+        assert any(p.endswith(f) for p in checked), f
+    assert len(checked) > 40

@@ -222,6 +222,8 @@ def test_cli_train_eval_plot(tmp_path, capsys):
     assert main(["train", "--algo", "ppo", "--out", str(tmp_path / "bad"), "--set", "agent.lr=-1"]) == 2
     assert "PPOConfig.lr" in capsys.readouterr().err
     assert main(["train", "--resume", "--out", str(tmp_path / "nothing")]) == 2
+    assert main(["train", "--resume", "--num-boats", "8", "--out", out]) == 2
+    assert "drop agent.num_boats" in capsys.readouterr().err
 
 
 def _policy_actions_match(run_dir, path, seed, boats=5, steps=6):
@@ -286,3 +288,23 @@ def _tensorboard_tags(directory):
                 tags.setdefault(v.tag, []).append((event.step, v.simple_value))
             i += 12 + n + 4
     return tags
+
+
+def test_run_directories_of_earlier_versions_still_load():
+    """Every committed config.json (written before EnvConfig was generated from USVEnv and
+    A2C got its own config) loads, and keeps the values it was saved with."""
+    import glob
+
+    paths = glob.glob(
+        os.path.join(os.path.dirname(__file__), "..", "experiments", "results", "**", "config.json"), recursive=True
+    )
+    assert len(paths) >= 8
+    for path in paths:
+        with open(path) as f:
+            saved = json.load(f)
+        cfg = C.from_dict(saved)
+        assert cfg.algo == saved["algo"] and cfg.agent.lr == saved["agent"]["lr"], path
+        assert cfg.agent.num_boats == saved["agent"]["num_boats"] and cfg.env.n_rays == saved["env"]["n_rays"]
+        assert cfg.env.params.get("max_steps", 400) == saved["env"]["max_steps"]
+    with pytest.raises(ValueError, match="agent.loss"):
+        C.from_dict({"algo": "a2c", "agent": {"loss": "ppo"}})

@@ -327,9 +327,11 @@ def cmd_export(args) -> int:
     from usv_jax.policy import export
 
     header = export(args.run_dir, args.out, seed=args.seed)
-    print(f"wrote {args.out}: {header['algo']} seed {header['seed']}, obs [B, {header['obs_size']}] -> "
-          f"action [B, {header['action_size']}], carry shapes {header['carry_shapes']} (load with "
-          "usv_jax.policy.load)")
+    print(
+        f"wrote {args.out}: {header['algo']} seed {header['seed']}, obs [B, {header['obs_size']}] -> "
+        f"action [B, {header['action_size']}], carry shapes {header['carry_shapes']} (load with "
+        "usv_jax.policy.load)"
+    )
     return 0
 
 

@@ -91,8 +91,9 @@ def export_params(algo, policy_params, obs_size: int, header: dict | None = None
     carry_spec = tuple(jax.ShapeDtypeStruct((b, *s), jnp.float32) for s in carry_shapes)
     exported = jax.export.export(jax.jit(act))(obs_spec, carry_spec)
     action_size = int(exported.out_avals[0].shape[1])
-    head = dict(header or {}, obs_size=obs_size, action_size=action_size, carry_shapes=carry_shapes,
-                jax=jax.__version__)
+    head = dict(
+        header or {}, obs_size=obs_size, action_size=action_size, carry_shapes=carry_shapes, jax=jax.__version__
+    )
     blob = json.dumps(head).encode()
     return MAGIC + _struct.pack("<Q", len(blob)) + blob + bytes(exported.serialize())
 
@@ -107,8 +108,14 @@ def export(run_dir: str, out: str, seed: int = 0) -> dict:
         raise ValueError(f"seed={seed!r} is invalid: the run has seeds 0..{cfg.seeds - 1}")
     params = jax.tree.map(lambda x: x[seed], algo.params_of(state))
     env, _ = cfg.env.make()
-    header = {"algo": cfg.algo, "scenario": cfg.env.scenario, "seed": seed, "run_dir": run_dir,
-              "obs_mode": cfg.env.obs_mode, "n_rays": cfg.env.n_rays}
+    header = {
+        "algo": cfg.algo,
+        "scenario": cfg.env.scenario,
+        "seed": seed,
+        "run_dir": run_dir,
+        "obs_mode": cfg.env.obs_mode,
+        "n_rays": cfg.env.n_rays,
+    }
     data = export_params(algo, params, env.observation_size, header)
     with open(out, "wb") as f:
         f.write(data)

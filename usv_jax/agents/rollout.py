@@ -20,8 +20,6 @@ from flax import struct
 from usv_jax.agents.distributions import squash
 from usv_jax.agents.networks import Policy
 
-EPISODE_STATS = ("episodes", "success", "collision", "episode_return", "episode_length", "path_length")
-
 
 @struct.dataclass
 class RolloutState:

@@ -43,8 +43,13 @@ def record_episodes(cfg, algo, policy_params, suite: str, episodes: int = 1) -> 
             obs, state, carry, reset, alive = c
             pose = jnp.stack([state.vessel.x, state.vessel.y, state.vessel.psi], -1)
             reading = jax.vmap(lambda p, o: lidar.scan(p, o, env.lidar))(pose, state.obstacles)
-            frame = {"pose": pose, "alive": alive, "circle_center": state.obstacles.circle_center,
-                     "poly_vertices": state.obstacles.poly_vertices, "distance": reading.distance}
+            frame = {
+                "pose": pose,
+                "alive": alive,
+                "circle_center": state.obstacles.circle_center,
+                "poly_vertices": state.obstacles.poly_vertices,
+                "distance": reading.distance,
+            }
             carry, action = algo.act(policy_params, carry, obs, reset)
             obs, state, _, _, _, info = env.step_batch(k, state, action, env_params)
             outcome = jnp.where(info["success"], 1, jnp.where(info["collision"], 2, jnp.where(info["done"], 3, 0)))
@@ -58,18 +63,29 @@ def record_episodes(cfg, algo, policy_params, suite: str, episodes: int = 1) -> 
     names = {0: "timeout", 1: "success", 2: "collision", 3: "left the area"}
     ended = outcomes.max(axis=0)
     o = jax.tree.map(lambda a: np.asarray(a[np.asarray(idx)]), env.pool)
-    return dict(frames, outcome=[names[int(v)] for v in ended], goal=np.asarray(env.pool_goal[idx]),
-                circle_radius=o.circle_radius, circle_mask=o.circle_mask, circle_moving=o.circle_moving,
-                poly_mask=o.poly_mask, poly_vertex_mask=o.poly_vertex_mask, area=np.asarray(env.pool_area[idx]),
-                fov_deg=env.lidar.fov_deg, n_rays=env.lidar.n_rays, success_radius=float(env_params.success_radius),
-                dt=float(env_params.dt),
-                scenario_seeds=[env.scenario_seeds[int(i)] for i in np.asarray(idx)])
+    return dict(
+        frames,
+        outcome=[names[int(v)] for v in ended],
+        goal=np.asarray(env.pool_goal[idx]),
+        circle_radius=o.circle_radius,
+        circle_mask=o.circle_mask,
+        circle_moving=o.circle_moving,
+        poly_mask=o.poly_mask,
+        poly_vertex_mask=o.poly_vertex_mask,
+        area=np.asarray(env.pool_area[idx]),
+        fov_deg=env.lidar.fov_deg,
+        n_rays=env.lidar.n_rays,
+        success_radius=float(env_params.success_radius),
+        dt=float(env_params.dt),
+        scenario_seeds=[env.scenario_seeds[int(i)] for i in np.asarray(idx)],
+    )
 
 
 def _ticks(rec: dict, episode: int, every: int) -> list:
     """Steps drawn for ``episode``: every ``every``-th while it runs, then its end twice."""
     last = int(rec["alive"][:, episode].sum())  # steps it ran; its last recorded pose is its end
-    return [(episode, t, t >= last - 1) for t in range(0, max(last, 1), every)] + [(episode, max(last - 1, 0), True)] * 2
+    running = [(episode, t, t >= last - 1) for t in range(0, max(last, 1), every)]
+    return running + [(episode, max(last - 1, 0), True)] * 2
 
 
 def animate(rec: dict, episodes=None, every: int = 2, title: str = "", interval_ms: int = 50):
@@ -130,8 +146,9 @@ def save(anim, path: str, fps: int = 20) -> str:
     return path
 
 
-def render_run(run_dir: str, out: str, suite: str | None = None, episodes: int = 1, seed: int = 0,
-               every: int = 2) -> dict:
+def render_run(
+    run_dir: str, out: str, suite: str | None = None, episodes: int = 1, seed: int = 0, every: int = 2
+) -> dict:
     """Record ``episodes`` held-out episodes of seed ``seed`` of a run and write them, one
     after another, as one animation to ``out``.  Returns the frame count and outcomes."""
     from usv_jax.training.runs import load_run

@@ -40,9 +40,6 @@ def mean(x) -> float:
     return float(np.mean(x)) if x.size else float("nan")
 
 
-AGGREGATES = {"iqm": iqm, "mean": mean}
-
-
 def _tasks(scores_by_task):
     if isinstance(scores_by_task, np.ndarray) and scores_by_task.ndim == 1:
         scores_by_task = [scores_by_task]

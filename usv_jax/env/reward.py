@@ -1,4 +1,4 @@
-"""The paper's multi-term reward, each term returned on its own (DESIGN §4).
+"""The paper's multi-term reward, each term returned on its own.
 
 R = sum_k w_k R_k with, per step:
 - ``end``: 1 on reaching the goal (within ``success_radius``);

@@ -1,6 +1,6 @@
 """USVEnv: a gymnax-1.0-style, pure, ``jit``/``vmap``-able obstacle-avoidance environment.
 
-API (DESIGN §3)::
+API (gymnax 1.0 style)::
 
     env = USVEnv("paper_complex")
     params = env.default_params

@@ -1,6 +1,6 @@
 """Orbax checkpoints of a whole train state (all seeds) plus host-side metadata.
 
-A checkpoint holds everything needed to resume exactly (DESIGN §7): parameters, optimiser
+A checkpoint holds everything needed to resume exactly: parameters, optimiser
 states, normalisers, RNG keys, env states and recurrent carries, replay buffers, counters.
 Typed PRNG keys are stored as their raw ``key_data`` and re-wrapped on restore.
 """
