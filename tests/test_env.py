@@ -241,3 +241,29 @@ def test_cue_memory_env_shows_the_cue_once_and_pays_at_the_query():
     assert np.all(np.abs(obs[:, 0]) == 1.0) and np.all(state.step == 0)  # auto-reset to a new cue
     with pytest.raises(ValueError, match="CueMemoryEnv.delay"):
         CueMemoryEnv(delay=0)
+
+
+def test_bad_actions_and_indices_are_refused_or_end_the_episode():
+    from usv_jax.sensors.lidar import LidarParams
+
+    env = USVEnv("open_water", pool_size=2, n_rays=8)
+    params = env.default_params
+    _, state = env.reset_to(1, params)
+    step = jax.jit(env.step)
+    for bad in (jnp.array([jnp.nan, 0.0]), jnp.array([0.5, jnp.inf])):
+        obs, nxt, reward, terminated, truncated, info = step(jax.random.key(0), state, bad, params)
+        assert bool(terminated) and bool(info["invalid_action"]) and not bool(truncated)
+        assert np.isfinite(float(reward)) and np.all(np.isfinite(np.asarray(obs)))
+        assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree.leaves(nxt.vessel))
+    _, _, _, terminated, _, info = step(jax.random.key(0), state, jnp.array([0.5, 0.1]), params)
+    assert not bool(terminated) and not bool(info["invalid_action"])
+    with pytest.raises(ValueError, match=r"action has shape \(1,\)"):
+        env.step(jax.random.key(0), state, jnp.array([1.0]), params)
+    for index in (2, -1, 0.5):
+        with pytest.raises(ValueError, match="index"):
+            env.reset_to(index, params)
+    angles = np.degrees(np.asarray(LidarParams(n_rays=4, fov_deg=360.0).angles()))
+    np.testing.assert_allclose(angles, [-180.0, -90.0, 0.0, 90.0], atol=1e-4)  # no duplicate at +180
+    np.testing.assert_allclose(
+        np.degrees(np.asarray(LidarParams(n_rays=3, fov_deg=180.0).angles())), [-90.0, 0.0, 90.0], atol=1e-4
+    )

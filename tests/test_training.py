@@ -223,7 +223,7 @@ def test_cli_train_eval_plot(tmp_path, capsys):
     assert "PPOConfig.lr" in capsys.readouterr().err
     assert main(["train", "--resume", "--out", str(tmp_path / "nothing")]) == 2
     assert main(["train", "--resume", "--num-boats", "8", "--out", out]) == 2
-    assert "drop agent.num_boats" in capsys.readouterr().err
+    assert "only agent.total_steps may change" in capsys.readouterr().err
 
 
 def _policy_actions_match(run_dir, path, seed, boats=5, steps=6):
@@ -308,3 +308,68 @@ def test_run_directories_of_earlier_versions_still_load():
         assert cfg.env.params.get("max_steps", 400) == saved["env"]["max_steps"]
     with pytest.raises(ValueError, match="agent.loss"):
         C.from_dict({"algo": "a2c", "agent": {"loss": "ppo"}})
+
+
+def _strict_json(path):
+    def refuse(name):
+        raise AssertionError(f"{path} holds {name}, which is not JSON")
+
+    with open(path) as f:
+        return json.loads(f.read(), parse_constant=refuse)
+
+
+def test_resume_extends_a_finished_run_and_refuses_other_changes(full_run, tmp_path, capsys):
+    import shutil
+
+    out = str(tmp_path / "extended")
+    shutil.copytree(full_run[0], out)
+    for name in ("summary.json", "eval.json"):  # strict JSON: NaN written as null
+        _strict_json(os.path.join(out, name))
+    before = _strict_json(os.path.join(out, "summary.json"))
+    assert main(["train", "--resume", "--set", "agent.lr=1", "--out", out, "--quiet"]) == 2
+    assert "agent.lr" in capsys.readouterr().err
+    assert main(["train", "--resume", "--total-steps", "64", "--out", out, "--quiet"]) == 2
+    assert "extended, not shortened" in capsys.readouterr().err
+    assert main(["train", "--resume", "--total-steps", str(8 * 8 * 8), "--out", out, "--quiet"]) == 0
+    after = _strict_json(os.path.join(out, "summary.json"))
+    assert (before["updates"], after["updates"]) == (6, 8)
+    assert _strict_json(os.path.join(out, "summary_384_steps.json")) == before  # the shorter run's summary kept
+    with open(os.path.join(out, "metrics.csv")) as f:
+        assert len(f.read().strip().splitlines()) == 1 + 4 * 2  # 3 chunks, then 1 more, x 2 seeds
+    with open(os.path.join(out, "eval_curve.csv")) as f:
+        assert len(f.read().strip().splitlines()) == 1 + 4 * 2  # no evaluation lost on resume
+
+
+def test_bad_output_directories_and_values_get_one_line_before_anything_is_written(tmp_path, capsys):
+    (tmp_path / "a_file").write_text("keep me too")
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep me")
+    cases = [
+        (["--out", str(mine)], "holds no run"),
+        (["--out", str(tmp_path / "a_file")], "is a file"),
+        (["--set", "agent.lr=abc", "--out", str(tmp_path / "new1")], "agent.lr"),
+        (["--set", "agent.hidden=abc", "--out", str(tmp_path / "new2")], "agent.hidden"),
+        (["--total-steps", "inf", "--out", str(tmp_path / "new3")], "--total-steps"),
+        (["--total-steps", "1e12", "--out", str(tmp_path / "new4")], "2**31"),
+        (["--total-steps", "nan", "--out", str(tmp_path / "new5")], "--total-steps"),
+        (["--set", "agent.use_rnd=maybe", "--out", str(tmp_path / "new6")], "agent.use_rnd"),
+    ]
+    for args, words in cases:
+        assert main(["train", "--algo", "ppo", *args]) == 2, args
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], (args, err)
+    assert (mine / "notes.txt").read_text() == "keep me" and sorted(os.listdir(mine)) == ["notes.txt"]
+    assert (tmp_path / "a_file").read_text() == "keep me too"
+    assert not any((tmp_path / f"new{i}").exists() for i in range(1, 7))
+    assert main(["eval", str(mine)]) == 2 and "not a run directory" in capsys.readouterr().err
+    cfg = C.apply_overrides(C.preset("lstm_ppo"), ["agent.use_rnd=False", "agent.clip_value=no", "shard=0"])
+    assert (cfg.agent.use_rnd, cfg.agent.clip_value, cfg.shard) == (False, False, False)
+
+
+def test_eval_on_another_suite_writes_beside_the_run_own_result(full_run, capsys):
+    out, _ = full_run
+    own = open(os.path.join(out, "eval.json")).read()
+    assert main(["eval", out, "--suite", "paper_simple", "--episodes", "2"]) == 0
+    assert _strict_json(os.path.join(out, "eval_paper_simple.json"))["suite"] == "paper_simple"
+    assert open(os.path.join(out, "eval.json")).read() == own

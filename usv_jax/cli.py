@@ -229,34 +229,52 @@ def add_train_arguments(t):
 
 
 def _train_overrides(args) -> list:
-    """The config flags the user gave, as ``--set`` items."""
+    """(flag, ``--set`` item) for each config flag the user gave, ``--set`` items last."""
     from usv_jax.training import config as C
 
     out = []
     for name, section in _TRAIN_PROMOTED:
         if getattr(args, name) is not None:
-            out.append(f"{section}.{name}={json.dumps(getattr(args, name))}")
+            out.append((name, f"{section}.{name}={json.dumps(getattr(args, name))}"))
     for f in dataclasses.fields(C.TrainConfig):
-        if f.name not in ("algo", "env", "agent") and getattr(args, f.name) is not None:
-            out.append(f"{f.name}={json.dumps(getattr(args, f.name))}")
-    return out + list(args.set)
+        if f.name not in ("env", "agent") and getattr(args, f.name) is not None:
+            out.append((f.name, f"{f.name}={json.dumps(getattr(args, f.name))}"))
+    return out + [("set", item) for item in args.set]
+
+
+def _apply_flags(cfg, flags):
+    """``cfg`` with the flags applied; an error names the flag its field came from."""
+    from usv_jax.training import config as C
+
+    try:
+        return C.apply_overrides(cfg, [item for _, item in flags])
+    except ValueError as e:
+        for name, item in flags:
+            if name != "set" and item.split("=", 1)[0].split(".")[-1] in str(e):
+                raise ValueError(f"--{name.replace('_', '-')}: {e}") from None
+        raise
 
 
 def cmd_train(args) -> int:
     from usv_jax.runner import train
     from usv_jax.training import config as C
+    from usv_jax.training.runs import read_config
 
-    if args.resume:
-        given = _train_overrides(args) + ([f"algo={args.algo}"] if args.algo else [])
-        if given:
+    flags = [f for f in _train_overrides(args) if f[0] != "algo"]  # --algo picks the preset instead
+    if args.resume:  # the saved config, and what the flags change in it (the loop allows a longer run only)
+        saved = read_config(args.out)
+        if args.algo and args.algo != saved.algo:
             raise ValueError(
-                f"--resume continues {args.out} with its saved config.json: drop "
-                f"{', '.join(g.split('=')[0] for g in given)} (or train into a new --out)"
+                f"resume: only agent.total_steps may change (to extend the run); {args.out} was "
+                f"trained with algo {saved.algo!r}, not {args.algo!r}"
             )
-        cfg = None
+        cfg = _apply_flags(saved, flags) if flags else None
     else:
-        cfg = C.apply_overrides(C.preset(args.algo or "lstm_ppo"), _train_overrides(args))
-    train(cfg, args.out, resume=args.resume, verbose=not args.quiet)
+        cfg = _apply_flags(C.preset(args.algo or "lstm_ppo"), flags)
+    summary = train(cfg, args.out, resume=args.resume, verbose=not args.quiet)
+    if summary is None:
+        print(f"stopped; continue with: usv-jax train --resume --out {args.out}", file=sys.stderr)
+        return 130
     print(f"run directory: {args.out}")
     return 0
 
@@ -472,7 +490,29 @@ def main(argv=None) -> int:
     except ValueError as e:
         print(f"usv-jax: error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # a file that cannot be read or written, a full disk, a read-only directory
+        where = f" ({e.filename})" if getattr(e, "filename", None) else ""
+        print(
+            f"usv-jax: error: {e.strerror or e}{where}: check the path, its permissions and the free disk space",
+            file=sys.stderr,
+        )
+        return 2
+    except KeyboardInterrupt:
+        print("usv-jax: interrupted", file=sys.stderr)
+        return 130
+
+
+def entry():
+    """The ``usv-jax`` console script: :func:`main`, and on an error an immediate exit after
+    the one-line message (orbax's background tasks would otherwise print tracebacks while
+    the interpreter shuts down)."""
+    code = main()
+    if code:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

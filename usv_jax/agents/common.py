@@ -62,6 +62,8 @@ class UpdateBudget:
         return self.total_steps // self.steps_per_update
 
     def _check_budget(self, owner: str):
+        if self.total_steps >= 2**31:  # env-step counters and schedules are int32 on the device
+            raise ValueError(f"{owner}.total_steps={self.total_steps} is invalid: must be below 2**31 = {2**31}")
         if self.total_steps < self.steps_per_update:
             raise ValueError(
                 f"{owner}.total_steps={self.total_steps} is invalid: must be at least "

@@ -242,8 +242,15 @@ class USVEnv(BatchAPI):
         return self.reset_to(idx, params)
 
     def reset_to(self, index, params: EnvParams | None = None):
-        """Start an episode on pool scenario ``index`` (deterministic evaluation)."""
+        """Start an episode on pool scenario ``index`` (deterministic evaluation).  A concrete
+        index outside ``[0, num_scenarios)`` is refused; a traced one is taken modulo
+        ``num_scenarios`` (a jitted program cannot raise)."""
         params = self.default_params if params is None else params
+        if not isinstance(index, jax.core.Tracer):
+            i = np.asarray(index)
+            if i.ndim or not np.issubdtype(i.dtype, np.integer) or not 0 <= int(i) < self.num_scenarios:
+                raise ValueError(f"index={index!r} is invalid: a scenario index in [0, {self.num_scenarios})")
+        index = jnp.asarray(index, jnp.int32) % self.num_scenarios
         idx = jnp.asarray(index, jnp.int32)
         start = self.pool_start[idx]
         goal = self.pool_goal[idx]
@@ -274,7 +281,15 @@ class USVEnv(BatchAPI):
         k_drift, k_reset = jax.random.split(key)
         p = params.vessel
         dist = params.disturbance
-        vs = vessel_step(state.vessel, jnp.asarray(action, jnp.float32), p, dist, params.dt, params.substeps)
+        action = jnp.asarray(action, jnp.float32)
+        if action.shape != (self.action_size,):
+            raise ValueError(f"action has shape {action.shape}: expected ({self.action_size},) per boat "
+                             "(propeller, rudder); use step_batch or vmap for a batch")
+        # A non-finite action ends the episode (terminated, info["invalid_action"]) instead of
+        # leaving NaN in the state: the boat is stepped with the actuators at rest.
+        invalid = ~jnp.all(jnp.isfinite(action))
+        action = jnp.where(invalid, 0.0, action)
+        vs = vessel_step(state.vessel, action, p, dist, params.dt, params.substeps)
         obstacles, offset, drift_vel = move_obstacles(
             state.obstacles,
             state.drift_offset,
@@ -298,7 +313,7 @@ class USVEnv(BatchAPI):
         dx, dy = state.goal[0] - vs.x, state.goal[1] - vs.y
         goal_distance = jnp.sqrt(dx * dx + dy * dy)
         success = (goal_distance <= params.success_radius) & ~contact
-        failure = (contact | out) & ~success
+        failure = (contact | out | invalid) & ~success
         terminated = success | failure
         t = state.step + 1
         truncated = ~terminated & (t >= params.max_steps)
@@ -339,5 +354,6 @@ class USVEnv(BatchAPI):
             "straight_line": jnp.linalg.norm(state.goal - state.start[:2]),
             "scenario_index": state.scenario_index,
             "clearance": clearance,
+            "invalid_action": invalid,
         }
         return next_obs, next_state, reward, terminated, truncated, info

@@ -54,7 +54,12 @@ class LidarParams:
         half = 0.5 * jnp.deg2rad(jnp.asarray(self.fov_deg, jnp.float32))
         if self.n_rays == 1:
             return jnp.zeros(1, jnp.float32)
-        return jnp.linspace(-half, half, self.n_rays, dtype=jnp.float32)
+        # A full circle has no duplicate ray: -180 and +180 deg are the same direction.
+        if isinstance(self.fov_deg, (int, float)):
+            return jnp.linspace(-half, half, self.n_rays, endpoint=self.fov_deg < 360.0, dtype=jnp.float32)
+        closed = jnp.linspace(-half, half, self.n_rays, dtype=jnp.float32)
+        open_ = jnp.linspace(-half, half, self.n_rays, endpoint=False, dtype=jnp.float32)
+        return jnp.where(jnp.asarray(self.fov_deg) >= 360.0, open_, closed)
 
 
 @struct.dataclass

@@ -17,7 +17,6 @@ can ask the run to stop: it stops after the chunk in progress, with a checkpoint
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import signal
 import threading
@@ -62,7 +61,6 @@ class Run:
     algo: object
     env: object
     env_params: object
-    n_chunks: int
     resumed: bool
     checkpointer: Checkpointer
     meta: dict
@@ -71,7 +69,8 @@ class Run:
 
     @property
     def start_update(self) -> int:
-        return self.meta["chunk"] * self.cfg.log_every
+        """Updates done before this call (what a resumed run's files are cut back to)."""
+        return self.meta["update"]
 
     def checkpoint(self, update: int):
         self.checkpointer.save(update, self.state, self.meta)
@@ -93,17 +92,65 @@ class Chunk:
     extra: dict = dataclasses.field(default_factory=dict)  # scalars callbacks computed (e.g. evaluation)
 
 
+def _changes(saved, wanted) -> dict:
+    """Dotted field -> (saved, wanted) where two configs differ."""
+
+    def flat(d, prefix=""):
+        out = {}
+        for k, v in d.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+        return out
+
+    a, b = flat(config_lib.to_dict(saved)), flat(config_lib.to_dict(wanted))
+    return {k: (a.get(k), b.get(k)) for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)}
+
+
 def open_run(cfg, out_dir: str, resume: bool) -> tuple:
-    """(config, checkpointer): a new run writes its config; a resumed one reads it."""
+    """(config, checkpointer).  A new run writes its config into an empty directory (or one
+    holding only the files of a run that died before its first checkpoint); a resumed run
+    reads its config, and ``cfg`` (if given) may differ from it only by a larger
+    ``agent.total_steps``: the run is then extended to the new budget."""
+    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+        raise ValueError(f"out_dir={out_dir!r} is a file: choose a directory")
+    config_path = os.path.join(out_dir, runs.CONFIG)
+    if not resume and os.path.isdir(out_dir) and os.listdir(out_dir) and not os.path.exists(config_path):
+        raise ValueError(
+            f"out_dir={out_dir!r} is not empty and holds no run ({runs.CONFIG} is missing): "
+            "choose a new or empty directory"
+        )
     os.makedirs(out_dir, exist_ok=True)
     ckpt = Checkpointer(os.path.join(out_dir, runs.CHECKPOINTS))
     if resume:
-        return runs.read_config(out_dir), ckpt
+        saved = runs.read_config(out_dir)
+        if cfg is None:
+            return saved, ckpt
+        changes = _changes(saved, cfg)
+        steps = changes.pop("agent.total_steps", None)
+        if changes:
+            listed = ", ".join(f"{k} {a!r} -> {b!r}" for k, (a, b) in changes.items())
+            raise ValueError(
+                f"resume: only agent.total_steps may change (to extend the run); {out_dir} was trained with "
+                f"other settings: {listed}"
+            )
+        if steps is not None:
+            if steps[1] < steps[0]:
+                raise ValueError(
+                    f"resume: agent.total_steps={steps[1]} is below the run's {steps[0]}: a run can be extended, "
+                    "not shortened"
+                )
+            runs.write_json(config_path, config_lib.to_dict(cfg))
+            summary = os.path.join(out_dir, runs.SUMMARY)
+            if os.path.exists(summary):  # kept beside, under the budget it summarised
+                os.replace(summary, os.path.join(out_dir, f"summary_{steps[0]}_steps.json"))
+        return cfg, ckpt
     if ckpt.latest_step() is not None:
         raise ValueError(
             f"out_dir={out_dir!r} already holds checkpoints: pass resume=True (--resume) or choose a new directory"
         )
-    runs.write_json(os.path.join(out_dir, runs.CONFIG), config_lib.to_dict(cfg))
+    for stale in (runs.METRICS, "eval_curve.csv"):  # rows of a run that died before its first checkpoint
+        if os.path.exists(os.path.join(out_dir, stale)):
+            os.remove(os.path.join(out_dir, stale))
+    runs.write_json(config_path, config_lib.to_dict(cfg))
     return cfg, ckpt
 
 
@@ -157,32 +204,25 @@ class _StopOnSigint:
 def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), verbose: bool = True):
     """Train ``cfg.seeds`` seeds of ``cfg`` into ``out_dir`` and return the summary (also
     in ``summary.json``), or None if a callback or Ctrl-C stopped the run early.
-    ``resume`` continues from the latest checkpoint with the config saved there.
-    ``callbacks`` run after the metrics CSV and before the progress line and checkpoint."""
+    ``resume`` continues from the latest checkpoint with the config saved there (``cfg``
+    None), or extends it to ``cfg``'s larger ``agent.total_steps``.  ``callbacks`` run
+    after the metrics CSV and before the progress line and checkpoint."""
     t_start = time.perf_counter()
     if out_dir is None:
         out_dir = os.path.join("runs", f"{cfg.algo}_{cfg.env.scenario}_{time.strftime('%Y%m%d-%H%M%S')}")
     cfg, ckpt = open_run(cfg, out_dir, resume)
     env, env_params, algo = runs.build(cfg)
     n_updates, per_chunk = algo.num_updates, cfg.log_every
-    run = Run(
-        cfg,
-        out_dir,
-        algo,
-        env,
-        env_params,
-        math.ceil(n_updates / per_chunk),
-        resume,
-        ckpt,
-        {"chunk": 0, "wall_s": 0.0, "compile_s": 0.0},
-    )
+    meta = {"chunk": 0, "update": 0, "wall_s": 0.0, "compile_s": 0.0}
+    run = Run(cfg, out_dir, algo, env, env_params, resume, ckpt, meta)
     log = print if verbose else (lambda *a, **k: None)
 
     # Initialise, or restore the latest checkpoint.
     run.state = init_seeds(algo, runs.seed_keys(cfg))
     if resume and ckpt.latest_step() is not None:
         run.state, run.meta = ckpt.restore(run.state)
-        log(f"resumed from update {ckpt.latest_step()} (chunk {run.meta['chunk']}/{run.n_chunks})")
+        run.meta.setdefault("update", run.meta["chunk"] * per_chunk)  # checkpoints of earlier versions
+        log(f"resumed from update {run.meta['update']} of {n_updates}")
     if cfg.shard and jax.device_count() > 1:
         from usv_jax.training import sharding
 
@@ -209,21 +249,23 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), v
         f"chunks of {per_chunk} updates -> {out_dir}"
     )
     with _StopOnSigint(run):
-        for c in range(run.meta["chunk"], run.n_chunks):
-            n = min(per_chunk, n_updates - c * per_chunk)
+        while run.meta["update"] < n_updates:
+            done = run.meta["update"]
+            n = min(per_chunk, n_updates - done)
             fn = chunk_fn(n)
             t = time.perf_counter()
             run.state, metrics = fn(run.state)
             metrics = jax.tree.map(np.asarray, jax.block_until_ready(metrics))
             dt = time.perf_counter() - t
             means = {k: nanmean(v, axis=1) for k, v in metrics.items() if k != "env_steps"}
+            wall = wall0 + time.perf_counter() - t_start
             chunk = Chunk(
-                c + 1,
-                c * per_chunk + n,
+                run.meta["chunk"] + 1,
+                done + n,
                 int(metrics["env_steps"][0, -1]),
-                wall0 + time.perf_counter() - t_start,
+                wall,
                 means,
-                c + 1 == run.n_chunks,
+                done + n == n_updates,
                 [],
             )
             chunk.line += [
@@ -234,13 +276,16 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), v
                 f"success {fmt(nanmean(means['success']), '5.3f')}",
             ]
             run.meta.update(
-                chunk=c + 1,
-                wall_s=wall0 + time.perf_counter() - t_start,
+                chunk=chunk.index,
+                update=chunk.update,
+                wall_s=wall,
                 final_means={k: [float(x) for x in means[k]] for k in ("episode_return", "success")},
             )
             for p in pieces:
                 p.on_chunk(run, chunk)
             if run.stop_requested and not chunk.last:
+                if ckpt.latest_step() != chunk.update:  # the stop came after this chunk's checkpoint step
+                    run.checkpoint(chunk.update)
                 ckpt.close()
                 log(f"stopped after update {chunk.update}: resume with the same out_dir and resume=True")
                 return None

@@ -89,11 +89,16 @@ def append_rows(path: str, header, rows):
 
 def truncate_rows(path: str, column: str, max_value: int):
     """Keep the rows of CSV ``path`` whose ``column`` is at most ``max_value`` (the rows
-    logged up to the checkpoint a run resumes from)."""
+    logged up to the checkpoint a run resumes from).  A damaged file is refused with a
+    ValueError naming it, and left as it is."""
     if not os.path.exists(path):
         return
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
+    damaged = ValueError(f"{path} is damaged (a garbled row): restore it from a copy, or start a new run")
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.reader(f))
+    except (csv.Error, UnicodeDecodeError):
+        raise damaged from None
     if not rows:
         return
     header, body = rows[0], rows[1:]
@@ -101,9 +106,11 @@ def truncate_rows(path: str, column: str, max_value: int):
         raise ValueError(f"{path} has no column {column!r}: it is not a file of this run")
     i = header.index(column)
     try:
-        keep = [r for r in body if int(float(r[i])) <= max_value]
+        keep = [r for r in body if int(r[i]) <= max_value]
     except (ValueError, IndexError):
-        raise ValueError(f"{path} has a damaged row: restore the file or start a new run") from None
+        raise damaged from None
+    if any(len(r) != len(header) for r in keep):
+        raise damaged
     tmp = path + ".tmp"
     with open(tmp, "w", newline="") as f:
         csv.writer(f).writerows([header, *keep])
