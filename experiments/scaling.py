@@ -22,7 +22,7 @@ import jax.numpy as jnp
 
 from usv_jax import machine
 from usv_jax.agents import ppo
-from usv_jax.agents.networks import build_actor_critic, policy_of
+from usv_jax.agents.networks import policy_of
 from usv_jax.agents.rollout import collect, init_rollout
 from usv_jax.bench import bench_env, bench_train, best_time
 from usv_jax.training import config as C
@@ -33,16 +33,7 @@ def breakdown(boats, scenario="paper_simple"):
     env, params = cfg.env.make()
     agent = cfg.agent
     T = agent.rollout_len
-    net = build_actor_critic(
-        agent.network,
-        env.action_size,
-        env.observation_size,
-        agent.hidden,
-        2 if agent.use_rnd else 1,
-        agent.lstm_size,
-        agent.embed,
-        agent.frame_stack,
-    )
+    net = ppo.actor_critic(agent, env.action_size, env.observation_size)
     policy = policy_of(net)
     net_params = policy.init(jax.random.key(0), env.observation_size)
     rs = init_rollout(env, params, policy, jax.random.key(1), boats)

@@ -55,20 +55,34 @@ def assert_same_run(a, b):
     assert os.path.exists(os.path.join(b, "summary.json")) and os.path.exists(os.path.join(b, "eval.json"))
 
 
-def test_killed_while_writing_checkpoints_resumes_to_the_same_run(reference, tmp_path):
-    """SIGKILL a few milliseconds into the 3rd and then the 6th checkpoint write (and once
-    right after the last one, before the summary), resuming each time."""
+def test_killed_while_writing_a_checkpoint_resumes_to_the_same_run(reference, tmp_path):
+    """SIGKILL a few milliseconds into the 3rd checkpoint write, resume; then, as if killed
+    after the final checkpoint but before summary.json, resume again: it only summarises."""
     out = str(tmp_path / "killed")
-    rng = random.Random(0)
-    r = _helper(out, "--kill-in-save", "3", f"{rng.uniform(0.0, 0.02):.4f}")
-    assert r.returncode == -signal.SIGKILL, r.stdout + r.stderr
-    r = _helper(out, "--resume", "--kill-in-save", "3", f"{rng.uniform(0.0, 0.02):.4f}")
+    r = _helper(out, "--kill-in-save", "3", f"{random.Random(0).uniform(0.0, 0.02):.4f}")
     assert r.returncode == -signal.SIGKILL, r.stdout + r.stderr
     r = _helper(out, "--resume")
     assert r.returncode == 0 and "FINISHED" in r.stdout, r.stdout + r.stderr
     assert_same_run(reference, out)
-    # Killed after the final checkpoint but before summary.json: resume only summarises.
     os.remove(os.path.join(out, "summary.json"))
+    assert train(None, out, resume=True, verbose=False, plots=False) is not None
+    assert_same_run(reference, out)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("trial", range(3))
+def test_killed_twice_while_writing_checkpoints_resumes_to_the_same_run(reference, tmp_path, trial):
+    out = str(tmp_path / "killed")
+    rng = random.Random(100 + trial)
+    for n in (rng.randint(1, 4), rng.randint(1, 4)):
+        r = _helper(
+            out,
+            *(["--resume"] if os.path.exists(out) else []),
+            "--kill-in-save",
+            str(n),
+            f"{rng.uniform(0.0, 0.05):.4f}",
+        )
+        assert r.returncode == -signal.SIGKILL, r.stdout + r.stderr
     r = _helper(out, "--resume")
     assert r.returncode == 0 and "FINISHED" in r.stdout, r.stdout + r.stderr
     assert_same_run(reference, out)
@@ -94,7 +108,8 @@ def test_killed_at_random_times_resumes_to_the_same_run(reference, tmp_path, tri
     assert_same_run(reference, out)
 
 
-def test_ctrl_c_stops_after_the_chunk_with_a_checkpoint_and_resumes(reference, tmp_path):
+@pytest.mark.slow
+def test_ctrl_c_at_any_time_stops_after_the_chunk_with_a_checkpoint_and_resumes(reference, tmp_path):
     out = str(tmp_path / "interrupted")
     p = subprocess.Popen([sys.executable, HELPER, out], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 240

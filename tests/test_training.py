@@ -2,13 +2,13 @@
 
 import json
 import os
+import sys
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from usv_jax.agents.ppo import PPOConfig
 from usv_jax.cli import main
 from usv_jax.evaluation import convergence
 from usv_jax.runner import train
@@ -16,6 +16,9 @@ from usv_jax.training import config as C
 from usv_jax.training.callbacks import Callback
 from usv_jax.training.checkpoint import Checkpointer
 from usv_jax.training.runs import load_run
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "helpers"))
+from tiny_runs import tiny_lstm_config  # noqa: E402
 
 
 class StopAfter(Callback):
@@ -31,31 +34,7 @@ class StopAfter(Callback):
 
 
 def tiny_config(**changes):
-    agent = PPOConfig(
-        network="lstm",
-        num_boats=8,
-        rollout_len=8,
-        epochs=1,
-        minibatches=2,
-        hidden=(16,),
-        lstm_size=16,
-        embed=8,
-        total_steps=8 * 8 * 6,
-        use_rnd=True,
-        rnd_weight=0.1,
-    )
-    base = dict(
-        algo="lstm_ppo",
-        env=C.EnvConfig(scenario="open_water", n_rays=8, pool_size=8, params={"max_steps": 40}),
-        agent=agent,
-        seeds=2,
-        log_every=2,
-        eval_every=1,
-        eval_episodes=4,
-        checkpoint_every=1,
-    )
-    base.update(changes)
-    return C.TrainConfig(**base)
+    return tiny_lstm_config(6, 40, agent_changes={"rnd_weight": 0.1}, log_every=2, eval_every=1, **changes)
 
 
 @pytest.fixture(scope="module")

@@ -139,19 +139,17 @@ class Minibatch:
     start_carry: object  # carry of each boat at the rollout's start (None for the MLP)
 
 
+def actor_critic(cfg: PPOConfig, action_size: int, obs_size: int):
+    """The network of ``cfg`` (with a second, intrinsic value head when RND is on)."""
+    num_values = 2 if cfg.use_rnd else 1
+    return build_actor_critic(
+        cfg.network, action_size, obs_size, cfg.hidden, num_values, cfg.lstm_size, cfg.embed, cfg.frame_stack
+    )
+
+
 def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
     obs_size, B, T, M = env.observation_size, cfg.num_boats, cfg.rollout_len, cfg.minibatches
-    net = build_actor_critic(
-        cfg.network,
-        env.action_size,
-        obs_size,
-        cfg.hidden,
-        2 if cfg.use_rnd else 1,
-        cfg.lstm_size,
-        cfg.embed,
-        cfg.frame_stack,
-    )
-    policy = policy_of(net)
+    policy = policy_of(actor_critic(cfg, env.action_size, obs_size))
     rnd_net = curiosity.RNDNet()
     tx = adam(cfg.lr, cfg.max_grad_norm, cfg.num_updates * cfg.epochs * M, cfg.anneal_lr)
 

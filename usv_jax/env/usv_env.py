@@ -283,8 +283,10 @@ class USVEnv(BatchAPI):
         dist = params.disturbance
         action = jnp.asarray(action, jnp.float32)
         if action.shape != (self.action_size,):
-            raise ValueError(f"action has shape {action.shape}: expected ({self.action_size},) per boat "
-                             "(propeller, rudder); use step_batch or vmap for a batch")
+            raise ValueError(
+                f"action has shape {action.shape}: expected ({self.action_size},) per boat "
+                "(propeller, rudder); use step_batch or vmap for a batch"
+            )
         # A non-finite action ends the episode (terminated, info["invalid_action"]) instead of
         # leaving NaN in the state: the boat is stepped with the actuators at rest.
         invalid = ~jnp.all(jnp.isfinite(action))
