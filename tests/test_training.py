@@ -352,3 +352,17 @@ def test_eval_on_another_suite_writes_beside_the_run_own_result(full_run, capsys
     assert main(["eval", out, "--suite", "paper_simple", "--episodes", "2"]) == 0
     assert _strict_json(os.path.join(out, "eval_paper_simple.json"))["suite"] == "paper_simple"
     assert open(os.path.join(out, "eval.json")).read() == own
+
+
+def test_compile_cache_location_follows_the_documented_variables(monkeypatch):
+    from usv_jax.training import compile_cache
+
+    monkeypatch.setenv("USV_JAX_CACHE_DIR", "/somewhere/xla")
+    assert compile_cache.cache_dir() == "/somewhere/xla"
+    monkeypatch.delenv("USV_JAX_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", "/cache-home")
+    assert compile_cache.cache_dir() == os.path.join("/cache-home", "usv-jax", "jax")
+    monkeypatch.setenv("USV_JAX_CACHE", "0")
+    assert compile_cache.cache_dir() is None
+    # The suite's own cache (conftest) is what JAX already has: enable() keeps it.
+    assert compile_cache.enable() == jax.config.jax_compilation_cache_dir

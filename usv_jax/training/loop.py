@@ -29,8 +29,8 @@ import numpy as np
 
 from usv_jax import machine
 from usv_jax.agents.common import run_updates
+from usv_jax.training import compile_cache, runs
 from usv_jax.training import config as config_lib
-from usv_jax.training import runs
 from usv_jax.training.callbacks import Checkpointing, MetricsCSV, ProgressLog, fmt
 from usv_jax.training.checkpoint import Checkpointer
 
@@ -208,6 +208,7 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), v
     None), or extends it to ``cfg``'s larger ``agent.total_steps``.  ``callbacks`` run
     after the metrics CSV and before the progress line and checkpoint."""
     t_start = time.perf_counter()
+    compile_cache.enable()
     if out_dir is None:
         out_dir = os.path.join("runs", f"{cfg.algo}_{cfg.env.scenario}_{time.strftime('%Y%m%d-%H%M%S')}")
     cfg, ckpt = open_run(cfg, out_dir, resume)
