@@ -120,6 +120,12 @@ def test_sweep_writes_table_and_figures_and_skips_finished_runs(tmp_path, capsys
     assert main(["sweep", "--algos", "ppo", *TINY, "--seeds", "3", "--out", out]) == 2
     assert "seeds" in capsys.readouterr().err
     assert main(["report", out, "--bootstrap-reps", "100"]) == 0
+    capsys.readouterr()
+    with open(summary, "w") as f:  # a damaged run file: one line naming it
+        f.write('{"algo": "ppo", ')
+    assert main(["report", out, "--bootstrap-reps", "100"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "summary.json is not valid JSON" in err[0], err
 
 
 def test_statistics_agree_with_rliable():

@@ -366,3 +366,18 @@ def test_compile_cache_location_follows_the_documented_variables(monkeypatch):
     assert compile_cache.cache_dir() is None
     # The suite's own cache (conftest) is what JAX already has: enable() keeps it.
     assert compile_cache.enable() == jax.config.jax_compilation_cache_dir
+
+
+def test_a_full_disk_gives_one_line(tmp_path, capsys, monkeypatch):
+    """Any OSError (a full disk, a read-only directory) ends the command with one line."""
+    import errno
+
+    from usv_jax.training import runs
+
+    def full(path, data):
+        raise OSError(errno.ENOSPC, "No space left on device", path)
+
+    monkeypatch.setattr(runs, "write_json", full)
+    assert main(["train", "--algo", "ppo", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "No space left on device" in err[0] and "config.json" in err[0], err

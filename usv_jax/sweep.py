@@ -22,6 +22,7 @@ from usv_jax import _validation as V
 from usv_jax.runner import train
 from usv_jax.training import config as config_lib
 from usv_jax.training.checkpoint import Checkpointer
+from usv_jax.training.runs import read_json
 from usv_jax.world import scenarios as scn
 
 SWEEP_FILE = "sweep.json"
@@ -114,8 +115,7 @@ def _check_or_write_spec(cfg: SweepConfig, out_dir: str):
     path = os.path.join(out_dir, SWEEP_FILE)
     want = cfg.to_dict()
     if os.path.exists(path):
-        with open(path) as f:
-            have = json.load(f)
+        have = read_json(path)
         have_spec = {k: have.get(k) for k in want if k not in ("algos", "scenarios")}
         diff = {k: (have_spec[k], v) for k, v in want.items() if k in have_spec and have_spec[k] != v}
         if diff:

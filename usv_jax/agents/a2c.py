@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import chex
 import jax
 import jax.numpy as jnp
 import optax
@@ -94,7 +95,9 @@ def make_algorithm(cfg: A2CConfig, env, env_params) -> Algorithm:
         pi, values = policy.sequence(params, start_carry, batch.obs, batch.reset)
         if cfg.normalize_advantage:
             advantage = (advantage - advantage.mean()) / (advantage.std() + 1e-8)
-        policy_loss = -jnp.mean(pi.log_prob_raw(batch.raw_action) * advantage)
+        log_prob = pi.log_prob_raw(batch.raw_action)
+        chex.assert_equal_shape([log_prob, advantage, target, values[..., 0]])  # [T, B] each
+        policy_loss = -jnp.mean(log_prob * advantage)
         value_loss = 0.5 * jnp.mean((values[..., 0] - target) ** 2)
         entropy = jnp.mean(pi.entropy())
         total = policy_loss + cfg.vf_coef * value_loss - cfg.ent_coef * entropy

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import chex
 import jax
 import jax.numpy as jnp
 import optax
@@ -173,6 +174,8 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
         ratio = jnp.exp(log_ratio)
         clipped = jnp.clip(ratio, 1.0 - cfg.clip_eps, 1.0 + cfg.clip_eps)
         policy_loss = -jnp.mean(jnp.minimum(ratio * adv, clipped * adv))
+        chex.assert_equal_shape([values, d.target, d.value])  # [..., V] each, V = 2 with RND
+        chex.assert_equal_shape([log_prob, d.log_prob, d.advantage])
         v_err = (values - d.target) ** 2
         if cfg.clip_value:
             v_clip = d.value + jnp.clip(values - d.value, -cfg.clip_eps, cfg.clip_eps)

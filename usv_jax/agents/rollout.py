@@ -13,6 +13,7 @@ nothing per boat per step leaves the device but the training batch itself.
 
 from __future__ import annotations
 
+import chex
 import jax
 import jax.numpy as jnp
 from flax import struct
@@ -99,6 +100,11 @@ def step_stats(info) -> dict:
 def gae(values, last_value, rewards, dones, gamma, lam):
     """Generalised advantage estimation over time-major [T, B] arrays.
     Returns (advantages, value targets)."""
+    # Trace-time checks: a value head of the wrong width or a batch-major array would
+    # otherwise broadcast silently into wrong advantages.
+    chex.assert_equal_shape([values, rewards, dones])
+    chex.assert_rank([values, last_value], [2, 1])
+    chex.assert_equal_shape([values[0], last_value])
 
     def body(carry, x):
         adv_next, v_next = carry

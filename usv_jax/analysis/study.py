@@ -29,6 +29,7 @@ import numpy as np
 
 from usv_jax.agents import registry
 from usv_jax.analysis import stats
+from usv_jax.training.runs import read_json
 
 ALGO_NAMES = {name: spec.title for name, spec in registry.ALGOS.items()}
 PAPER = {  # Table 1 of the paper
@@ -50,14 +51,9 @@ METRICS = (
 )
 
 
-def _read_json(path):
-    with open(path) as f:
-        return json.load(f)
-
-
 def load_sweep(out_dir: str) -> tuple[dict, dict]:
     """(sweep spec, {(scenario, algo): run dict}) for every finished run of the sweep."""
-    spec = _read_json(os.path.join(out_dir, "sweep.json"))
+    spec = read_json(os.path.join(out_dir, "sweep.json"))
     runs = {}
     for scenario in spec["scenarios"]:
         for algo in spec["algos"]:
@@ -66,8 +62,8 @@ def load_sweep(out_dir: str) -> tuple[dict, dict]:
                 continue
             runs[(scenario, algo)] = {
                 "dir": d,
-                "summary": _read_json(os.path.join(d, "summary.json")),
-                "eval": _read_json(os.path.join(d, "eval.json")),
+                "summary": read_json(os.path.join(d, "summary.json")),
+                "eval": read_json(os.path.join(d, "eval.json")),
             }
     return spec, runs
 
