@@ -177,7 +177,7 @@ def cmd_bench_env(args) -> int:
     return 0
 
 
-def _config_flag(parser, flag: str, field, choices=None):
+def _config_flag(parser, flag: str, field, choices=None, shown=None):
     """``--flag`` for a config field: its help from the field's metadata, its value kept as
     text and coerced like a ``--set`` value (so errors name the field)."""
     help_text = field.metadata.get("help", "") if field.metadata else ""
@@ -187,7 +187,8 @@ def _config_flag(parser, flag: str, field, choices=None):
             flag, action=argparse.BooleanOptionalAction, default=None, help=f"{help_text} (default: {default})"
         )
     else:
-        shown = ",".join(default) if isinstance(default, tuple) else default
+        if shown is None:
+            shown = ",".join(default) if isinstance(default, tuple) else default
         parser.add_argument(
             flag,
             default=None,
@@ -212,7 +213,8 @@ def add_train_arguments(t):
         "agent": {f.name: f for f in dataclasses.fields(PPOConfig)},
     }
     for name, section in _TRAIN_PROMOTED:
-        _config_flag(t, "--" + name.replace("_", "-"), sources[section][name])
+        shown = "the preset's" if section == "agent" else None  # each algorithm has its own
+        _config_flag(t, "--" + name.replace("_", "-"), sources[section][name], shown=shown)
     for name, f in fields.items():
         if name not in ("algo", "env", "agent"):
             _config_flag(t, "--" + name.replace("_", "-"), f)
