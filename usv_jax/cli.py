@@ -239,7 +239,7 @@ def _train_overrides(args) -> list:
         if getattr(args, name) is not None:
             out.append((name, f"{section}.{name}={json.dumps(getattr(args, name))}"))
     for f in dataclasses.fields(C.TrainConfig):
-        if f.name not in ("env", "agent") and getattr(args, f.name) is not None:
+        if f.name not in ("algo", "env", "agent") and getattr(args, f.name) is not None:
             out.append((f.name, f"{f.name}={json.dumps(getattr(args, f.name))}"))
     return out + [("set", item) for item in args.set]
 
@@ -262,7 +262,7 @@ def cmd_train(args) -> int:
     from usv_jax.training import config as C
     from usv_jax.training.runs import read_config
 
-    flags = [f for f in _train_overrides(args) if f[0] != "algo"]  # --algo picks the preset instead
+    flags = _train_overrides(args)  # --algo picks the preset instead
     if args.resume:  # the saved config, and what the flags change in it (the loop allows a longer run only)
         saved = read_config(args.out)
         if args.algo and args.algo != saved.algo:

@@ -30,7 +30,6 @@ import numpy as np
 from usv_jax.training import runs
 from usv_jax.training.callbacks import Callback
 
-EVAL_CURVE = "eval_curve.csv"
 EVAL_COLUMNS = ("success_rate", "collision_rate", "timeout_rate", "path_length_mean", "smoothness")
 
 EPISODE_FIELDS = (
@@ -237,7 +236,7 @@ class EvalCallback(Callback):
         run.meta.setdefault("eval_rows", [])
         if self.suite is None:
             return
-        self.path = os.path.join(run.out_dir, EVAL_CURVE)
+        self.path = os.path.join(run.out_dir, runs.EVAL_CURVE)
         if run.resumed:
             runs.truncate_rows(self.path, "update", run.start_update)
         # Tracks are recorded at every evaluation so the final one doubles as eval.json.
@@ -255,9 +254,9 @@ class EvalCallback(Callback):
                 "env_steps": chunk.env_steps,
                 "wall_s": round(chunk.wall_s, 3),
                 "seed": s,
-                **{k: summarise(e)[k] for k in EVAL_COLUMNS},
+                **{k: summary[k] for k in EVAL_COLUMNS},
             }
-            for s, e in enumerate(self.last_episodes)
+            for s, summary in enumerate(map(summarise, self.last_episodes))
         ]
         run.meta["eval_rows"] = run.meta["eval_rows"] + rows
         _save_eval_history(run.out_dir, chunk.update, chunk.env_steps, self.last_episodes)

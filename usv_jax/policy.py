@@ -107,7 +107,9 @@ def export(run_dir: str, out: str, seed: int = 0) -> dict:
     if not isinstance(seed, int) or not 0 <= seed < cfg.seeds:
         raise ValueError(f"seed={seed!r} is invalid: the run has seeds 0..{cfg.seeds - 1}")
     params = jax.tree.map(lambda x: x[seed], algo.params_of(state))
-    env, _ = cfg.env.make()
+    from usv_jax.env.observation import observation_size
+
+    obs_size = observation_size(cfg.env.obs_mode, cfg.env.n_rays, cfg.env.ray_velocity)  # USVEnv's, no pool
     header = {
         "algo": cfg.algo,
         "scenario": cfg.env.scenario,
@@ -116,7 +118,7 @@ def export(run_dir: str, out: str, seed: int = 0) -> dict:
         "obs_mode": cfg.env.obs_mode,
         "n_rays": cfg.env.n_rays,
     }
-    data = export_params(algo, params, env.observation_size, header)
+    data = export_params(algo, params, obs_size, header)
     with open(out, "wb") as f:
         f.write(data)
     return load(out).header

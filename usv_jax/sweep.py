@@ -22,7 +22,7 @@ from usv_jax import _validation as V
 from usv_jax.runner import train
 from usv_jax.training import config as config_lib
 from usv_jax.training.checkpoint import Checkpointer
-from usv_jax.training.runs import read_json
+from usv_jax.training.runs import read_json, write_json
 from usv_jax.world import scenarios as scn
 
 SWEEP_FILE = "sweep.json"
@@ -130,8 +130,7 @@ def _check_or_write_spec(cfg: SweepConfig, out_dir: str):
     else:
         want["started"] = time.strftime("%Y-%m-%d %H:%M:%S")
     os.makedirs(out_dir, exist_ok=True)
-    with open(path, "w") as f:
-        json.dump(want, f, indent=2)
+    write_json(path, want)
 
 
 def sweep(
@@ -159,7 +158,9 @@ def sweep(
                 f"[sweep] {scenario}/{algo}: {'resuming' if resume else 'training'} "
                 f"({time.perf_counter() - t0:.0f} s into this sweep)"
             )
-            train(cfg.run_config(algo, scenario), out_dir=d, resume=resume, verbose=verbose)
+            # A run resumes with its own saved config: sweep.json guards the settings, and
+            # the config rebuilt here may spell defaults differently from an older version's.
+            train(None if resume else cfg.run_config(algo, scenario), out_dir=d, resume=resume, verbose=verbose)
             status[(scenario, algo)] = "resumed" if resume else "trained"
     if report:
         from usv_jax.analysis import report as report_lib

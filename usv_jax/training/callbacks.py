@@ -5,7 +5,7 @@
 - :class:`MetricsCSV`: ``metrics.csv``, one row per seed per chunk;
 - :class:`ProgressLog`: one progress line per chunk;
 - :class:`Checkpointing`: the whole train state every ``checkpoint_every`` chunks and at
-  the end (or when the run is asked to stop);
+  the end (a run asked to stop is checkpointed by the loop itself);
 - :class:`TensorBoard`: the ``metrics.csv`` values as TensorBoard scalars
   (``tensorboardX``, the ``tensorboard`` extra).
 
@@ -72,7 +72,7 @@ class ProgressLog(Callback):
 
 class Checkpointing(Callback):
     def on_chunk(self, run, chunk):
-        if chunk.index % run.cfg.checkpoint_every == 0 or chunk.last or run.stop_requested:
+        if chunk.index % run.cfg.checkpoint_every == 0 or chunk.last:
             run.checkpoint(chunk.update)
 
 

@@ -21,6 +21,7 @@ the command line shows.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 import json
 import math
@@ -94,9 +95,14 @@ EnvConfig.__doc__ = (
 EnvConfig.__module__ = __name__
 
 
+@functools.cache
+def _default_env_params() -> EnvParams:
+    return EnvParams()  # immutable, so one instance serves every lookup
+
+
 def _param_leaf(path: str):
     """The default value of the EnvParams leaf at dotted ``path``; a clear error if none."""
-    node = EnvParams()
+    node = _default_env_params()
     for i, key in enumerate(path.split(".")):
         names = [f.name for f in dataclasses.fields(node)] if dataclasses.is_dataclass(node) else []
         if key not in names:
@@ -310,8 +316,9 @@ _LEGACY_AGENT = {
 
 def _migrate_agent(algo: str, values: dict) -> dict:
     values = dict(values)
+    current = {f.name for f in dataclasses.fields(registry.spec(algo).config_cls)}
     for k, want in _LEGACY_AGENT.get(algo, {}).items():
-        if k in values and k not in {f.name for f in dataclasses.fields(registry.spec(algo).config_cls)}:
+        if k in values and k not in current:
             v = values.pop(k)
             if want is not None and v != want:
                 raise ValueError(
@@ -354,7 +361,6 @@ def apply_overrides(cfg: TrainConfig, overrides) -> TrainConfig:
         keys = path.strip().split(".")
         value = _parse_value(text)
         if keys[0] == "env" and len(keys) > 1 and keys[1] not in d["env"]:
-            _param_leaf(".".join(keys[1:]))  # names the field if there is none
             d["env"].setdefault("params", {})[".".join(keys[1:])] = value
             continue
         if keys[:2] == ["env", "params"] and len(keys) > 2:

@@ -147,7 +147,7 @@ def open_run(cfg, out_dir: str, resume: bool) -> tuple:
         raise ValueError(
             f"out_dir={out_dir!r} already holds checkpoints: pass resume=True (--resume) or choose a new directory"
         )
-    for stale in (runs.METRICS, "eval_curve.csv"):  # rows of a run that died before its first checkpoint
+    for stale in (runs.METRICS, runs.EVAL_CURVE):  # rows of a run that died before its first checkpoint
         if os.path.exists(os.path.join(out_dir, stale)):
             os.remove(os.path.join(out_dir, stale))
     runs.write_json(config_path, config_lib.to_dict(cfg))
@@ -285,7 +285,7 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), v
             for p in pieces:
                 p.on_chunk(run, chunk)
             if run.stop_requested and not chunk.last:
-                if ckpt.latest_step() != chunk.update:  # the stop came after this chunk's checkpoint step
+                if ckpt.latest_step() != chunk.update:  # not a checkpoint_every chunk
                     run.checkpoint(chunk.update)
                 ckpt.close()
                 log(f"stopped after update {chunk.update}: resume with the same out_dir and resume=True")

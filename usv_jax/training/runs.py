@@ -19,6 +19,7 @@ from usv_jax.training import config as config_lib
 from usv_jax.training.checkpoint import Checkpointer
 
 CONFIG, METRICS, SUMMARY, CHECKPOINTS = "config.json", "metrics.csv", "summary.json", "checkpoints"
+EVAL_CURVE = "eval_curve.csv"  # written by usv_jax.evaluation.EvalCallback
 
 
 def seed_keys(cfg):
