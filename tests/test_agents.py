@@ -237,20 +237,23 @@ def test_a2c_improves_the_return(open_water):
     assert _late_mean(m, "episode_return") > _early_mean(m, "episode_return") + 50.0
 
 
-def test_sac_improves_the_return(open_water):
+def test_sac_reaches_the_goal_in_open_water(open_water):
+    """The ``sac`` preset's recipe (one batched step, one gradient step of 256 per
+    iteration, n-step LayerNorm critics) with 32 boats and 64 x 64 networks: deterministic
+    success on the 50 held-out open-water scenarios after 48k env steps, 1,437 gradient
+    steps (when written, 16k steps gave 0% and 32k 100%)."""
     env, params = open_water
     cfg = sac.SACConfig(
-        num_boats=32,
-        rollout_len=4,
-        grad_steps=8,
-        batch_size=256,
-        learning_starts=2048,
-        total_steps=32 * 4 * 800,
-        hidden=(64, 64),
-        buffer_size=50_000,
+        num_boats=32, batch_size=256, learning_starts=2048, total_steps=48_000, hidden=(64, 64), buffer_size=50_000
     )
-    _, m = jax.jit(make_train(sac.make_algorithm(cfg, env, params)))(jax.random.key(0))
-    assert _late_mean(m, "episode_return", 0.3) > _early_mean(m, "episode_return", 0.3) + 30.0
+    algo = sac.make_algorithm(cfg, env, params)
+    state, m = jax.jit(make_train(algo))(jax.random.key(0))
+    assert int(state.grad_steps) == 1437 and float(m["replay_ratio"][-1]) == 8.0
+    eval_env, eval_params = EnvConfig(scenario="open_water", n_rays=16).make_eval("open_water")
+    (episodes,) = evaluate_params(
+        algo, jax.tree.map(lambda x: x[None], algo.params_of(state)), eval_env, eval_params, 50
+    )
+    assert summarise(episodes)["success_rate"] >= 0.9
 
 
 def test_bad_agent_config_names_the_field():

@@ -179,6 +179,8 @@ def test_bad_env_construction_raises():
         USVEnv("open_water", pool_size=1, obs_mode="pixels")
     with pytest.raises(ValueError, match="held out"):
         USVEnv("open_water", scenario_seeds=[1_000_000])
+    with pytest.raises(ValueError, match="held out for validation"):
+        USVEnv("open_water", scenario_seeds=[900_000])  # the validation suites' first seed
     with pytest.raises(ValueError, match="n_rays"):
         USVEnv("open_water", pool_size=1, n_rays=0)
     with pytest.raises(ValueError, match="distance_mode"):

@@ -96,8 +96,13 @@ def test_path_exists_detects_a_blocked_route():
     assert not S.path_exists([], wall, np.array([0, 0, 0]), np.array([100, 0]), np.array([-10, 110, -100, 100]), 1.0)
 
 
-def test_eval_suites_are_held_out():
-    for _family, seeds in S.EVAL_SUITES.values():
-        assert min(seeds) >= S.EVAL_SEED_BASE
+def test_eval_suites_are_held_out_and_validation_is_apart_from_test():
+    for name, (family, seeds) in S.EVAL_SUITES.items():
+        if name.endswith("_val"):
+            assert S.VALIDATION_SEED_BASE <= min(seeds) and max(seeds) < S.EVAL_SEED_BASE
+            test_family, test_seeds = S.EVAL_SUITES[name[: -len("_val")]]
+            assert test_family == family and not set(seeds) & set(test_seeds)
+        else:
+            assert min(seeds) >= S.EVAL_SEED_BASE and f"{name}_val" in S.EVAL_SUITES
     with pytest.raises(ValueError, match="scenario"):
         S.make_scenario("atlantis", 0)

@@ -4,7 +4,8 @@
 ``tests/data/reference_params.npz``; ``tests/test_reference_learning.py`` recomputes them
 and compares.  They were first recorded before the agents were split into one file per
 algorithm (issue 13), so the test pins that the refactor left learning unchanged; a change
-that is meant to alter learning re-records them and says so in its commit.
+that is meant to alter learning re-records them and says so in its commit (``sac`` and
+``a2c`` were re-recorded for issue 12's recipes: n-step LayerNorm SAC, RMSprop A2C).
 """
 
 import os
@@ -32,6 +33,8 @@ SETTINGS = {
     "a2c": ["agent.num_boats=8", "agent.hidden=[16,16]"],
     "sac": [
         "agent.num_boats=8",
+        "agent.rollout_len=4",
+        "agent.grad_steps=2",
         "agent.hidden=[16,16]",
         "agent.learning_starts=32",
         "agent.batch_size=32",
@@ -60,8 +63,14 @@ def flat_params(algo: str) -> dict:
 
 
 if __name__ == "__main__":
-    out = {}
-    for algo in sys.argv[1:] or SETTINGS:
+    # Naming some algorithms re-records only theirs and keeps the others' arrays.
+    names = sys.argv[1:] or list(SETTINGS)
+    kept = {}
+    if os.path.exists(PATH):
+        with np.load(PATH) as old:
+            kept = {k: old[k] for k in old.files if k.split("/")[0] not in names}
+    out = dict(kept)
+    for algo in names:
         out.update(flat_params(algo))
     np.savez(PATH, **out)
     print(f"wrote {len(out)} arrays to {PATH}")

@@ -4,13 +4,19 @@ One update collects ``rollout_len`` steps of every boat, computes advantages, an
 single gradient step of the vanilla policy-gradient loss -A log pi plus the value loss on
 the whole batch: no ratio, no clipping, no epochs or minibatches, as in SB3's A2C.
 
+The preset is A2C as its users know it (SB3 / rl-zoo): few boats (32) x 8-step rollouts,
+so 2M env steps make 7,812 updates (rl-zoo's continuous-control A2C makes 10^4-10^5),
+RMSprop at 7e-4 (decay 0.99, eps 1e-5), n-step returns (``gae_lambda=1``), no advantage
+normalisation, grad clip 0.5.  Many seeds are vmapped to keep the machine busy, rather
+than many boats per seed, which would leave A2C a few hundred updates.
+
 What it uses from where:
 
 - :mod:`usv_jax.agents.networks`: the actor-critics behind the
   :class:`~usv_jax.agents.networks.Policy` interface (MLP by default);
 - :mod:`usv_jax.agents.rollout`: ``collect`` (time-outs bootstrapped from ``final_obs``)
   and ``gae`` (``gae_lambda=1``: n-step returns), shared with PPO;
-- :mod:`usv_jax.agents.common`: the Algorithm contract and the Adam-with-clipping optimiser.
+- :mod:`usv_jax.agents.common`: the Algorithm contract and the clipped optimisers.
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ import optax
 from flax import struct
 
 from usv_jax import _validation as V
-from usv_jax.agents.common import Algorithm, UpdateBudget, adam, leaf, static
+from usv_jax.agents.common import OPTIMIZERS, Algorithm, UpdateBudget, clipped_optimizer, leaf, static
 from usv_jax.agents.networks import NETWORKS, build_actor_critic, policy_of
 from usv_jax.agents.rollout import RolloutState, collect, episode_means, gae, init_rollout
 
@@ -35,7 +41,7 @@ _OWNER = "A2CConfig"
 class A2CConfig(UpdateBudget):
     """A2C hyperparameters; the defaults are the ``a2c`` preset."""
 
-    num_boats: int = static(1024, "parallel boats per seed")
+    num_boats: int = static(32, "parallel boats per seed")
     rollout_len: int = static(8, "env steps per boat per update (n of the n-step return)")
     total_steps: int = static(2_000_000, "environment steps per seed, all boats counted")
     network: str = static("mlp", "mlp, lstm or stack")
@@ -43,6 +49,7 @@ class A2CConfig(UpdateBudget):
     hidden: Sequence[int] = static((128, 128, 128), "hidden layers of the actor and critic MLPs")
     lstm_size: int = static(128, "LSTM cell width")
     embed: int = static(64, "tanh input layer before the LSTM (0: none)")
+    optimizer: str = static("rmsprop", "rmsprop (the original A2C's and SB3's) or adam")
     anneal_lr: bool = static(False, "decay the learning rate linearly to 0 over the run")
     normalize_advantage: bool = static(False, "normalise advantages per update")
     lr: float = leaf(7e-4, "learning rate")
@@ -55,6 +62,8 @@ class A2CConfig(UpdateBudget):
 
     def __post_init__(self):
         V.integers(_OWNER, self, ("num_boats", "rollout_len", "total_steps", "lstm_size", "frame_stack"))
+        if self.optimizer not in OPTIMIZERS:
+            raise ValueError(f"{_OWNER}.optimizer={self.optimizer!r} is invalid: choose one of {OPTIMIZERS}")
         if self.network not in NETWORKS:
             raise ValueError(f"{_OWNER}.network={self.network!r} is invalid: choose one of {NETWORKS}")
         self._check_budget(_OWNER)
@@ -82,7 +91,7 @@ def make_algorithm(cfg: A2CConfig, env, env_params) -> Algorithm:
             cfg.network, env.action_size, obs_size, cfg.hidden, 1, cfg.lstm_size, cfg.embed, cfg.frame_stack
         )
     )
-    tx = adam(cfg.lr, cfg.max_grad_norm, cfg.num_updates, cfg.anneal_lr)
+    tx = clipped_optimizer(cfg.optimizer, cfg.lr, cfg.max_grad_norm, cfg.num_updates, cfg.anneal_lr)
 
     def init(key) -> A2CState:
         k_net, _, k_roll = jax.random.split(key, 3)  # the middle key is PPO's RND key: same nets from one seed

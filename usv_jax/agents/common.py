@@ -26,6 +26,7 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 import jax
+import jax.numpy as jnp
 import optax
 from flax import struct
 
@@ -86,8 +87,45 @@ def run_updates(algo: Algorithm, state, n: int):
     return jax.lax.scan(lambda s, _: algo.update(s), state, None, n)
 
 
-def adam(lr, max_grad_norm, total_updates: int | None = None, anneal: bool = False):
-    """Adam behind global grad-norm clipping, with an optional linear decay to 0 of the
-    learning rate over ``total_updates`` optimiser steps (optax schedule)."""
+OPTIMIZERS = ("adam", "rmsprop")
+
+
+def clipped_optimizer(name: str, lr, max_grad_norm, total_updates: int | None = None, anneal: bool = False):
+    """``name`` (Adam, or RMSprop as in A2C and SB3: decay 0.99, eps 1e-5 outside the
+    square root like PyTorch's) behind global grad-norm clipping, with an optional linear
+    decay to 0 of the learning rate over ``total_updates`` optimiser steps."""
     schedule = optax.linear_schedule(lr, 0.0, total_updates) if anneal and total_updates else lr
-    return optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.adam(schedule, eps=1e-5))
+    if name == "adam":
+        base = optax.adam(schedule, eps=1e-5)
+    elif name == "rmsprop":
+        base = optax.rmsprop(schedule, decay=0.99, eps=1e-5, eps_in_sqrt=False)
+    else:
+        raise ValueError(f"optimizer={name!r} is invalid: choose one of {OPTIMIZERS}")
+    return optax.chain(optax.clip_by_global_norm(max_grad_norm), base)
+
+
+def adam(lr, max_grad_norm, total_updates: int | None = None, anneal: bool = False):
+    """Adam behind global grad-norm clipping (see :func:`clipped_optimizer`)."""
+    return clipped_optimizer("adam", lr, max_grad_norm, total_updates, anneal)
+
+
+def greedy_returns(algo: Algorithm, policy_params, env, env_params, key, num_episodes: int, episode_steps: int):
+    """Undiscounted return of the first episode of each of ``num_episodes`` boats under
+    ``algo.act`` (the deterministic policy), for envs whose episodes last at most
+    ``episode_steps`` steps (the standard tasks' fixed horizons).  Returns [num_episodes];
+    a boat whose episode has not ended by then counts the reward it collected."""
+    k_reset, k_run = jax.random.split(key)
+    obs, state = env.reset_batch(k_reset, num_episodes, env_params)
+    reset = jnp.ones((num_episodes,), bool)
+
+    def step(carry, k):
+        state, obs, reset, rnn, alive, total = carry
+        rnn, action = algo.act(policy_params, rnn, obs, reset)
+        obs, state, reward, _, _, info = env.step_batch(k, state, action, env_params)
+        total = total + jnp.where(alive, reward, 0.0)
+        done = info["done"]
+        return (state, obs, done, rnn, alive & ~done, total), None
+
+    init = (state, obs, reset, algo.init_carry(num_episodes), reset, jnp.zeros((num_episodes,)))
+    (*_, total), _ = jax.lax.scan(step, init, jax.random.split(k_run, episode_steps))
+    return total

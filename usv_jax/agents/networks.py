@@ -11,7 +11,8 @@
 - :class:`FrameStackActorCritic`: the MLP actor-critic on the last ``frames`` observations
   (zeros before an episode's first), the memory baseline between MLP and LSTM; its carry
   is the previous frames, reset the same way as the LSTM's.
-- :class:`SACActor` and :class:`TwinCritic` (an ``nn.vmap``-ped ensemble of Q MLPs).
+- :class:`SACActor` and :class:`TwinCritic` (an ``nn.vmap``-ped ensemble of Q MLPs,
+  optionally with LayerNorm).
 - :func:`policy_of`: the one interface (:class:`Policy`) through which the rollout and the
   losses run any of the actor-critics, with ``carry=None`` for the feed-forward one.
 
@@ -45,12 +46,14 @@ class MLP(nn.Module):
     out: int = 1
     out_scale: float = 1.0
     activation: str = "tanh"
+    layer_norm: bool = False  # LayerNorm before each hidden activation (SAC's critics)
 
     @nn.compact
     def __call__(self, x):
         act = getattr(nn, self.activation)
         for h in self.hidden:
-            x = act(_dense(h)(x))
+            x = _dense(h)(x)
+            x = act(nn.LayerNorm()(x) if self.layer_norm else x)
         return _dense(self.out, self.out_scale)(x)
 
 
@@ -161,10 +164,13 @@ class SACActor(nn.Module):
 
 
 class TwinCritic(nn.Module):
-    """``num_critics`` independent Q(s, a) MLPs as one vmapped module -> [num_critics, ...]."""
+    """``num_critics`` independent Q(s, a) MLPs as one vmapped module -> [num_critics, ...].
+    ``layer_norm`` normalises every hidden layer, which keeps critics trained at high
+    replay ratios from diverging (FastTD3, CrossQ, SimBa)."""
 
     hidden: Sequence[int] = (128, 128, 128)
     num_critics: int = 2
+    layer_norm: bool = False
 
     @nn.compact
     def __call__(self, obs, action):
@@ -176,7 +182,7 @@ class TwinCritic(nn.Module):
             out_axes=0,
             axis_size=self.num_critics,
         )
-        q = ensemble(self.hidden, 1, 1.0, "relu")(jnp.concatenate([obs, action], -1))
+        q = ensemble(self.hidden, 1, 1.0, "relu", self.layer_norm)(jnp.concatenate([obs, action], -1))
         return q[..., 0]
 
 

@@ -118,7 +118,7 @@ class USVEnv(BatchAPI):
         n_rays, fov_deg, max_range: lidar (180 rays over 180 deg, 50 m by default).
         distance_mode: ``"progress"`` or ``"inverse"`` reward distance term.
         substeps: RK4 sub-steps per control period.
-        allow_eval_seeds: permit seeds of the held-out range (evaluation only).
+        allow_eval_seeds: permit seeds of the held-out ranges (validation and test suites).
         goal_cue_steps: if set (ego observations only), the 8 non-lidar entries (goal
             distance and bearing, velocities, actuator states) are shown for the first
             ``goal_cue_steps`` steps of an episode and zero afterwards: a task that needs
@@ -168,10 +168,10 @@ class USVEnv(BatchAPI):
         scenario_seeds = tuple(int(s) for s in scenario_seeds)
         if len(scenario_seeds) == 0:
             raise ValueError("scenario_seeds=() is invalid: give at least one seed")
-        if not allow_eval_seeds and max(scenario_seeds) >= scn.EVAL_SEED_BASE:
+        if not allow_eval_seeds and max(scenario_seeds) >= scn.VALIDATION_SEED_BASE:
             raise ValueError(
-                f"scenario_seeds reach {max(scenario_seeds)}: seeds >= {scn.EVAL_SEED_BASE} "
-                "are held out for evaluation (pass allow_eval_seeds=True to evaluate)"
+                f"scenario_seeds reach {max(scenario_seeds)}: seeds >= {scn.VALIDATION_SEED_BASE} "
+                "are held out for validation and evaluation (pass allow_eval_seeds=True to evaluate)"
             )
         if goal_cue_steps is not None and (
             obs_mode != "ego" or not isinstance(goal_cue_steps, int) or goal_cue_steps < 1

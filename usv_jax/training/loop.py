@@ -45,6 +45,10 @@ def init_seeds(algo, keys):
     return jax.tree.map(lambda *xs: jnp.stack(xs), *states)
 
 
+# Metrics that count up over the run: a chunk reports their value at its last update.
+CUMULATIVE_METRICS = ("grad_steps",)
+
+
 def nanmean(x, axis=None):
     """Mean ignoring NaN (chunks where no episode ended), NaN where nothing is left."""
     with warnings.catch_warnings():
@@ -258,7 +262,11 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), v
             run.state, metrics = fn(run.state)
             metrics = jax.tree.map(np.asarray, jax.block_until_ready(metrics))
             dt = time.perf_counter() - t
-            means = {k: nanmean(v, axis=1) for k, v in metrics.items() if k != "env_steps"}
+            means = {
+                k: v[:, -1] if k in CUMULATIVE_METRICS else nanmean(v, axis=1)
+                for k, v in metrics.items()
+                if k != "env_steps"
+            }
             wall = wall0 + time.perf_counter() - t_start
             chunk = Chunk(
                 run.meta["chunk"] + 1,

@@ -20,8 +20,14 @@ moving obstacles at their start positions, and a layout that fails is redrawn; s
 goal keep ``clearance`` metres from every obstacle.  Seeds are plain integers: a scenario
 is a pure function of (family, seed).
 
-Held-out evaluation suites (``EVAL_SUITES``) use seeds from ``EVAL_SEED_BASE`` = 1,000,000
-upwards; training pools draw seeds below it, so training never sees them.
+Held-out suites (``EVAL_SUITES``) come in two kinds, both out of every training pool's
+reach (training seeds must lie below ``VALIDATION_SEED_BASE``, which the env enforces):
+
+- test suites, named like the family (``paper_simple``), with seeds from
+  ``EVAL_SEED_BASE`` = 1,000,000 upwards: what results report;
+- validation suites, ``<family>_val`` (``paper_simple_val``), with seeds from
+  ``VALIDATION_SEED_BASE`` = 900,000 upwards: what tuning selects on, so that no setting
+  is chosen by its score on a suite that is then reported.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ import functools
 import numpy as np
 
 EVAL_SEED_BASE = 1_000_000
+VALIDATION_SEED_BASE = 900_000  # training pools draw seeds below it
 DENSITIES = {"low": 0.5, "medium": 1.0, "high": 1.6}
 
 
@@ -66,14 +73,15 @@ FAMILIES = {
     "random": Family(24, 6, 8),
 }
 
-# Held-out suites: documented, fixed seed lists that no training pool can draw.
+# Held-out suites: documented, fixed seed lists that no training pool can draw.  Each
+# family has a test suite (its own name) and a validation suite (``_val``) of 50 seeds.
+_HELD_OUT_FAMILIES = ("open_water", "paper_simple", "paper_complex", "random_low", "random_medium", "random_high")
 EVAL_SUITES = {
-    "open_water": ("open_water", tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))),
-    "paper_simple": ("paper_simple", tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))),
-    "paper_complex": ("paper_complex", tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))),
-    "random_low": ("random_low", tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))),
-    "random_medium": ("random_medium", tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))),
-    "random_high": ("random_high", tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))),
+    **{name: (name, tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))) for name in _HELD_OUT_FAMILIES},
+    **{
+        f"{name}_val": (name, tuple(range(VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + 50)))
+        for name in _HELD_OUT_FAMILIES
+    },
 }
 
 
