@@ -57,7 +57,7 @@ def run(name, variants, args, done):
             scenarios=(scenario,),
             seeds=args.seeds,
             total_steps=int(args.total_steps),
-            overrides=protocol.OVERRIDES + tuple(extra),
+            overrides=protocol.study_overrides((algo,)) + tuple(extra),
         )
         sweep(cfg, out, verbose=not args.quiet, report=False)
         _, runs = load_sweep(out)

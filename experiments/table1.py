@@ -18,10 +18,12 @@ from usv_jax.sweep import sweep  # noqa: E402
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/table1")
+    ap.add_argument("--scenarios", default="paper_simple,paper_complex", help="comma-separated; one at a time is fine")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args()
     try:
-        sweep(protocol.sweep_config(), args.out, verbose=not args.quiet)
+        cfg = protocol.sweep_config(scenarios=tuple(s for s in args.scenarios.split(",") if s))
+        sweep(cfg, args.out, verbose=not args.quiet)
     except ValueError as e:
         print(f"table1.py: error: {e}", file=sys.stderr)
         sys.exit(2)

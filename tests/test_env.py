@@ -211,6 +211,56 @@ def test_lidar_noise_and_dropout_corrupt_the_step_readings():
         USVEnv("open_water", pool_size=1, lidar_noise_std=-1.0)
 
 
+def test_random_current_is_unobserved_drawn_per_episode_and_fixed_per_scenario_in_evaluation():
+    env = USVEnv("open_water", pool_size=4, n_rays=16, random_current=(0.3, 1.0))
+    _, states = jax.jit(env.reset_batch, static_argnums=1)(jax.random.key(0), 256)
+    speed = np.linalg.norm(np.asarray(states.current), axis=1)
+    assert 0.3 <= speed.min() and speed.max() <= 1.0 and speed.std() > 0.1
+    angles = np.arctan2(*np.asarray(states.current).T[::-1])
+    assert np.histogram(angles, bins=4, range=(-np.pi, np.pi))[0].min() > 30  # every direction
+    (_, a), (_, b) = env.reset_to(2), env.reset_to(2)
+    np.testing.assert_array_equal(np.asarray(a.current), np.asarray(b.current))
+    assert not np.allclose(np.asarray(env.reset_to(1)[1].current), np.asarray(a.current))
+    # The current moves the boat over ground but not through the water, which is what the
+    # observation shows: same observation of an idle boat, a different position.
+    calm = USVEnv("open_water", pool_size=4, n_rays=16)
+    o_calm, s_calm = calm.reset_to(2)
+    o, s = env.reset_to(2)
+    for t in range(20):
+        o_calm, s_calm, *_ = calm.step(jax.random.key(t), s_calm, jnp.zeros(2))
+        o, s, *_ = env.step(jax.random.key(t), s, jnp.zeros(2))
+    moved = np.hypot(float(s.vessel.x - s_calm.vessel.x), float(s.vessel.y - s_calm.vessel.y))
+    assert moved == pytest.approx(20 * 0.5 * float(np.linalg.norm(a.current)), rel=0.05)
+    # u, v, r, n, delta / their scales: the relative-velocity MMG terms leave a trace < 0.003
+    np.testing.assert_allclose(np.asarray(o[3:8]), np.asarray(o_calm[3:8]), atol=0.01)
+    with pytest.raises(ValueError, match="random_current"):
+        USVEnv("open_water", pool_size=1, random_current=(1.0, 0.5))
+
+
+def test_lidar_blackouts_blank_every_ray_for_runs_of_the_given_length():
+    kw = dict(pool_size=2, n_rays=90)
+    env = USVEnv("paper_complex", lidar_blackout_rate=0.05, lidar_blackout_steps=(10, 30), **kw)
+    obs, state = jax.jit(env.reset_batch, static_argnums=1)(jax.random.key(0), 32)
+    step = jax.jit(env.step_batch)
+    dark, left = [], []
+    for t in range(120):
+        obs, state, *_ = step(jax.random.key(t), state, jnp.tile(jnp.array([0.0, 0.0]), (32, 1)))
+        dark.append(np.all(np.asarray(obs[:, 8:]) == 0, axis=1))
+        left.append(np.asarray(state.blackout_left))
+    dark, left = np.array(dark), np.array(left)
+    # An idle boat at the start sees its scene (the scenes put obstacles in view), so a
+    # dark reading is a blackout.  ``left`` is the count of dark steps still to come after
+    # this one: a blackout of L steps starts at L - 1 and ends on the step after a 1.
+    assert not np.all(dark) and dark.mean() > 0.2
+    prev = np.vstack([np.zeros((1, 32), int), left[:-1]])
+    started = left > np.maximum(prev - 1, 0)
+    lengths = left[started] + 1
+    assert lengths.size > 20 and lengths.min() >= 10 and lengths.max() <= 30
+    np.testing.assert_array_equal(dark, (left > 0) | (prev == 1) | (started & (left == 0)))
+    with pytest.raises(ValueError, match="lidar_blackout_steps"):
+        USVEnv("open_water", pool_size=1, lidar_blackout_steps=(0, 5))
+
+
 def test_gymnasium_vector_env_steps_all_boats():
     gym = pytest.importorskip("gymnasium")
     from usv_jax.env.wrappers import GymnasiumVectorEnv

@@ -94,6 +94,8 @@ class EnvState:
     episode_return: jax.Array  # []
     path_length: jax.Array  # [] m
     scenario_index: jax.Array  # [] int32, index into the env's pool
+    current: jax.Array  # [2] this episode's unobserved current (x, y) [m/s], on top of params'
+    blackout_left: jax.Array  # [] int32 steps of lidar blackout still to come
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,6 +131,15 @@ class USVEnv(BatchAPI):
         lidar_dropout: probability that a ray returns nothing in a step (reads as a miss
             at ``max_range``), independently per ray and step.  Both corrupt the readings
             of ``step``; the first observation of an episode is clean.
+        random_current: (min, max) speed [m/s] of a current drawn per episode, uniform in
+            speed and in direction, added to ``params.disturbance``'s and never observed
+            (the ego observation's u, v are through the water).  (0, 0): none.  In
+            ``reset_to`` (evaluation) it is a fixed function of the scenario's seed.
+        lidar_blackout_rate: probability per step that a lidar blackout starts (all rays
+            read nothing, as misses at ``max_range``), lasting a uniform number of steps
+            in ``lidar_blackout_steps`` (min, max, both included).  0: none.  Together
+            with ``random_current`` it makes the partially observable variant in which
+            memory should matter.
     """
 
     action_size = 2
@@ -152,6 +163,9 @@ class USVEnv(BatchAPI):
         goal_cue_steps: int | None = None,
         lidar_noise_std: float = 0.0,
         lidar_dropout: float = 0.0,
+        random_current: tuple = (0.0, 0.0),
+        lidar_blackout_rate: float = 0.0,
+        lidar_blackout_steps: tuple = (10, 30),
     ):
         scn.family_of(scenario)  # validates the name
         if obs_mode not in obs_lib.MODES:
@@ -182,6 +196,22 @@ class USVEnv(BatchAPI):
         if not (isinstance(lidar_dropout, (int, float)) and 0.0 <= lidar_dropout < 1.0):
             raise ValueError(f"USVEnv.lidar_dropout={lidar_dropout!r} is invalid: a probability in [0, 1)")
         self.lidar_noise_std, self.lidar_dropout = float(lidar_noise_std), float(lidar_dropout)
+        current = tuple(float(c) for c in random_current)
+        if len(current) != 2 or not all(np.isfinite(current)) or not 0.0 <= current[0] <= current[1]:
+            raise ValueError(
+                f"USVEnv.random_current={random_current!r} is invalid: (min, max) speeds [m/s] with 0 <= min <= max"
+            )
+        self.random_current = current if current[1] > 0.0 else None
+        if not (isinstance(lidar_blackout_rate, (int, float)) and 0.0 <= lidar_blackout_rate <= 1.0):
+            raise ValueError(f"USVEnv.lidar_blackout_rate={lidar_blackout_rate!r} is invalid: a probability in [0, 1]")
+        steps = tuple(lidar_blackout_steps)
+        if len(steps) != 2 or not all(float(k) == int(k) for k in steps) or not 1 <= int(steps[0]) <= int(steps[1]):
+            raise ValueError(
+                f"USVEnv.lidar_blackout_steps={lidar_blackout_steps!r} is invalid: "
+                "(min, max) integers with 1 <= min <= max"
+            )
+        self.lidar_blackout_rate = float(lidar_blackout_rate)
+        self.lidar_blackout_steps = (int(steps[0]), int(steps[1]))
         self.scenario = scenario
         self.scenario_seeds = scenario_seeds
         self.obs_mode = obs_mode
@@ -195,6 +225,7 @@ class USVEnv(BatchAPI):
         self.pool_start = jnp.asarray(np.stack([s.start for s in self.scenarios]), jnp.float32)
         self.pool_goal = jnp.asarray(np.stack([s.goal for s in self.scenarios]), jnp.float32)
         self.pool_area = jnp.asarray(np.stack([s.area for s in self.scenarios]), jnp.float32)
+        self.pool_seed = jnp.asarray(scenario_seeds, jnp.int32)
         scan_all = jax.jit(jax.vmap(lambda pose, o: lidar.scan(pose, o, self.lidar)))
         self.pool_reading = scan_all(self.pool_start, self.pool)
 
@@ -235,16 +266,28 @@ class USVEnv(BatchAPI):
             obstacle_velocity=jnp.where(dropped[:, None], 0.0, reading.obstacle_velocity),
         )
 
+    def _draw_current(self, key):
+        lo, hi = self.random_current
+        k_speed, k_dir = jax.random.split(key)
+        speed = jax.random.uniform(k_speed, (), minval=lo, maxval=hi)
+        angle = jax.random.uniform(k_dir, (), minval=-jnp.pi, maxval=jnp.pi)
+        return speed * jnp.stack([jnp.cos(angle), jnp.sin(angle)])
+
     def reset(self, key, params: EnvParams | None = None):
         """Start an episode on a pool scenario drawn with ``key``.  Returns (obs, state)."""
         params = self.default_params if params is None else params
-        idx = jax.random.randint(key, (), 0, self.num_scenarios)
-        return self.reset_to(idx, params)
+        k_idx, k_current = jax.random.split(key)
+        idx = jax.random.randint(k_idx if self.random_current else key, (), 0, self.num_scenarios)
+        obs, state = self.reset_to(idx, params)
+        if self.random_current is not None:
+            state = state.replace(current=self._draw_current(k_current))
+        return obs, state
 
     def reset_to(self, index, params: EnvParams | None = None):
         """Start an episode on pool scenario ``index`` (deterministic evaluation).  A concrete
         index outside ``[0, num_scenarios)`` is refused; a traced one is taken modulo
-        ``num_scenarios`` (a jitted program cannot raise)."""
+        ``num_scenarios`` (a jitted program cannot raise).  A ``random_current`` is drawn
+        from the scenario's seed, so an evaluation suite meets the same currents every time."""
         params = self.default_params if params is None else params
         if not isinstance(index, jax.core.Tracer):
             i = np.asarray(index)
@@ -272,7 +315,11 @@ class USVEnv(BatchAPI):
             episode_return=jnp.float32(0.0),
             path_length=jnp.float32(0.0),
             scenario_index=idx,
+            current=jnp.zeros((2,), jnp.float32),
+            blackout_left=jnp.int32(0),
         )
+        if self.random_current is not None:
+            state = state.replace(current=self._draw_current(jax.random.key(self.pool_seed[idx])))
         return self._observe(vs, goal, reading, params), state
 
     def step(self, key, state: EnvState, action, params: EnvParams | None = None):
@@ -281,6 +328,10 @@ class USVEnv(BatchAPI):
         k_drift, k_reset = jax.random.split(key)
         p = params.vessel
         dist = params.disturbance
+        if self.random_current is not None:  # static: the default env adds nothing
+            dist = dist.replace(
+                current_x=dist.current_x + state.current[0], current_y=dist.current_y + state.current[1]
+            )
         action = jnp.asarray(action, jnp.float32)
         if action.shape != (self.action_size,):
             raise ValueError(
@@ -308,6 +359,19 @@ class USVEnv(BatchAPI):
         if self.lidar_noise_std or self.lidar_dropout:  # static: the clean env draws nothing extra
             k_drift, k_noise = jax.random.split(k_drift)
             reading = self._corrupt(reading, k_noise)
+        blackout_left = state.blackout_left
+        if self.lidar_blackout_rate:  # static, as above
+            k_drift, k_start, k_len = jax.random.split(k_drift, 3)
+            lo, hi = self.lidar_blackout_steps
+            starts = (blackout_left == 0) & (jax.random.uniform(k_start) < self.lidar_blackout_rate)
+            blackout_left = jnp.where(starts, jax.random.randint(k_len, (), lo, hi + 1), blackout_left)
+            dark = blackout_left > 0
+            reading = reading.replace(
+                distance=jnp.where(dark, self.lidar.max_range, reading.distance),
+                hit=reading.hit & ~dark,
+                obstacle_velocity=jnp.where(dark, 0.0, reading.obstacle_velocity),
+            )
+            blackout_left = jnp.maximum(blackout_left - 1, 0)
         clearance = hull_clearance(pose, 0.5 * p.L, 0.5 * p.B, obstacles)
         contact = clearance <= 0.0
         a = state.area
@@ -338,6 +402,7 @@ class USVEnv(BatchAPI):
             step=t,
             episode_return=episode_return,
             path_length=path_length,
+            blackout_left=blackout_left,
         )
         done = terminated | truncated
         reset_obs, reset_state = self.reset(k_reset, params)
