@@ -40,21 +40,23 @@ TOTAL_STEPS = 1_000_000
 # name -> overrides; the first of each is the preset.  What each grid varies is what the
 # literature tunes for that method: SAC replay ratio, tau, temperature and lr; A2C updates
 # per budget (boats per update) and lr; PPO lr and epochs; LSTM-PPO lr, epochs and
-# sequence (rollout) length.
+# sequence (rollout) length.  The on-policy grids also try 256 boats per seed (4x the
+# updates in the budget): the PPO preset's 1024 boats make only 30 updates in 1M steps,
+# and its validation success after them (0.43 mean) was the first result of this search.
 GRIDS = {
     "lstm_ppo": {
         "preset": [],
         "lr=1e-3": ["agent.lr=0.001"],
-        "lr=2.5e-4": ["agent.lr=0.00025"],
         "epochs=4": ["agent.epochs=4"],
         "seq=64": ["agent.rollout_len=64"],
+        "boats=256": ["agent.num_boats=256"],
     },
     "ppo": {
         "preset": [],
         "lr=1e-3": ["agent.lr=0.001"],
-        "lr=2.5e-4": ["agent.lr=0.00025"],
         "epochs=4": ["agent.epochs=4"],
         "lr=1e-3,epochs=4": ["agent.lr=0.001", "agent.epochs=4"],
+        "boats=256": ["agent.num_boats=256"],
     },
     "a2c": {
         "preset": [],

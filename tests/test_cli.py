@@ -1,6 +1,7 @@
 """CLI smoke runs (tiny settings)."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -51,6 +52,16 @@ def test_maneuver_prints_json(capsys):
 def test_bad_value_gives_clear_error_and_exit_code(capsys):
     assert main(["demo", "--scenario", "nowhere", "--boats", "1"]) == 2
     assert "scenario='nowhere'" in capsys.readouterr().err
+
+
+def test_incomplete_distributed_flags_give_one_line_and_exit_code_2(capsys, tmp_path):
+    assert main(["train", "--out", str(tmp_path / "r"), "--coordinator", "127.0.0.1:1"]) == 2
+    err = capsys.readouterr().err
+    assert "give all three or none" in err and len(err.strip().splitlines()) == 1
+    flags = ["--coordinator", "127.0.0.1:1", "--num-processes", "2", "--process-id", "2"]
+    assert main(["train", "--out", str(tmp_path / "r"), *flags]) == 2
+    assert "--process-id=2 is invalid" in capsys.readouterr().err
+    assert not os.path.exists(tmp_path / "r")
 
 
 def test_console_script_entry_point():

@@ -228,6 +228,32 @@ def add_train_arguments(t):
     t.add_argument("--out", default="runs/train", help="run directory")
     t.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     t.add_argument("--quiet", action="store_true")
+    _distributed_flags(t)
+
+
+def _distributed_flags(ap):
+    g = ap.add_argument_group("several processes (jax.distributed; only process 0 writes --out)")
+    g.add_argument("--coordinator", metavar="HOST:PORT", help="process 0's address, the same for every process")
+    g.add_argument("--num-processes", type=int, metavar="N", help="processes taking part")
+    g.add_argument("--process-id", type=int, metavar="I", help="this process's index, 0..N-1")
+    g.add_argument(
+        "--distributed", action="store_true", help="join a cluster detected from SLURM or Open MPI (no other flag)"
+    )
+
+
+def _maybe_distributed(args):
+    """Join the cluster the flags describe (before any JAX computation); True if joined."""
+    given = [args.coordinator is not None, args.num_processes is not None, args.process_id is not None]
+    if not any(given) and not args.distributed:
+        return False
+    if any(given) and not all(given):
+        raise ValueError("--coordinator, --num-processes and --process-id go together: give all three or none")
+    if all(given) and not 0 <= args.process_id < args.num_processes:
+        raise ValueError(f"--process-id={args.process_id} is invalid: must lie in [0, --num-processes)")
+    from usv_jax.training import distributed
+
+    distributed.initialize(args.coordinator, args.num_processes, args.process_id)
+    return True
 
 
 def _train_overrides(args) -> list:
@@ -258,12 +284,26 @@ def _apply_flags(cfg, flags):
 
 
 def cmd_train(args) -> int:
+    from usv_jax.training import distributed
+
+    joined = _maybe_distributed(args)
+    try:
+        return _train(args, joined)
+    finally:
+        if joined:
+            distributed.shutdown()
+
+
+def _train(args, joined: bool) -> int:
     from usv_jax.runner import train
     from usv_jax.training import config as C
+    from usv_jax.training import distributed
     from usv_jax.training.runs import read_config
 
     flags = _train_overrides(args)  # --algo picks the preset instead
-    if args.resume:  # the saved config, and what the flags change in it (the loop allows a longer run only)
+    if args.resume and not distributed.is_primary():  # process 0 reads the run and sends its config
+        cfg = None
+    elif args.resume:  # the saved config, and what the flags change in it (the loop allows a longer run only)
         saved = read_config(args.out)
         if args.algo and args.algo != saved.algo:
             raise ValueError(
@@ -274,6 +314,8 @@ def cmd_train(args) -> int:
     else:
         cfg = _apply_flags(C.preset(args.algo or "lstm_ppo"), flags)
     summary = train(cfg, args.out, resume=args.resume, verbose=not args.quiet)
+    if joined and not distributed.is_primary():
+        return 0 if summary is not None else 130
     if summary is None:
         print(f"stopped; continue with: usv-jax train --resume --out {args.out}", file=sys.stderr)
         return 130

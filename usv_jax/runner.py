@@ -20,7 +20,10 @@ def train(
     """Train ``cfg`` into ``out_dir`` (``resume``: continue the run there); returns the
     summary, or None if the run was asked to stop early (Ctrl-C or a callback)."""
     from usv_jax.evaluation import EvalCallback
+    from usv_jax.training import distributed
 
+    if not distributed.is_primary():  # another process writes the run's files (and runs the callbacks)
+        return loop.train(cfg, out_dir, resume=resume, callbacks=(), verbose=verbose)
     effective = read_config(out_dir) if resume else cfg
     pieces = [EvalCallback()]
     if effective.tensorboard:

@@ -27,3 +27,9 @@ def fault_config():
     """8 chunks of 1 update, a held-out evaluation every other chunk and a checkpoint after
     every chunk, so kills land before, during and after writes."""
     return tiny_lstm_config(8, 20, log_every=1, eval_every=2)
+
+
+def multihost_config(updates: int = 4):
+    """Two seeds over two processes (one device each: laid out by seed), an evaluation
+    every other chunk and a checkpoint every chunk."""
+    return tiny_lstm_config(updates, 20, log_every=1, eval_every=2, shard=True)

@@ -13,6 +13,7 @@ import zlib
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import orbax.checkpoint as ocp
 
 
@@ -32,14 +33,20 @@ class Checkpointer:
     """Keeps the ``max_to_keep`` latest checkpoints of a run under ``directory``."""
 
     def __init__(self, directory: str, max_to_keep: int = 2):
-        self.manager = ocp.CheckpointManager(
-            os.path.abspath(directory), options=ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True)
+        # Only this process reads and writes checkpoints, also when several processes train
+        # together (usv_jax.training.distributed: process 0 gathers the state and writes).
+        alone = ocp.options.MultiprocessingOptions(
+            primary_host=jax.process_index(), active_processes={jax.process_index()}
         )
+        options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True, multiprocessing_options=alone)
+        self.manager = ocp.CheckpointManager(os.path.abspath(directory), options=options)
 
     def save(self, step: int, state, meta: dict):
+        saveable = _to_saveable(state)
+        if jax.process_count() > 1:  # orbax refuses one process's device arrays there; host arrays it takes
+            saveable = jax.tree.map(np.asarray, saveable)
         self.manager.save(
-            step,
-            args=ocp.args.Composite(state=ocp.args.StandardSave(_to_saveable(state)), meta=ocp.args.JsonSave(meta)),
+            step, args=ocp.args.Composite(state=ocp.args.StandardSave(saveable), meta=ocp.args.JsonSave(meta))
         )
         self.manager.wait_until_finished()
         self._write_manifest(step)

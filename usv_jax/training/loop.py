@@ -29,7 +29,7 @@ import numpy as np
 
 from usv_jax import machine
 from usv_jax.agents.common import run_updates
-from usv_jax.training import compile_cache, runs
+from usv_jax.training import compile_cache, distributed, runs
 from usv_jax.training import config as config_lib
 from usv_jax.training.callbacks import Checkpointing, MetricsCSV, ProgressLog, fmt
 from usv_jax.training.checkpoint import Checkpointer
@@ -205,6 +205,13 @@ class _StopOnSigint:
             signal.signal(signal.SIGINT, self.previous)
 
 
+def _state_needed(cfg, chunk) -> bool:
+    """Whether a callback reads the train state after ``chunk`` (an evaluation or a
+    checkpoint is due; the schedules of EvalCallback and Checkpointing)."""
+    every = cfg.eval_every
+    return chunk.last or chunk.index % cfg.checkpoint_every == 0 or bool(every and chunk.index % every == 0)
+
+
 def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), verbose: bool = True):
     """Train ``cfg.seeds`` seeds of ``cfg`` into ``out_dir`` and return the summary (also
     in ``summary.json``), or None if a callback or Ctrl-C stopped the run early.
@@ -213,28 +220,39 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), v
     after the metrics CSV and before the progress line and checkpoint."""
     t_start = time.perf_counter()
     compile_cache.enable()
+    # Several processes (distributed.initialize): process 0 alone opens, reads and writes the
+    # run directory and tells the others the config, the restored state and when to stop.
+    multi, primary = distributed.active(), distributed.is_primary()
     if out_dir is None:
         out_dir = os.path.join("runs", f"{cfg.algo}_{cfg.env.scenario}_{time.strftime('%Y%m%d-%H%M%S')}")
-    cfg, ckpt = open_run(cfg, out_dir, resume)
+    ckpt = None
+    if primary:
+        cfg, ckpt = open_run(cfg, out_dir, resume)
+    if multi:
+        cfg = config_lib.from_dict(distributed.broadcast_json(config_lib.to_dict(cfg) if primary else None))
     env, env_params, algo = runs.build(cfg)
     n_updates, per_chunk = algo.num_updates, cfg.log_every
     meta = {"chunk": 0, "update": 0, "wall_s": 0.0, "compile_s": 0.0}
     run = Run(cfg, out_dir, algo, env, env_params, resume, ckpt, meta)
-    log = print if verbose else (lambda *a, **k: None)
+    log = print if verbose and primary else (lambda *a, **k: None)
 
     # Initialise, or restore the latest checkpoint.
     run.state = init_seeds(algo, runs.seed_keys(cfg))
-    if resume and ckpt.latest_step() is not None:
-        run.state, run.meta = ckpt.restore(run.state)
-        run.meta.setdefault("update", run.meta["chunk"] * per_chunk)  # checkpoints of earlier versions
+    if distributed.agree(primary and resume and ckpt.latest_step() is not None):
+        if primary:
+            run.state, run.meta = ckpt.restore(run.state)
+            run.meta.setdefault("update", run.meta["chunk"] * per_chunk)  # checkpoints of earlier versions
+        run.state = distributed.broadcast(run.state)
+        run.meta = distributed.broadcast_json(run.meta)
         log(f"resumed from update {run.meta['update']} of {n_updates}")
     if cfg.shard and jax.device_count() > 1:
         from usv_jax.training import sharding
 
         run.state, how = sharding.shard_state(run.state, cfg.seeds, cfg.agent.num_boats)
-        log(f"train state laid out over {jax.device_count()} devices by {how}")
+        where = f"{jax.process_count()} processes, " if multi else ""
+        log(f"train state laid out over {where}{jax.device_count()} devices by {how}")
 
-    pieces = [MetricsCSV(), *callbacks, ProgressLog(verbose), Checkpointing()]
+    pieces = [MetricsCSV(), *callbacks, ProgressLog(verbose), Checkpointing()] if primary else []
     for p in pieces:
         p.on_start(run)
 
@@ -260,7 +278,7 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), v
             fn = chunk_fn(n)
             t = time.perf_counter()
             run.state, metrics = fn(run.state)
-            metrics = jax.tree.map(np.asarray, jax.block_until_ready(metrics))
+            metrics = distributed.gather(metrics) if multi else jax.tree.map(np.asarray, jax.block_until_ready(metrics))
             dt = time.perf_counter() - t
             means = {
                 k: v[:, -1] if k in CUMULATIVE_METRICS else nanmean(v, axis=1)
@@ -290,16 +308,29 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), v
                 wall_s=wall,
                 final_means={k: [float(x) for x in means[k]] for k in ("episode_return", "success")},
             )
+            # Callbacks see the whole state on the host: with several processes it is
+            # gathered (by all of them) where process 0 evaluates or checkpoints.
+            training_state = run.state
+            gathered = multi and _state_needed(cfg, chunk)
+            if gathered:
+                run.state = distributed.gather(training_state)
             for p in pieces:
                 p.on_chunk(run, chunk)
-            if run.stop_requested and not chunk.last:
-                if ckpt.latest_step() != chunk.update:  # not a checkpoint_every chunk
-                    run.checkpoint(chunk.update)
-                ckpt.close()
+            if distributed.agree(run.stop_requested) and not chunk.last:
+                if multi and not gathered:
+                    run.state = distributed.gather(training_state)
+                if primary:
+                    if ckpt.latest_step() != chunk.update:  # not a checkpoint_every chunk
+                        run.checkpoint(chunk.update)
+                    ckpt.close()
                 log(f"stopped after update {chunk.update}: resume with the same out_dir and resume=True")
                 return None
+            run.state = training_state
 
+    run.state = distributed.gather(run.state)
     summary = summarise(run)
+    if not primary:
+        return summary
     for p in pieces:
         p.on_end(run, summary)
     runs.write_json(os.path.join(out_dir, runs.SUMMARY), summary)

@@ -12,13 +12,14 @@ before the chunk is compiled, and XLA's sharding propagation splits the work:
 - otherwise everything is replicated (one device's work, run on each).
 
 Placement never changes the numbers beyond float reassociation (tested on 2 forced CPU
-devices).  Multi-host: start each process with ``jax.distributed.initialize()`` and the
-same code lays the state out over ``jax.devices()`` of all hosts; see the README.
+devices).  Several processes (:mod:`usv_jax.training.distributed`): the same code lays
+the state out over ``jax.devices()`` of all of them.
 """
 
 from __future__ import annotations
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
@@ -41,6 +42,21 @@ def layout(state, seeds: int, num_boats: int, n_devices: int) -> str:
     return "replicated"
 
 
+def _put(tree, sharding):
+    """``jax.device_put`` that also places on devices of other processes: there every
+    process puts the same host value (typed PRNG keys go as their raw key data), which is
+    how a multi-process global array is made from data each process holds whole."""
+    if jax.process_count() == 1:
+        return jax.device_put(tree, sharding)
+
+    def put(x):
+        if jnp.issubdtype(x.dtype, jax.dtypes.prng_key):
+            return jax.random.wrap_key_data(jax.device_put(np.asarray(jax.random.key_data(x)), sharding))
+        return jax.device_put(np.asarray(x), sharding)
+
+    return jax.tree.map(put, tree)
+
+
 def shard_state(state, seeds: int, num_boats: int, mesh: Mesh | None = None):
     """``state`` (leading seed axis on every leaf) placed on ``mesh``; returns
     ``(state, layout name)``."""
@@ -48,14 +64,14 @@ def shard_state(state, seeds: int, num_boats: int, mesh: Mesh | None = None):
     how = layout(state, seeds, num_boats, mesh.size)
     replicated = NamedSharding(mesh, P())
     if how == "seed":
-        return jax.device_put(state, NamedSharding(mesh, P(AXIS))), how
+        return _put(state, NamedSharding(mesh, P(AXIS))), how
     if how == "boat":
 
         def put_rollout(x):
             boats = x.ndim >= 2 and x.shape[1] == num_boats
-            return jax.device_put(x, NamedSharding(mesh, P(None, AXIS)) if boats else replicated)
+            return _put(x, NamedSharding(mesh, P(None, AXIS)) if boats else replicated)
 
         rollout = jax.tree.map(put_rollout, state.rollout)
-        rest = jax.device_put(state.replace(rollout=None), replicated)
+        rest = _put(state.replace(rollout=None), replicated)
         return rest.replace(rollout=rollout), how
-    return jax.device_put(state, replicated), how
+    return _put(state, replicated), how
