@@ -1,0 +1,122 @@
+"""Rules of the road on hand-built geometries: CPA/TCPA, one encounter type per rule, and
+each compliance check both met and violated.  Own ship (OS) starts at the origin heading
++x (psi 0) at 2 m/s; +y is its starboard side."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from usv_jax.world import colreg as C
+
+P = C.ColregParams()
+V_OS = 2.0
+
+
+def _encounter(p_ts, psi_ts, speed_ts):
+    p_os, v_os = jnp.zeros(2), jnp.array([V_OS, 0.0])
+    v_ts = speed_ts * jnp.array([np.cos(psi_ts), np.sin(psi_ts)])
+    return C.geometry(p_os, 0.0, v_os, jnp.asarray(p_ts, jnp.float32), psi_ts, v_ts)
+
+
+def test_cpa_of_a_crossing_and_of_parallel_ships():
+    tcpa, dcpa = C.cpa(jnp.array([40.0, 30.0]), jnp.array([-2.0, 0.0]))  # passes 30 m abeam after 20 s
+    assert float(tcpa) == pytest.approx(20.0) and float(dcpa) == pytest.approx(30.0)
+    tcpa, dcpa = C.cpa(jnp.array([10.0, 5.0]), jnp.zeros(2))  # same speed, same course
+    assert float(tcpa) == 0.0 and float(dcpa) == pytest.approx(np.hypot(10, 5))
+    grad = jax.grad(lambda v: C.cpa(jnp.array([10.0, 5.0]), v)[1])(jnp.zeros(2))
+    assert np.all(np.isfinite(np.asarray(grad)))
+
+
+@pytest.mark.parametrize(
+    "name, p_ts, psi_ts, speed_ts, want",
+    [
+        # Equal speeds, meeting 50 m ahead of the OS in 25 s (the Imazu construction).
+        ("head-on (Rule 14)", (100.0, 0.0), np.pi, 2.0, C.HEAD_ON),
+        ("crossing from starboard: OS gives way (Rule 15)", (50.0, 50.0), -np.pi / 2, 2.0, C.GIVE_WAY),
+        ("crossing from port: OS stands on (Rules 15, 17)", (50.0, -50.0), np.pi / 2, 2.0, C.STAND_ON),
+        ("OS overtakes a slower ship ahead (Rule 13)", (30.0, 0.0), 0.0, 1.0, C.OVERTAKING),
+        ("OS is overtaken from astern (Rule 13, stands on)", (-30.0, 0.0), 0.0, 3.0, C.OVERTAKEN),
+        ("diverging: no risk", (50.0, 50.0), np.pi / 2, 2.0, C.NONE),
+        ("head-on but out of range", (300.0, 0.0), np.pi, 2.0, C.NONE),
+        ("head-on courses that pass 40 m apart", (100.0, 40.0), np.pi, 2.0, C.NONE),
+    ],
+)
+def test_each_rule_gets_its_encounter_type(name, p_ts, psi_ts, speed_ts, want):
+    got = int(C.classify(_encounter(p_ts, psi_ts, speed_ts), P))
+    assert got == want, f"{name}: {C.ENCOUNTERS[got]}, expected {C.ENCOUNTERS[want]}"
+
+
+def test_bearings_are_signed_starboard_positive():
+    g = _encounter((50.0, 50.0), -np.pi / 2, 2.0)
+    assert float(g["beta"]) == pytest.approx(np.pi / 4) and float(g["alpha"]) == pytest.approx(-np.pi / 4)
+    assert float(g["tcpa"]) == pytest.approx(25.0) and float(g["dcpa"]) == pytest.approx(0.0, abs=1e-4)
+
+
+def test_the_type_is_latched_at_entry():
+    assert C.encounter_type([C.NONE, C.NONE, C.HEAD_ON, C.NONE, C.GIVE_WAY]) == C.HEAD_ON
+    assert C.encounter_type([C.NONE] * 4) == C.NONE
+
+
+def _track(turn_deg_at, steps=40, speed=2.0, speed_change_at=None):
+    """Own ship's heading per step: 0, then ``turn_deg_at[k]`` degrees from step k on."""
+    psi, v = np.zeros(steps), np.full(steps, speed)
+    for k, deg in sorted(turn_deg_at.items()):
+        psi[k:] = np.deg2rad(deg)
+    if speed_change_at is not None:
+        v[speed_change_at:] = 0.5 * speed
+    return psi, v
+
+
+# The range to the target: closing from 100 m to its minimum at step 30, then opening.
+CLOSE = np.abs(np.linspace(100.0, -33.3, 40)) + 15.0
+NEAR_MISS = np.abs(np.linspace(100.0, -33.3, 40)) + 4.0
+
+
+@pytest.mark.parametrize("kind", [C.HEAD_ON, C.GIVE_WAY])
+def test_give_way_and_head_on_need_an_apparent_starboard_turn(kind):
+    psi, v = _track({5: 30.0})
+    assert C.compliance(kind, psi, v, CLOSE, 2, P)["compliant"]
+    psi, v = _track({5: -30.0})  # to port
+    assert not C.compliance(kind, psi, v, CLOSE, 2, P)["compliant"]
+    psi, v = _track({5: 5.0})  # a nudge nobody sees (Rule 8)
+    assert not C.compliance(kind, psi, v, CLOSE, 2, P)["compliant"]
+    psi, v = _track({5: 30.0, 12: -20.0})  # starboard first, then swings to port before the CPA
+    assert not C.compliance(kind, psi, v, CLOSE, 2, P)["compliant"]
+    psi, v = _track({5: 30.0})
+    out = C.compliance(kind, psi, v, NEAR_MISS, 2, P)  # the right turn, too close: a near miss
+    assert not out["safe"] and not out["compliant"] and out["min_distance"] < P.safe_distance
+
+
+@pytest.mark.parametrize("kind", [C.STAND_ON, C.OVERTAKEN])
+def test_stand_on_keeps_course_and_speed_until_action_is_required(kind):
+    # The range falls below extremis_range (25 m) at step 27.
+    assert int(np.argmax(CLOSE < P.extremis_range)) == 27
+    psi, v = _track({})
+    assert C.compliance(kind, psi, v, CLOSE, 2, P)["compliant"]
+    psi, v = _track({28: 40.0})  # acts once in extremis (Rule 17(b)), to starboard
+    assert C.compliance(kind, psi, v, CLOSE, 2, P)["compliant"]
+    psi, v = _track({8: 30.0})  # turns away early: the give-way ship is left guessing
+    assert not C.compliance(kind, psi, v, CLOSE, 2, P)["compliant"]
+    psi, v = _track({}, speed_change_at=8)  # slows down early
+    assert not C.compliance(kind, psi, v, CLOSE, 2, P)["compliant"]
+
+
+def test_a_crossing_stand_on_vessel_never_turns_to_port_for_a_ship_on_her_port_side():
+    psi, v = _track({28: -40.0})  # in extremis, but to port (Rule 17(c))
+    assert not C.compliance(C.STAND_ON, psi, v, CLOSE, 2, P)["compliant"]
+    assert C.compliance(C.OVERTAKEN, psi, v, CLOSE, 2, P)["compliant"]  # 17(c) is for crossings
+
+
+def test_overtaking_ship_keeps_clear_either_side():
+    for turn in (30.0, -30.0):
+        psi, v = _track({5: turn})
+        assert C.compliance(C.OVERTAKING, psi, v, CLOSE, 2, P)["compliant"]
+    assert not C.compliance(C.OVERTAKING, psi, v, NEAR_MISS, 2, P)["compliant"]
+
+
+def test_bad_colreg_params_name_the_field():
+    with pytest.raises(ValueError, match="ColregParams.safe_distance"):
+        C.ColregParams(safe_distance=0.0)
+    with pytest.raises(ValueError, match="ColregParams.head_on"):
+        C.ColregParams(head_on=4.0)

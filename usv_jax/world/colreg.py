@@ -1,0 +1,169 @@
+"""Rules of the road as pure functions: encounter geometry, CPA/TCPA, the COLREG encounter
+type (Rules 13-15) and per-encounter compliance checks (Rules 8, 14, 16, 17).
+
+Frame: the simulator's, x and y in metres with the heading psi measured from +x towards
++y, so a target at relative bearing beta in (0, pi) is on own ship's **starboard** side
+(``world_to_body`` gives it a positive body y).  Angles are radians, wrapped to [-pi, pi).
+
+Geometry of own ship (OS) and a target ship (TS):
+
+- relative bearing ``beta`` = bearing of the TS from the OS minus the OS heading;
+- contact angle ``alpha`` = bearing of the OS from the TS minus the TS heading;
+- ``tcpa`` = -(p_r . v_r) / |v_r|^2 [s] and ``dcpa`` = |p_r + v_r tcpa| [m] with
+  p_r = p_TS - p_OS and v_r = v_TS - v_OS (0 and the range when |v_r| is 0).
+
+Classification (:func:`classify`), in the order that the DNV ship-traffic-generator and
+MOOS-IvP use (overtaking first, then head-on, then crossing), only while the encounter is
+a risk (0 < tcpa <= ``tcpa_max``, dcpa < ``dcpa_max``, range < ``range_max``):
+
+- ``OVERTAKING`` (Rule 13, OS keeps clear): the OS comes up from more than 22.5 deg abaft
+  the TS's beam, |alpha| > 112.5 deg, and sees the TS ahead, |beta| <= ``overtake_beta``;
+- ``OVERTAKEN`` (Rule 13 from the other side; the OS stands on): |beta| > 112.5 deg and
+  |alpha| <= ``overtake_beta``;
+- ``HEAD_ON`` (Rule 14, both turn to starboard): |beta| <= ``head_on`` and
+  |alpha| <= ``head_on``;
+- ``GIVE_WAY`` (Rule 15, the TS on the OS's starboard side): 0 < beta < 112.5 deg and
+  -112.5 deg < alpha <= ``crossing_margin``;
+- ``STAND_ON`` (Rule 15 from the other side, Rule 17 applies): -112.5 < beta < 0 deg
+  and -``crossing_margin`` <= alpha < 112.5 deg;
+- ``NONE`` otherwise.
+
+The widths are parameters (:class:`ColregParams`) because published implementations
+disagree (head-on half-widths of 5 to 22.5 deg).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from usv_jax import _validation as V
+
+NONE, HEAD_ON, GIVE_WAY, STAND_ON, OVERTAKING, OVERTAKEN = range(6)
+ENCOUNTERS = ("none", "head_on", "give_way", "stand_on", "overtaking", "overtaken")
+_OWNER = "ColregParams"
+_DEG = np.pi / 180.0
+
+
+@struct.dataclass
+class ColregParams:
+    """Thresholds of the encounter classifier and the compliance checks (pytree leaves)."""
+
+    head_on: float = 10.0 * _DEG  # half-width of the head-on sector on beta and alpha [rad]
+    crossing_margin: float = 5.0 * _DEG  # how far alpha may pass dead ahead in a crossing [rad]
+    overtake_beta: float = 67.5 * _DEG  # |beta| (or |alpha|) limit of an overtaking [rad]
+    tcpa_max: float = 60.0  # a risk only if the CPA is at most this far ahead [s]
+    dcpa_max: float = 20.0  # ... and closer than this [m]
+    range_max: float = 120.0  # ... and the target nearer than this [m]
+    safe_distance: float = 10.0  # a pass closer than this is a near miss [m]
+    min_alteration: float = 15.0 * _DEG  # a course change that is "readily apparent" (Rule 8) [rad]
+    stand_on_tolerance: float = 5.0 * _DEG  # heading drift a stand-on vessel may show [rad]
+    speed_tolerance: float = 0.2  # relative speed change a stand-on vessel may show
+    extremis_range: float = 25.0  # within this range the stand-on vessel must act (Rule 17(b)) [m]
+
+    def __post_init__(self):
+        for name in ("head_on", "crossing_margin", "overtake_beta", "min_alteration", "stand_on_tolerance"):
+            V.in_range(_OWNER, name, getattr(self, name), 0.0, np.pi)
+        for name in ("tcpa_max", "dcpa_max", "range_max", "safe_distance", "speed_tolerance", "extremis_range"):
+            V.positive(_OWNER, name, getattr(self, name))
+
+
+def wrap(angle):
+    """``angle`` wrapped to [-pi, pi)."""
+    return jnp.mod(angle + jnp.pi, 2.0 * jnp.pi) - jnp.pi
+
+
+def cpa(p_rel, v_rel):
+    """(tcpa [s], dcpa [m]) of a relative position p_TS - p_OS [m] and velocity
+    v_TS - v_OS [m/s] (last axis 2).  Parallel equal-speed ships (|v_r| = 0): tcpa 0 and
+    dcpa the range; both branches are finite, so gradients never turn NaN."""
+    speed2 = jnp.sum(v_rel * v_rel, axis=-1)
+    moving = speed2 > 1e-12
+    tcpa = jnp.where(moving, -jnp.sum(p_rel * v_rel, axis=-1) / jnp.where(moving, speed2, 1.0), 0.0)
+    closest = p_rel + v_rel * tcpa[..., None]
+    return tcpa, jnp.sqrt(jnp.sum(closest * closest, axis=-1))
+
+
+def geometry(p_os, psi_os, v_os, p_ts, psi_ts, v_ts) -> dict:
+    """Encounter geometry of a target (positions [m, last axis 2], headings [rad], world
+    velocities over ground [m/s]): range, beta, alpha, tcpa, dcpa."""
+    p_rel, v_rel = p_ts - p_os, v_ts - v_os
+    bearing = jnp.arctan2(p_rel[..., 1], p_rel[..., 0])
+    tcpa, dcpa = cpa(p_rel, v_rel)
+    return {
+        "range": jnp.sqrt(jnp.sum(p_rel * p_rel, axis=-1)),
+        "beta": wrap(bearing - psi_os),
+        "alpha": wrap(bearing + jnp.pi - psi_ts),
+        "tcpa": tcpa,
+        "dcpa": dcpa,
+    }
+
+
+def classify(g: dict, params: ColregParams):
+    """The encounter type (int32, one of NONE..OVERTAKEN) of a :func:`geometry`."""
+    beta, alpha = g["beta"], g["alpha"]
+    abeam = 112.5 * _DEG
+    risk = (g["tcpa"] > 0.0) & (g["tcpa"] <= params.tcpa_max) & (g["dcpa"] < params.dcpa_max)
+    risk = risk & (g["range"] < params.range_max)
+    overtaking = (jnp.abs(alpha) > abeam) & (jnp.abs(beta) <= params.overtake_beta)
+    overtaken = (jnp.abs(beta) > abeam) & (jnp.abs(alpha) <= params.overtake_beta)
+    head_on = (jnp.abs(beta) <= params.head_on) & (jnp.abs(alpha) <= params.head_on)
+    give_way = (beta > 0.0) & (beta < abeam) & (alpha > -abeam) & (alpha <= params.crossing_margin)
+    stand_on = (beta < 0.0) & (beta > -abeam) & (alpha >= -params.crossing_margin) & (alpha < abeam)
+    kind = jnp.select(
+        [overtaking, overtaken, head_on, give_way, stand_on], [OVERTAKING, OVERTAKEN, HEAD_ON, GIVE_WAY, STAND_ON], NONE
+    )
+    return jnp.where(risk, kind, NONE).astype(jnp.int32)
+
+
+def encounter_type(kinds) -> int:
+    """The type an encounter is judged by: the first non-NONE type of its per-step types
+    (latched at entry, so the label does not flicker once own ship starts to turn)."""
+    kinds = np.asarray(kinds)
+    active = np.flatnonzero(kinds != NONE)
+    return int(kinds[active[0]]) if active.size else NONE
+
+
+def compliance(kind: int, psi_os, speed_os, distance, start: int, params: ColregParams) -> dict:
+    """Whether own ship's manoeuvre in one encounter is the one the rules ask for.
+
+    ``psi_os`` [rad] and ``speed_os`` [m/s] are own ship's heading and speed per step,
+    ``distance`` the range to the target per step [m], ``start`` the step the encounter
+    was first classified (its entry).  The encounter ends at the closest approach after
+    entry.  Checks (host-side numpy; one verdict per encounter):
+
+    - every type: ``safe`` = the minimum distance is at least ``safe_distance``;
+    - ``HEAD_ON`` and ``GIVE_WAY`` (Rules 14, 15, 16, 8): the first heading change of at
+      least ``min_alteration`` after entry is to starboard (positive), and own ship never
+      turns to port by ``min_alteration`` before the closest approach; no such change at
+      all is a violation (no readily apparent action);
+    - ``STAND_ON`` and ``OVERTAKEN`` (Rule 17(a)): heading within ``stand_on_tolerance`` and
+      speed within ``speed_tolerance`` (relative) of their values at entry, until the
+      range falls below ``extremis_range`` (Rule 17(b): then she must act); for STAND_ON
+      (a crossing from port) a later action must not be a port turn (Rule 17(c));
+    - ``OVERTAKING`` (Rule 13): keeping clear, i.e. ``safe``.
+
+    Returns ``{"safe", "compliant", "min_distance", "cpa_step"}`` (``compliant`` includes
+    ``safe``)."""
+    psi, speed, dist = (np.asarray(x, np.float64) for x in (psi_os, speed_os, distance))
+    cpa_step = start + int(np.argmin(dist[start:]))
+    min_distance = float(dist[start:].min())
+    safe = min_distance >= params.safe_distance
+    turn = np.asarray(wrap(psi[start : cpa_step + 1] - psi[start]), np.float64)  # + = starboard
+    big = float(params.min_alteration)
+    if kind in (HEAD_ON, GIVE_WAY):
+        apparent = np.flatnonzero(np.abs(turn) >= big)
+        starboard_first = apparent.size > 0 and turn[apparent[0]] > 0
+        rule = bool(starboard_first and turn.min() > -big)
+    elif kind in (STAND_ON, OVERTAKEN):
+        free = np.flatnonzero(dist[start : cpa_step + 1] < params.extremis_range)
+        end = int(free[0]) if free.size else turn.size
+        held = np.abs(turn[:end]).max(initial=0.0) <= params.stand_on_tolerance
+        v0 = max(float(speed[start]), 1e-6)
+        held = held and np.abs(speed[start : start + end] / v0 - 1.0).max(initial=0.0) <= params.speed_tolerance
+        no_port_turn = kind != STAND_ON or turn[end:].min(initial=0.0) > -big
+        rule = bool(held and no_port_turn)
+    else:
+        rule = True
+    return {"safe": bool(safe), "compliant": bool(safe and rule), "min_distance": min_distance, "cpa_step": cpa_step}
