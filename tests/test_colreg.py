@@ -120,3 +120,40 @@ def test_bad_colreg_params_name_the_field():
         C.ColregParams(safe_distance=0.0)
     with pytest.raises(ValueError, match="ColregParams.head_on"):
         C.ColregParams(head_on=4.0)
+
+
+# The table's relative bearing (deg) and range (NM, with V T = 6.01 NM) of every target of
+# every Imazu case at t = 0, as the TUD_RL encoding lists them (see usv_jax.world.imazu).
+IMAZU_BEARING_RANGE = {
+    1: [(0, 12.02)],
+    2: [(45, 8.50)],
+    3: [(0, 3.67)],
+    4: [(292.5, 4.60)],
+    6: [(85, 1.05), (67.5, 4.60)],
+    9: [(75, 3.11), (45, 8.50)],
+    10: [(45, 8.50), (277.5, 1.57)],
+    11: [(315, 8.50), (75, 3.11)],
+    13: [(0, 12.02), (275, 1.05), (292.5, 4.60)],
+    18: [(22.5, 11.10), (82.5, 1.57), (75, 3.11)],
+    19: [(277.5, 1.57), (82.5, 1.57), (22.5, 11.10)],
+}
+
+
+def test_imazu_cases_reproduce_the_table_and_meet_at_one_point():
+    from usv_jax.world import imazu
+
+    for k in range(1, 23):
+        c = imazu.case(k)
+        assert 1 <= len(c["ts_start"]) <= imazu.MAX_TARGETS
+        for (x, y, psi), speed in zip(c["ts_start"], c["ts_speed"]):
+            g = _encounter((x, y), psi, speed)
+            assert float(g["tcpa"]) == pytest.approx(50.0, rel=1e-4) and float(g["dcpa"]) < 1e-3
+    vt = 2.0 * 50.0  # the scaled V T [m]
+    for k, rows in IMAZU_BEARING_RANGE.items():
+        c = imazu.case(k)
+        for (beta_deg, range_nm), (x, y, _) in zip(rows, c["ts_start"]):
+            off = (np.rad2deg(np.arctan2(y, x)) - beta_deg + 180.0) % 360.0 - 180.0
+            assert abs(off) < 0.5, (k, beta_deg, off)
+            assert np.hypot(x, y) / vt == pytest.approx(range_nm / 6.01, abs=0.01), k
+    with pytest.raises(ValueError, match="imazu case"):
+        imazu.case(23)
