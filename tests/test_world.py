@@ -106,3 +106,65 @@ def test_eval_suites_are_held_out_and_validation_is_apart_from_test():
             assert min(seeds) >= S.EVAL_SEED_BASE and f"{name}_val" in S.EVAL_SUITES
     with pytest.raises(ValueError, match="scenario"):
         S.make_scenario("atlantis", 0)
+
+
+def test_colreg_families_generate_the_encounters_they_are_named_for():
+    """Each target, with own ship holding its route at the speed encounters are timed for,
+    is classified (usv_jax.world.colreg, an independent piece) as its family's type."""
+    import jax.numpy as jnp
+
+    from usv_jax.world import colreg
+
+    far = colreg.ColregParams(range_max=1e4, tcpa_max=1e3)  # classify at t = 0, however far
+    want = {
+        "colreg_headon": {colreg.HEAD_ON},
+        "colreg_crossing": {colreg.GIVE_WAY, colreg.STAND_ON},
+        "colreg_overtaking": {colreg.OVERTAKING, colreg.OVERTAKEN},
+        "colreg_mixed": {colreg.HEAD_ON, colreg.GIVE_WAY, colreg.STAND_ON, colreg.OVERTAKING, colreg.OVERTAKEN},
+    }
+    for family, kinds in want.items():
+        seen = set()
+        for seed in range(30):
+            sc = S.make_scenario(family, seed)
+            assert 1 <= len(sc.polygons) <= (3 if family == "colreg_mixed" else 1)
+            v_os = S.TARGET_SPEED_OS * (sc.goal - sc.start[:2]) / np.linalg.norm(sc.goal - sc.start[:2])
+            for hull, v in zip(sc.polygons, sc.polygon_cruise):
+                centre = np.mean(np.asarray(hull), axis=0)
+                g = colreg.geometry(
+                    jnp.zeros(2), 0.0, jnp.asarray(v_os), jnp.asarray(centre), np.arctan2(v[1], v[0]), jnp.asarray(v)
+                )
+                kind = int(colreg.classify(g, far))
+                assert kind in kinds, (family, seed, colreg.ENCOUNTERS[kind])
+                assert float(g["dcpa"]) < 10.0  # a risk of collision if nobody acts
+                seen.add(kind)
+        assert seen == kinds, family  # every type of the family occurs
+
+
+def test_target_vessels_move_are_seen_with_their_velocity_and_count_for_contact():
+    import jax
+    import jax.numpy as jnp
+
+    from usv_jax import USVEnv
+
+    env = USVEnv("colreg_headon", pool_size=2, ray_velocity=True, n_rays=90)
+    _, state = env.reset_to(0)
+    cruise = np.asarray(state.obstacles.poly_cruise[0])
+    assert np.linalg.norm(cruise) > 0.9
+    v0 = np.asarray(state.obstacles.poly_vertices[0, 0])
+    step = jax.jit(env.step)
+    for t in range(10):  # idle: the target comes towards the boat
+        obs, state, *_ = step(jax.random.key(t), state, jnp.zeros(2))
+    np.testing.assert_allclose(np.asarray(state.obstacles.poly_vertices[0, 0]), v0 + 10 * 0.5 * cruise, atol=1e-3)
+    # Put the target 20 m dead ahead: the rays that hit it see it closing at its speed.
+    hull = np.asarray(state.obstacles.poly_vertices[0])
+    shift = np.array([state.vessel.x + 20.0, state.vessel.y]) - hull[:5].mean(axis=0)
+    state = state.replace(obstacles=state.obstacles.replace(poly_vertices=jnp.asarray(hull + shift)))
+    obs, state, *_ = step(jax.random.key(99), state, jnp.zeros(2))
+    closing = np.asarray(obs[8 + 90 :]) * 2.0  # closing speed / design speed (2 m/s)
+    assert closing.max() == pytest.approx(np.linalg.norm(cruise), rel=0.1)
+    # Drive into it: contact with a target vessel ends the episode as a collision.
+    for t in range(60):
+        obs, state, reward, terminated, _, info = step(jax.random.key(t), state, jnp.array([1.0, 0.0]))
+        if bool(info["done"]):
+            break
+    assert bool(info["collision"]) and bool(terminated)

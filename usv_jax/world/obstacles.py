@@ -23,7 +23,9 @@ class Obstacles:
     circle_center [C, 2], circle_radius [C], circle_velocity [C, 2], circle_mask [C] bool,
     circle_moving [C] bool (drifts with the current plus a bounded random walk);
     poly_vertices [P, V, 2], poly_vertex_mask [P, V] bool, poly_velocity [P, 2],
-    poly_mask [P] bool, poly_moving [P] bool (drifts with the current).
+    poly_mask [P] bool, poly_moving [P] bool (drifts with the current), poly_cruise [P, 2]
+    (a moving polygon's own velocity through the water: a target vessel's course and
+    speed; 0 for the drifting ones).
     """
 
     circle_center: jax.Array
@@ -36,6 +38,7 @@ class Obstacles:
     poly_velocity: jax.Array
     poly_mask: jax.Array
     poly_moving: jax.Array
+    poly_cruise: jax.Array
     # Static: flat indices (polygon * max_vertices + vertex) of the edge slots that any
     # member of a batch uses; None means all.  Scenario pools set it so that padding
     # vertex slots cost nothing in the lidar and contact loops.
@@ -97,6 +100,7 @@ def make_obstacles(
     circle_moving=None,
     polygon_velocities=None,
     polygon_moving=None,
+    polygon_cruise=None,
     n_circles: int | None = None,
     n_polygons: int | None = None,
     max_vertices: int | None = None,
@@ -148,6 +152,7 @@ def make_obstacles(
     cm = per_item(circle_moving, len(circles), 0, "circle_moving")
     pv = per_item(polygon_velocities, len(polys), 2, "polygon_velocities")
     pm = per_item(polygon_moving, len(polys), 0, "polygon_moving")
+    pc = per_item(polygon_cruise, len(polys), 2, "polygon_cruise")
 
     cc = np.zeros((nc, 2))
     cr = np.ones(nc)
@@ -173,6 +178,8 @@ def make_obstacles(
         pmask[i] = True
     pvel[: len(polys)] = pv
     pmov[: len(polys)] = pm
+    pcru = np.zeros((np_, 2))
+    pcru[: len(polys)] = pc
     f32 = lambda a: jnp.asarray(a, jnp.float32)
     return Obstacles(
         f32(cc),
@@ -185,6 +192,7 @@ def make_obstacles(
         f32(pvel),
         jnp.asarray(pmask),
         jnp.asarray(pmov),
+        f32(pcru),
     )
 
 
@@ -297,7 +305,8 @@ def move_obstacles(
     Moving circles drift with the current plus a bounded random walk: the random-walk
     velocity takes uniform kicks of scale ``drift_sigma`` [m/s^1.5], is clipped to
     ``drift_max_speed`` [m/s], and its displacement from home is clipped to
-    ``drift_radius`` [m].  Moving polygons (pontoons) drift with the current.
+    ``drift_radius`` [m].  Moving polygons drift with the current, plus their own cruise
+    velocity (a target vessel's course and speed; 0 for pontoons).
     ``current`` is (cx, cy) [m/s].  Returns (obstacles, drift_offset, drift_velocity); the
     reported circle velocity is the actual displacement over ``dt``.
     """
@@ -316,7 +325,7 @@ def move_obstacles(
     # The current's displacement accumulates in the centre itself (home + offset + current*t).
     center = jnp.where(moving, old_center - drift_offset + offset + current * dt, old_center)
     circle_velocity = (center - old_center) / dt
-    pvel = jnp.where(obstacles.poly_moving[..., None], current, 0.0)
+    pvel = jnp.where(obstacles.poly_moving[..., None], current + obstacles.poly_cruise, 0.0)
     vertices = obstacles.poly_vertices + pvel[..., None, :] * dt
     return (
         obstacles.replace(

@@ -56,6 +56,9 @@ class Scenario:
     start: np.ndarray
     goal: np.ndarray
     area: np.ndarray
+    # [n_polygons, 2] own velocity through the water of each polygon [m/s]: the target
+    # vessels of the colreg_* families; None (all zeros) elsewhere.
+    polygon_cruise: np.ndarray | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,11 +74,26 @@ FAMILIES = {
     "paper_simple": Family(6, 5, 10),
     "paper_complex": Family(22, 6, 10),
     "random": Family(24, 6, 8),
+    # Open water with 1-3 target vessels (pentagon hulls) on straight courses.
+    "colreg_headon": Family(1, 3, 5),
+    "colreg_crossing": Family(1, 3, 5),
+    "colreg_overtaking": Family(1, 3, 5),
+    "colreg_mixed": Family(1, 3, 5),
 }
+COLREG_FAMILIES = ("colreg_headon", "colreg_crossing", "colreg_overtaking", "colreg_mixed")
+TARGET_SPEED_OS = 2.0  # the own-ship speed encounters are timed for: the small USV's design speed [m/s]
 
 # Held-out suites: documented, fixed seed lists that no training pool can draw.  Each
 # family has a test suite (its own name) and a validation suite (``_val``) of 50 seeds.
-_HELD_OUT_FAMILIES = ("open_water", "paper_simple", "paper_complex", "random_low", "random_medium", "random_high")
+_HELD_OUT_FAMILIES = (
+    "open_water",
+    "paper_simple",
+    "paper_complex",
+    "random_low",
+    "random_medium",
+    "random_high",
+    *COLREG_FAMILIES,
+)
 EVAL_SUITES = {
     **{name: (name, tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + 50))) for name in _HELD_OUT_FAMILIES},
     **{
@@ -87,15 +105,17 @@ EVAL_SUITES = {
 
 def family_of(name: str) -> tuple[str, float]:
     """(family, density) for a scenario name such as ``random_high``."""
-    if name in ("open_water", "two_goals", "paper_simple", "paper_complex"):
+    if name in ("open_water", "two_goals", "paper_simple", "paper_complex", *COLREG_FAMILIES):
         return name, 1.0
     if name == "random":
         return "random", DENSITIES["medium"]
     if name.startswith("random_") and name[7:] in DENSITIES:
         return "random", DENSITIES[name[7:]]
-    allowed = ["open_water", "two_goals", "paper_simple", "paper_complex", "random"] + [
-        f"random_{k}" for k in DENSITIES
-    ]
+    allowed = (
+        ["open_water", "two_goals", "paper_simple", "paper_complex", "random"]
+        + [f"random_{k}" for k in DENSITIES]
+        + list(COLREG_FAMILIES)
+    )
     raise ValueError(f"scenario={name!r} is unknown: choose one of {allowed}")
 
 
@@ -144,19 +164,95 @@ def _islands(rng, start, goal):
     return polys
 
 
+def _hull(x, y, psi, length):
+    """A target vessel's outline: a pointed pentagon of ``length`` and beam length / 3.5."""
+    half_b = length / 7.0
+    body = [
+        (length / 2, 0.0),
+        (length / 4, half_b),
+        (-length / 2, half_b),
+        (-length / 2, -half_b),
+        (length / 4, -half_b),
+    ]
+    c, s = np.cos(psi), np.sin(psi)
+    return [(x + c * bx - s * by, y + s * bx + c * by) for bx, by in body]
+
+
+ENCOUNTER_KINDS = ("head_on", "give_way", "stand_on", "overtaking", "overtaken")
+
+
+def _target(kind: str, rng, start, goal):
+    """One target vessel on a straight course that meets own ship's route.
+
+    Own ship is assumed to hold its course to the goal at ``TARGET_SPEED_OS``; the target
+    reaches the point of that route where own ship is after a meeting time T ~ U(25, 50) s,
+    offset sideways by up to 8 m (the DCPA if nobody manoeuvres), with a course and speed
+    drawn for ``kind`` (relative to own ship's route direction):
+
+    - ``head_on``: reciprocal course +- 10 deg, 1.0-2.5 m/s;
+    - ``give_way`` / ``stand_on``: crossing from starboard / port, course 45-135 deg off own
+      ship's route towards the other side, 1.0-2.5 m/s;
+    - ``overtaking``: own ship comes up on a slower target (same course +- 10 deg, 0.3-0.6
+      of own speed); ``overtaken``: a faster one (1.5-1.9x) comes up from astern.
+
+    Returns (hull vertices at t = 0, cruise velocity (vx, vy) [m/s])."""
+    d = (goal - start[:2]) / np.linalg.norm(goal - start[:2])
+    route = np.arctan2(d[1], d[0])
+    n = np.array([-d[1], d[0]])  # +n is own ship's starboard side
+    v_os = TARGET_SPEED_OS
+    t_meet = rng.uniform(25.0, 50.0)
+    meet = start[:2] + v_os * t_meet * d + rng.uniform(-8.0, 8.0) * n
+    if kind == "head_on":
+        course, speed = route + np.pi + np.radians(rng.uniform(-10.0, 10.0)), rng.uniform(1.0, 2.5)
+    elif kind in ("give_way", "stand_on"):
+        off = np.radians(rng.uniform(45.0, 135.0))
+        # From starboard (give-way) the target heads to own ship's port side: -off.
+        course, speed = route + (-off if kind == "give_way" else off), rng.uniform(1.0, 2.5)
+    elif kind == "overtaking":
+        course, speed = route + np.radians(rng.uniform(-10.0, 10.0)), v_os * rng.uniform(0.3, 0.6)
+    elif kind == "overtaken":
+        course, speed = route + np.radians(rng.uniform(-10.0, 10.0)), v_os * rng.uniform(1.5, 1.9)
+    else:
+        raise ValueError(f"kind={kind!r} is invalid: choose one of {ENCOUNTER_KINDS}")
+    velocity = speed * np.array([np.cos(course), np.sin(course)])
+    x0, y0 = meet - velocity * t_meet
+    return _hull(x0, y0, course, rng.uniform(5.0, 12.0)), velocity
+
+
+_FAMILY_KINDS = {
+    "colreg_headon": ("head_on",),
+    "colreg_crossing": ("give_way", "stand_on"),
+    "colreg_overtaking": ("overtaking", "overtaken"),
+    "colreg_mixed": ENCOUNTER_KINDS,
+}
+
+
 def _generate(family: str, density: float, rng) -> tuple:
     circles, cmov, polys, pmov = [], [], [], []
+    if family in COLREG_FAMILIES:
+        length = rng.uniform(180.0, 200.0)
+        start, goal = np.zeros(3), np.array([length, 0.0])
+        area = np.array([-40.0, length + 40.0, -90.0, 90.0])
+        kinds = _FAMILY_KINDS[family]
+        count = int(rng.integers(2, 4)) if family == "colreg_mixed" else 1
+        cruise = []
+        for kind in rng.choice(kinds, size=count):
+            hull, velocity = _target(str(kind), rng, start, goal)
+            polys.append(hull)
+            cruise.append(velocity)
+        pmov += [True] * len(polys)
+        return circles, cmov, polys, pmov, start, goal, area, np.asarray(cruise)
     if family == "open_water":
         dist = rng.uniform(60.0, 100.0)
         bearing = rng.uniform(-np.pi, np.pi)
         goal = dist * np.array([np.cos(bearing), np.sin(bearing)])
         start = np.array([0.0, 0.0, bearing + rng.uniform(-np.pi / 2, np.pi / 2)])
         area = np.array([-130.0, 130.0, -130.0, 130.0])
-        return circles, cmov, polys, pmov, start, goal, area
+        return circles, cmov, polys, pmov, start, goal, area, None
     if family == "two_goals":
         side = 1.0 if rng.uniform() < 0.5 else -1.0
         goal = 40.0 * np.array([np.cos(np.radians(70.0)), side * np.sin(np.radians(70.0))])
-        return circles, cmov, polys, pmov, np.zeros(3), goal, np.array([-60.0, 120.0, -90.0, 90.0])
+        return circles, cmov, polys, pmov, np.zeros(3), goal, np.array([-60.0, 120.0, -90.0, 90.0]), None
     start, goal, area = _route(rng)
     if family in ("paper_simple", "paper_complex"):
         polys += _islands(rng, start, goal)
@@ -195,7 +291,7 @@ def _generate(family: str, density: float, rng) -> tuple:
             c = _along(rng, start, goal, 0.15, 0.85, 45.0)
             polys.append(_blob(rng, c[0], c[1], rng.uniform(4.0, 10.0), fam.max_vertices, 0.3))
             pmov.append(False)
-    return circles, cmov, polys, pmov, start, goal, area
+    return circles, cmov, polys, pmov, start, goal, area, None
 
 
 def _point_in_polygon(px, py, poly):
@@ -265,7 +361,7 @@ def make_scenario(
         raise ValueError(f"seed={seed!r} is invalid: must be a non-negative integer")
     rng = np.random.default_rng([int(seed), sum(map(ord, name))])
     for _ in range(max_tries):
-        circles, cmov, polys, pmov, start, goal, area = _generate(family, density, rng)
+        circles, cmov, polys, pmov, start, goal, area, cruise = _generate(family, density, rng)
         pts_x = np.array([start[0], goal[0]])
         pts_y = np.array([start[1], goal[1]])
         clear = clearance_field(circles, polys, pts_x, pts_y)
@@ -287,6 +383,7 @@ def make_scenario(
                 start,
                 goal,
                 area,
+                cruise,
             )
     raise RuntimeError(f"no feasible layout for scenario {name!r} seed {seed} in {max_tries} tries")
 
@@ -301,6 +398,7 @@ def scenario_obstacles(sc: Scenario):
         polygons=sc.polygons,
         circle_moving=sc.circle_moving,
         polygon_moving=sc.polygon_moving,
+        polygon_cruise=sc.polygon_cruise,
         n_circles=fam.n_circles,
         n_polygons=fam.n_polygons,
         max_vertices=fam.max_vertices,
