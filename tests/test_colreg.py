@@ -157,3 +157,36 @@ def test_imazu_cases_reproduce_the_table_and_meet_at_one_point():
             assert np.hypot(x, y) / vt == pytest.approx(range_nm / 6.01, abs=0.01), k
     with pytest.raises(ValueError, match="imazu case"):
         imazu.case(23)
+
+
+class _Scripted:
+    """An ``algo`` for the evaluator: a fixed policy of the step index (no parameters)."""
+
+    def __init__(self, rudder_of_step):
+        self.rudder_of_step = rudder_of_step
+
+    def init_carry(self, n):
+        return jnp.zeros((n,), jnp.int32)
+
+    def act(self, params, carry, obs, reset):
+        rudder = self.rudder_of_step(carry)
+        return carry + 1, jnp.stack([jnp.ones_like(rudder), rudder], -1)
+
+
+def test_evaluation_reports_near_misses_and_compliance_with_target_vessels():
+    """Head-on encounters, 12 episodes: holding course runs into the target (near misses,
+    no compliant encounter); a hard starboard turn held from step 10 to 25 (5-12.5 s, well
+    before the CPA at 25-50 s) then back to the goal is compliant in most of them."""
+    from usv_jax.evaluation import evaluate_params, summarise
+    from usv_jax.training.config import EnvConfig
+
+    env, params = EnvConfig(scenario="colreg_headon", n_rays=16).make_eval("colreg_headon")
+    straight = _Scripted(lambda t: jnp.zeros(t.shape))
+    (ep,) = evaluate_params(straight, {"x": jnp.zeros((1,))}, env, params, 12)
+    s = summarise(ep)
+    assert s["encounters"] == 12 and s["compliance_rate"] == 0.0 and s["near_miss_rate"] > 0.5
+    assert s["compliance_head_on"] == 0.0 and np.isnan(s["compliance_give_way"])
+    swerve = _Scripted(lambda t: jnp.where((t >= 10) & (t < 25), 1.0, jnp.where((t >= 25) & (t < 40), -0.3, 0.0)))
+    (ep,) = evaluate_params(swerve, {"x": jnp.zeros((1,))}, env, params, 12)
+    s = summarise(ep)
+    assert s["compliance_head_on"] >= 0.5 and s["near_miss_rate"] < 0.5, s

@@ -12,6 +12,10 @@ another suite than the run's own: ``eval_<suite>.json`` ...).  :class:`EvalCallb
 same evaluation inside the host loop, every ``eval_every`` chunks: ``eval_curve.csv``,
 ``eval_history/`` and the summary's held-out success and convergence.
 
+With target vessels (the ``colreg_*`` families) ``eval.json`` also carries the COLREG
+metrics of :func:`traffic_summary`: near-miss rate, encounters, the share of compliant
+encounters (all and per type) and the mean minimum distance to the targets.
+
 Convergence (``summary.json``): the first evaluation at which a seed's held-out success
 rate reaches ``threshold`` (0.9) and stays there at every later evaluation, in env steps
 (per seed) and wall seconds since the start of training (compile included).
@@ -29,6 +33,7 @@ import numpy as np
 
 from usv_jax.training import runs
 from usv_jax.training.callbacks import Callback
+from usv_jax.world import colreg
 
 EVAL_COLUMNS = ("success_rate", "collision_rate", "timeout_rate", "path_length_mean", "smoothness")
 
@@ -48,9 +53,21 @@ EPISODE_FIELDS = (
 
 def make_policy_eval(algo, env, env_params, n_episodes: int, record: bool = False):
     """Pure ``run(policy_params, key) -> dict of [n_episodes] arrays`` (plus ``track``
-    [steps, n_episodes, 2] with ``record``)."""
+    [steps, n_episodes, 2] with ``record``; with target vessels, ``traffic_*`` per-step
+    arrays [steps, n_episodes(, targets)] for :func:`traffic_summary`)."""
     steps = int(env_params.max_steps)
     idx = jnp.arange(n_episodes) % env.num_scenarios
+    traffic = getattr(env, "has_traffic", False)
+    rules = colreg.ColregParams()
+
+    def encounters(state):
+        vs = state.vessel
+        p_os = jnp.stack([vs.x, vs.y], -1)
+        v_os = jnp.stack(vs.ground_velocity(env_params.disturbance), -1)
+        ranges, kinds = jax.vmap(colreg.step_encounters, in_axes=(0, 0, 0, 0, None))(
+            p_os, vs.psi, v_os, state.obstacles, rules
+        )
+        return {"psi": vs.psi, "speed": jnp.hypot(vs.u, vs.v), "ranges": ranges, "kinds": kinds.astype(jnp.int8)}
 
     def run(policy_params, key):
         obs, state = jax.vmap(env.reset_to, in_axes=(0, None))(idx, env_params)
@@ -84,10 +101,11 @@ def make_policy_eval(algo, env, env_params, n_episodes: int, record: bool = Fals
                 "heading": acc["heading"] + a * jnp.abs(dpsi),
             }
             track = jnp.where(alive[:, None], jnp.stack([state.vessel.x, state.vessel.y], -1), jnp.nan)
-            return (obs, state_next, carry, jnp.zeros_like(reset), new), (track if record else None)
+            seen = encounters(state) if traffic else None
+            return (obs, state_next, carry, jnp.zeros_like(reset), new), (track if record else None, seen)
 
         init = (obs, state, carry, jnp.ones((n_episodes,), bool), acc)
-        (_, _, _, _, acc), tracks = jax.lax.scan(body, init, jax.random.split(key, steps))
+        (_, _, _, _, acc), (tracks, seen) = jax.lax.scan(body, init, jax.random.split(key, steps))
         dt = env_params.dt
         out = {k: acc[k] for k in ("success", "collision", "out_of_area", "steps", "path_length")}
         out["timeout"] = 1.0 - out["success"] - out["collision"] - out["out_of_area"]
@@ -97,9 +115,43 @@ def make_policy_eval(algo, env, env_params, n_episodes: int, record: bool = Fals
         out["heading_change_deg"] = jnp.degrees(acc["heading"])
         if record:
             out["track"] = tracks
+        if traffic:
+            out.update({f"traffic_{k}": v for k, v in seen.items()})
         return out
 
     return run
+
+
+def traffic_summary(episodes: dict, rules: colreg.ColregParams | None = None) -> dict:
+    """COLREG metrics of one seed's episodes with target vessels: per target and episode
+    the encounter type (latched at entry), the minimum centre-to-centre distance and the
+    compliance verdict of :func:`usv_jax.world.colreg.compliance`; aggregated into the
+    near-miss rate (episodes closer than ``safe_distance`` to some target), the share of
+    compliant encounters (all, and per type) and the mean minimum distance."""
+    rules = colreg.ColregParams() if rules is None else rules
+    verdicts, near = [], []
+    for j, n in enumerate(np.asarray(episodes["steps"]).astype(int)):
+        n = max(n, 1)
+        per_target = colreg.episode_report(
+            episodes["traffic_kinds"][:n, j],
+            episodes["traffic_ranges"][:n, j],
+            episodes["traffic_psi"][:n, j],
+            episodes["traffic_speed"][:n, j],
+            rules,
+        )
+        verdicts += per_target
+        near.append(any(not v["safe"] for v in per_target))
+    typed = [v for v in verdicts if v["type"] != "none"]
+    out = {
+        "near_miss_rate": float(np.mean(near)),
+        "encounters": len(typed),
+        "compliance_rate": float(np.mean([v["compliant"] for v in typed])) if typed else float("nan"),
+        "min_target_distance_mean": float(np.mean([v["min_distance"] for v in verdicts])),
+    }
+    for kind in colreg.ENCOUNTERS[1:]:
+        of_kind = [v["compliant"] for v in typed if v["type"] == kind]
+        out[f"compliance_{kind}"] = float(np.mean(of_kind)) if of_kind else float("nan")
+    return out
 
 
 def summarise(episodes: dict) -> dict:
@@ -117,6 +169,7 @@ def summarise(episodes: dict) -> dict:
         "time_to_goal_mean": float(np.nanmean(episodes["time_to_goal"])) if s.any() else float("nan"),
         "smoothness": float(np.mean(np.asarray(episodes["mean_abs_yaw_rate_deg"]))),
         "heading_change_deg_mean": float(np.mean(episodes["heading_change_deg"])),
+        **(traffic_summary(episodes) if "traffic_kinds" in episodes else {}),
     }
 
 

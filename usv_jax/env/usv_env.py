@@ -213,6 +213,7 @@ class USVEnv(BatchAPI):
         self.lidar_blackout_rate = float(lidar_blackout_rate)
         self.lidar_blackout_steps = (int(steps[0]), int(steps[1]))
         self.scenario = scenario
+        self.has_traffic = scenario in scn.COLREG_FAMILIES  # target vessels: evaluation reports COLREG metrics
         self.scenario_seeds = scenario_seeds
         self.obs_mode = obs_mode
         self.ray_velocity = bool(ray_velocity)

@@ -167,3 +167,37 @@ def compliance(kind: int, psi_os, speed_os, distance, start: int, params: Colreg
     else:
         rule = True
     return {"safe": bool(safe), "compliant": bool(safe and rule), "min_distance": min_distance, "cpa_step": cpa_step}
+
+
+def targets_of(obstacles):
+    """(centres [K, 2], headings [K], velocities over ground [K, 2], mask [K]) of the target
+    vessels of one obstacle set: the moving polygons with a cruise velocity."""
+    mask = obstacles.poly_mask & obstacles.poly_moving & (jnp.sum(obstacles.poly_cruise**2, axis=-1) > 0)
+    vm = obstacles.poly_vertex_mask[..., None]
+    centres = jnp.sum(jnp.where(vm, obstacles.poly_vertices, 0.0), axis=-2) / jnp.maximum(jnp.sum(vm, axis=-2), 1)
+    heading = jnp.arctan2(obstacles.poly_cruise[..., 1], obstacles.poly_cruise[..., 0])
+    return centres, heading, obstacles.poly_velocity, mask
+
+
+def step_encounters(p_os, psi_os, v_os, obstacles, params: ColregParams):
+    """(range [K] m between own ship and each target's centre, encounter type [K]) of one
+    step; types are NONE for empty target slots."""
+    centres, heading, velocity, mask = targets_of(obstacles)
+    g = geometry(p_os, psi_os, v_os, centres, heading, velocity)
+    return jnp.where(mask, g["range"], jnp.inf), jnp.where(mask, classify(g, params), NONE)
+
+
+def episode_report(kinds, ranges, psi_os, speed_os, params: ColregParams) -> list:
+    """Per-target verdicts of one episode from its per-step arrays (host numpy): ``kinds``
+    and ``ranges`` [T, K], own ship's heading and speed [T] (the steps the episode lasted).
+    A target that never formed an encounter is reported with type ``none``."""
+    out = []
+    kinds, ranges = np.asarray(kinds), np.asarray(ranges, np.float64)
+    for k in range(kinds.shape[1]):
+        if not np.isfinite(ranges[:, k]).any():
+            continue  # an empty slot
+        kind = encounter_type(kinds[:, k])
+        entry = int(np.flatnonzero(kinds[:, k] != NONE)[0]) if kind != NONE else 0
+        verdict = compliance(kind, psi_os, speed_os, ranges[:, k], entry, params)
+        out.append({"type": ENCOUNTERS[kind], **verdict})
+    return out
