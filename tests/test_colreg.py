@@ -56,6 +56,9 @@ def test_bearings_are_signed_starboard_positive():
 def test_the_type_is_latched_at_entry():
     assert C.encounter_type([C.NONE, C.NONE, C.HEAD_ON, C.NONE, C.GIVE_WAY]) == C.HEAD_ON
     assert C.encounter_type([C.NONE] * 4) == C.NONE
+    # In the env the latch holds a type until the CPA has passed (tcpa <= 0).
+    prev, now = jnp.array([C.HEAD_ON, C.NONE, C.GIVE_WAY]), jnp.array([C.NONE, C.STAND_ON, C.NONE])
+    np.testing.assert_array_equal(C.latch(prev, now, jnp.array([5.0, 5.0, -1.0])), [C.HEAD_ON, C.STAND_ON, C.NONE])
 
 
 def _track(turn_deg_at, steps=40, speed=2.0, speed_change_at=None):
@@ -190,3 +193,40 @@ def test_evaluation_reports_near_misses_and_compliance_with_target_vessels():
     (ep,) = evaluate_params(swerve, {"x": jnp.zeros((1,))}, env, params, 12)
     s = summarise(ep)
     assert s["compliance_head_on"] >= 0.5 and s["near_miss_rate"] < 0.5, s
+
+
+def test_colreg_reward_terms_penalise_port_turns_in_head_on_and_a_small_predicted_cpa():
+    import dataclasses
+
+    from usv_jax import USVEnv
+
+    env = USVEnv("colreg_headon", pool_size=4, n_rays=16)
+    base = env.default_params
+    weighted = base.replace(reward=dataclasses.replace(base.reward, colreg_port=1.0, colreg_cpa=1.0))
+    _, state = env.reset_to(0)
+    # Bring the target within the risk gate: 60 m ahead on a collision course.
+    hull = np.asarray(state.obstacles.poly_vertices[0])
+    shift = np.array([state.vessel.x + 60.0, state.vessel.y]) - hull.mean(axis=0)
+    state = state.replace(obstacles=state.obstacles.replace(poly_vertices=jnp.asarray(hull + shift)))
+    state = state.replace(vessel=state.vessel.replace(u=jnp.float32(2.0)))
+    step = jax.jit(env.step)
+
+    def terms_after(rudder, params, steps=4):
+        s = state
+        for t in range(steps):
+            _, s, reward, _, _, info = step(jax.random.key(t), s, jnp.array([1.0, rudder]), params)
+        return {k: float(v) for k, v in info["reward_terms"].items()}, float(reward)
+
+    port, _ = terms_after(-1.0, weighted)
+    starboard, _ = terms_after(1.0, weighted)
+    assert port["colreg_port"] < -0.05 and starboard["colreg_port"] == 0.0
+    assert port["colreg_cpa"] < -0.3  # still closing on it, DCPA a few metres
+    # The paper's reward is unchanged where the weights are 0 (the default).
+    plain_terms, plain = terms_after(-1.0, base)
+    paper = sum(
+        getattr(base.reward, k) * plain_terms[k]
+        for k in ("end", "distance", "proximity", "collision", "direction", "drift", "time")
+    )
+    assert plain == pytest.approx(paper, rel=1e-6, abs=1e-6)
+    with_weights = terms_after(-1.0, weighted)[1]
+    assert with_weights == pytest.approx(plain + port["colreg_port"] + port["colreg_cpa"], rel=1e-5, abs=1e-5)

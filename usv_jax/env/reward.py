@@ -9,7 +9,13 @@ R = sum_k w_k R_k with, per step:
 - ``collision``: -1 on hull contact or on leaving the area (both end the episode);
 - ``direction``: cos of the angle between heading and the bearing to the goal;
 - ``drift``: -1 when |v| > |u| (sway exceeds surge);
-- ``time``: -1 per step.
+- ``time``: -1 per step;
+- ``colreg_port`` (scenarios with target vessels; weight 0 by default): minus own ship's
+  port yaw rate, max(0, -r L / U0), while some target is a head-on or give-way encounter
+  (Rules 14-16 ask for a starboard turn there);
+- ``colreg_cpa`` (same): minus the sum over targets at risk (0 < TCPA <= 60 s, range
+  < 120 m) of exp(-DCPA / ``cpa_distance``), a safe-distance term on the predicted closest
+  approach.
 Weights are pytree leaves, so they can be swept or scheduled (the paper's staged
 schedule: a high collision weight early, a higher path weight later).
 """
@@ -21,7 +27,8 @@ from flax import struct
 
 from usv_jax import _validation as V
 
-TERMS = ("end", "distance", "proximity", "collision", "direction", "drift", "time")
+TERMS = ("end", "distance", "proximity", "collision", "direction", "drift", "time", "colreg_port", "colreg_cpa")
+COLREG_TERMS = ("colreg_port", "colreg_cpa")
 _OWNER = "RewardParams"
 
 
@@ -34,13 +41,17 @@ class RewardParams:
     direction: float = 0.05
     drift: float = 0.1
     time: float = 0.05
+    colreg_port: float = 0.0
+    colreg_cpa: float = 0.0
     proximity_range: float = 35.0  # [m]
+    cpa_distance: float = 10.0  # DCPA scale of the colreg_cpa term [m]
     distance_mode: str = struct.field(pytree_node=False, default="progress")
 
     def __post_init__(self):
         for name in TERMS:
             V.finite(_OWNER, name, getattr(self, name))
         V.positive(_OWNER, "proximity_range", self.proximity_range)
+        V.positive(_OWNER, "cpa_distance", self.cpa_distance)
         if self.distance_mode not in ("progress", "inverse"):
             raise ValueError(
                 f"{_OWNER}.distance_mode={self.distance_mode!r} is invalid: choose 'progress' or 'inverse'"
@@ -56,7 +67,10 @@ def reward_terms(
     else:
         distance = 1.0 / jnp.maximum(goal_distance, 1.0)
     closeness = jnp.clip(1.0 - jnp.maximum(clearance, 0.0) / params.proximity_range, 0.0, 1.0)
+    zero = jnp.zeros_like(goal_distance)
     return {
+        "colreg_port": zero,  # set by the env where there are target vessels
+        "colreg_cpa": zero,
         "end": success.astype(jnp.float32),
         "distance": distance,
         "proximity": -(closeness**2),

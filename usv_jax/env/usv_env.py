@@ -49,6 +49,7 @@ from usv_jax.env import observation as obs_lib
 from usv_jax.env.batch import BatchAPI
 from usv_jax.env.reward import RewardParams, reward_terms, total_reward
 from usv_jax.sensors import lidar
+from usv_jax.world import colreg
 from usv_jax.world import scenarios as scn
 from usv_jax.world.obstacles import Obstacles, hull_clearance, move_obstacles, stack_obstacles
 
@@ -96,6 +97,7 @@ class EnvState:
     scenario_index: jax.Array  # [] int32, index into the env's pool
     current: jax.Array  # [2] this episode's unobserved current (x, y) [m/s], on top of params'
     blackout_left: jax.Array  # [] int32 steps of lidar blackout still to come
+    encounter: jax.Array  # [P] int32 latched COLREG encounter type per polygon slot (traffic only)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -213,7 +215,8 @@ class USVEnv(BatchAPI):
         self.lidar_blackout_rate = float(lidar_blackout_rate)
         self.lidar_blackout_steps = (int(steps[0]), int(steps[1]))
         self.scenario = scenario
-        self.has_traffic = scenario in scn.COLREG_FAMILIES  # target vessels: evaluation reports COLREG metrics
+        self.has_traffic = scenario in scn.COLREG_FAMILIES  # target vessels: COLREG reward terms and metrics
+        self.colreg_params = colreg.ColregParams()
         self.scenario_seeds = scenario_seeds
         self.obs_mode = obs_mode
         self.ray_velocity = bool(ray_velocity)
@@ -318,6 +321,7 @@ class USVEnv(BatchAPI):
             scenario_index=idx,
             current=jnp.zeros((2,), jnp.float32),
             blackout_left=jnp.int32(0),
+            encounter=jnp.zeros(obstacles.poly_mask.shape, jnp.int32),
         )
         if self.random_current is not None:
             state = state.replace(current=self._draw_current(jax.random.key(self.pool_seed[idx])))
@@ -388,6 +392,21 @@ class USVEnv(BatchAPI):
         terms = reward_terms(
             state.goal_distance, goal_distance, clearance, heading_error, vs.u, vs.v, success, failure, params.reward
         )
+        if self.has_traffic:  # static: scenarios without target vessels compute nothing more
+            v_ground = jnp.stack(vs.ground_velocity(dist))
+            colreg_terms, encounter = colreg.reward_terms(
+                jnp.stack([vs.x, vs.y]),
+                vs.psi,
+                v_ground,
+                vs.r * p.L / p.design_speed,
+                obstacles,
+                state.encounter,
+                self.colreg_params,
+                params.reward.cpa_distance,
+            )
+            terms.update(colreg_terms)
+        else:
+            encounter = state.encounter
         reward = total_reward(terms, params.reward)
         obs = self._observe(vs, state.goal, reading, params)
         if self.goal_cue_steps is not None:
@@ -404,6 +423,7 @@ class USVEnv(BatchAPI):
             episode_return=episode_return,
             path_length=path_length,
             blackout_left=blackout_left,
+            encounter=encounter,
         )
         done = terminated | truncated
         reset_obs, reset_state = self.reset(k_reset, params)

@@ -179,12 +179,37 @@ def targets_of(obstacles):
     return centres, heading, obstacles.poly_velocity, mask
 
 
-def step_encounters(p_os, psi_os, v_os, obstacles, params: ColregParams):
+def step_encounters(p_os, psi_os, v_os, obstacles, params: ColregParams, with_geometry: bool = False):
     """(range [K] m between own ship and each target's centre, encounter type [K]) of one
-    step; types are NONE for empty target slots."""
+    step; types are NONE and ranges inf for empty target slots.  ``with_geometry`` adds the
+    :func:`geometry` dict and the slot mask."""
     centres, heading, velocity, mask = targets_of(obstacles)
     g = geometry(p_os, psi_os, v_os, centres, heading, velocity)
-    return jnp.where(mask, g["range"], jnp.inf), jnp.where(mask, classify(g, params), NONE)
+    out = (jnp.where(mask, g["range"], jnp.inf), jnp.where(mask, classify(g, params), NONE))
+    return (*out, g, mask) if with_geometry else out
+
+
+def latch(previous, kinds, tcpa):
+    """Encounter types held from entry until the CPA has passed (tcpa <= 0), so that own
+    ship's own avoiding turn, which moves the target out of the head-on or crossing sector,
+    does not end the encounter (the label flicker of per-step classifiers)."""
+    return jnp.where((previous != NONE) & (tcpa > 0.0), previous, kinds).astype(jnp.int32)
+
+
+def reward_terms(p_os, psi_os, v_os, yaw_rate_norm, obstacles, latched, params: ColregParams, cpa_distance):
+    """The optional COLREG reward terms of one step (see :mod:`usv_jax.env.reward`) and the
+    updated latched types [K]: ``colreg_port`` = -max(0, -yaw_rate_norm) while a target's
+    latched type is head-on or give-way, ``colreg_cpa`` = -sum over targets at risk of
+    exp(-dcpa / cpa_distance)."""
+    _, kinds, g, mask = step_encounters(p_os, psi_os, v_os, obstacles, params, with_geometry=True)
+    latched = jnp.where(mask, latch(latched, kinds, g["tcpa"]), NONE)
+    must_turn = jnp.any((latched == HEAD_ON) | (latched == GIVE_WAY))
+    risk = mask & (g["tcpa"] > 0.0) & (g["tcpa"] <= params.tcpa_max) & (g["range"] < params.range_max)
+    terms = {
+        "colreg_port": -jnp.where(must_turn, jnp.maximum(-yaw_rate_norm, 0.0), 0.0),
+        "colreg_cpa": -jnp.sum(jnp.where(risk, jnp.exp(-g["dcpa"] / cpa_distance), 0.0)),
+    }
+    return terms, latched
 
 
 def episode_report(kinds, ranges, psi_os, speed_os, params: ColregParams) -> list:
