@@ -230,3 +230,22 @@ def test_colreg_reward_terms_penalise_port_turns_in_head_on_and_a_small_predicte
     assert plain == pytest.approx(paper, rel=1e-6, abs=1e-6)
     with_weights = terms_after(-1.0, weighted)[1]
     assert with_weights == pytest.approx(plain + port["colreg_port"] + port["colreg_cpa"], rel=1e-5, abs=1e-5)
+
+
+def test_imazu_suite_is_evaluation_only_and_reported_per_case():
+    from usv_jax.evaluation import evaluate_params, summarise
+    from usv_jax.training.config import EnvConfig
+    from usv_jax.world import scenarios as S
+
+    env, params = EnvConfig(scenario="imazu", n_rays=16).make_eval("imazu")
+    assert env.num_scenarios == 22 and env.has_traffic
+    with pytest.raises(ValueError, match="cannot be trained on"):
+        EnvConfig(scenario="imazu", pool_size=4).make(allow_eval_seeds=True)
+    straight = _Scripted(lambda t: jnp.zeros(t.shape))  # holds course into every encounter
+    (ep,) = evaluate_params(straight, {"x": jnp.zeros((1,))}, env, params, 22)
+    s = summarise(ep)
+    cases = s["per_episode"]
+    assert len(cases) == 22 and [len(c["types"]) for c in cases[:5]] == [1, 1, 1, 1, 2]
+    assert cases[0]["types"] == ["head_on"] and not cases[0]["passed"]  # case 1 runs into the target
+    assert s["passed_and_compliant"] < 22
+    assert len(S.EVAL_SUITES["imazu"][1]) == 22

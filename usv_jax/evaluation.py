@@ -129,7 +129,8 @@ def traffic_summary(episodes: dict, rules: colreg.ColregParams | None = None) ->
     near-miss rate (episodes closer than ``safe_distance`` to some target), the share of
     compliant encounters (all, and per type) and the mean minimum distance."""
     rules = colreg.ColregParams() if rules is None else rules
-    verdicts, near = [], []
+    verdicts, near, per_episode = [], [], []
+    success = np.asarray(episodes["success"]) > 0.5
     for j, n in enumerate(np.asarray(episodes["steps"]).astype(int)):
         n = max(n, 1)
         per_target = colreg.episode_report(
@@ -141,6 +142,17 @@ def traffic_summary(episodes: dict, rules: colreg.ColregParams | None = None) ->
         )
         verdicts += per_target
         near.append(any(not v["safe"] for v in per_target))
+        typed_here = [v for v in per_target if v["type"] != "none"]
+        closest = min(v["min_distance"] for v in per_target)
+        per_episode.append(
+            {
+                "types": [v["type"] for v in per_target],
+                "min_distance": round(closest, 3),
+                # passed: the goal without contact, never closer than the safe distance
+                "passed": bool(success[j] and not near[-1]),
+                "compliant": bool(all(v["compliant"] for v in typed_here)),
+            }
+        )
     typed = [v for v in verdicts if v["type"] != "none"]
     out = {
         "near_miss_rate": float(np.mean(near)),
@@ -151,6 +163,9 @@ def traffic_summary(episodes: dict, rules: colreg.ColregParams | None = None) ->
     for kind in colreg.ENCOUNTERS[1:]:
         of_kind = [v["compliant"] for v in typed if v["type"] == kind]
         out[f"compliance_{kind}"] = float(np.mean(of_kind)) if of_kind else float("nan")
+    out["passed_rate"] = float(np.mean([e["passed"] for e in per_episode]))
+    out["passed_and_compliant"] = int(sum(e["passed"] and e["compliant"] for e in per_episode))
+    out["per_episode"] = per_episode  # for the imazu suite: episode i is case i + 1
     return out
 
 
@@ -199,7 +214,7 @@ def report(per_seed, env, suite: str, out_dir: str | None = None, suffix: str = 
     seeds = [summarise(e) for e in per_seed]
     with warnings.catch_warnings():  # a metric of successful episodes is NaN for seeds with none
         warnings.simplefilter("ignore", RuntimeWarning)
-        agg = {k: float(np.nanmean([s[k] for s in seeds])) for k in seeds[0]}
+        agg = {k: float(np.nanmean([s[k] for s in seeds])) for k in seeds[0] if k != "per_episode"}
     result = {"suite": suite, "episodes": episodes, "seeds": len(seeds), **agg, "per_seed": seeds}
     if out_dir is not None:
         result["files"] = [f"eval{suffix}.json", f"eval{suffix}_episodes.csv"] + (

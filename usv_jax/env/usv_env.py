@@ -215,7 +215,7 @@ class USVEnv(BatchAPI):
         self.lidar_blackout_rate = float(lidar_blackout_rate)
         self.lidar_blackout_steps = (int(steps[0]), int(steps[1]))
         self.scenario = scenario
-        self.has_traffic = scenario in scn.COLREG_FAMILIES  # target vessels: COLREG reward terms and metrics
+        self.has_traffic = scenario in scn.TRAFFIC_FAMILIES  # target vessels: COLREG reward terms and metrics
         self.colreg_params = colreg.ColregParams()
         self.scenario_seeds = scenario_seeds
         self.obs_mode = obs_mode

@@ -81,6 +81,11 @@ FAMILIES = {
     "colreg_mixed": Family(1, 3, 5),
 }
 COLREG_FAMILIES = ("colreg_headon", "colreg_crossing", "colreg_overtaking", "colreg_mixed")
+# The 22 Imazu cases (usv_jax.world.imazu) as a fixed evaluation family: suite seeds
+# EVAL_SEED_BASE + k are case k; it has no training pool.
+FAMILIES["imazu"] = Family(1, 3, 5)
+TRAFFIC_FAMILIES = (*COLREG_FAMILIES, "imazu")
+IMAZU_HULL_LENGTH = 8.0  # [m]
 TARGET_SPEED_OS = 2.0  # the own-ship speed encounters are timed for: the small USV's design speed [m/s]
 
 # Held-out suites: documented, fixed seed lists that no training pool can draw.  Each
@@ -100,12 +105,13 @@ EVAL_SUITES = {
         f"{name}_val": (name, tuple(range(VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + 50)))
         for name in _HELD_OUT_FAMILIES
     },
+    "imazu": ("imazu", tuple(range(EVAL_SEED_BASE + 1, EVAL_SEED_BASE + 23))),  # never trained on
 }
 
 
 def family_of(name: str) -> tuple[str, float]:
     """(family, density) for a scenario name such as ``random_high``."""
-    if name in ("open_water", "two_goals", "paper_simple", "paper_complex", *COLREG_FAMILIES):
+    if name in ("open_water", "two_goals", "paper_simple", "paper_complex", *TRAFFIC_FAMILIES):
         return name, 1.0
     if name == "random":
         return "random", DENSITIES["medium"]
@@ -359,6 +365,8 @@ def make_scenario(
     family, density = family_of(name)
     if not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed={seed!r} is invalid: must be a non-negative integer")
+    if family == "imazu":
+        return _imazu_scenario(int(seed))
     rng = np.random.default_rng([int(seed), sum(map(ord, name))])
     for _ in range(max_tries):
         circles, cmov, polys, pmov, start, goal, area, cruise = _generate(family, density, rng)
@@ -386,6 +394,37 @@ def make_scenario(
                 cruise,
             )
     raise RuntimeError(f"no feasible layout for scenario {name!r} seed {seed} in {max_tries} tries")
+
+
+def _imazu_scenario(seed: int) -> Scenario:
+    """Imazu case ``seed - EVAL_SEED_BASE`` (1-22) at the small-USV scale of
+    :func:`usv_jax.world.imazu.case`, with 8 m hulls; not subject to the feasibility
+    redraw (the cases are fixed; a head-on target starts at the goal and leaves it)."""
+    from usv_jax.world import imazu
+
+    k = seed - EVAL_SEED_BASE
+    if not 1 <= k <= 22:
+        raise ValueError(
+            f"imazu seed={seed} is invalid: the Imazu family is an evaluation suite, seeds "
+            f"{EVAL_SEED_BASE + 1}-{EVAL_SEED_BASE + 22} (cases 1-22); it cannot be trained on"
+        )
+    c = imazu.case(k, os_speed=TARGET_SPEED_OS)
+    polys = [_hull(x, y, psi, IMAZU_HULL_LENGTH) for x, y, psi in c["ts_start"]]
+    cruise = c["ts_speed"][:, None] * np.stack([np.cos(c["ts_start"][:, 2]), np.sin(c["ts_start"][:, 2])], -1)
+    goal = c["goal"]
+    area = np.array([-40.0, goal[0] + 40.0, -110.0, 110.0])
+    return Scenario(
+        "imazu",
+        seed,
+        np.zeros((0, 3)),
+        np.zeros(0, bool),
+        tuple(np.asarray(p) for p in polys),
+        np.ones(len(polys), bool),
+        c["os_start"],
+        goal,
+        area,
+        cruise,
+    )
 
 
 def scenario_obstacles(sc: Scenario):
