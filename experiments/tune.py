@@ -11,8 +11,10 @@ the mean validation success over the second half of the run (the faster learner)
 picks go to ``experiments/results/tuning.json``, which ``protocol.py`` reads, and the
 whole search to ``experiments/results/tuning.md``.
 
-Restartable: every configuration is a ``usv-jax sweep`` run directory that is skipped when
-finished and resumed from its checkpoint otherwise.
+Restartable, also on another machine: every configuration is a ``usv-jax sweep`` run
+directory, resumed from its checkpoint if unfinished; a finished one has its small files
+(config, summary, evaluation curve) copied to ``experiments/results/tuning/<algo>/<name>/``
+in the repo, and a configuration found there is not trained again.
 
     python experiments/tune.py --out runs/tune            # train what is missing, then write
     python experiments/tune.py --out runs/tune --algos sac  # one algorithm's grid
@@ -23,6 +25,7 @@ import argparse
 import csv
 import json
 import os
+import shutil
 import sys
 
 import numpy as np
@@ -74,11 +77,25 @@ GRIDS = {
     },
 }
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
+KEPT = ("config.json", "summary.json", "eval_curve.csv")  # what the tables need, per configuration
 
 
 def config_dir(out: str, algo: str, name: str) -> str:
     safe = name.replace("=", "_").replace(",", "+")
     return os.path.join(out, algo, safe)
+
+
+def kept_dir(algo: str, name: str) -> str:
+    """Where the repo keeps a finished configuration's small files."""
+    return config_dir(os.path.join(RESULTS, "tuning"), algo, name)
+
+
+def keep(out: str, algo: str, name: str):
+    src = run_dir(config_dir(out, algo, name), SCENARIO, algo)
+    dst = kept_dir(algo, name)
+    os.makedirs(dst, exist_ok=True)
+    for f in KEPT:
+        shutil.copy2(os.path.join(src, f), os.path.join(dst, f))
 
 
 def sweep_config(algo: str, overrides) -> SweepConfig:
@@ -128,7 +145,7 @@ def write(out: str, algos):
     for algo in algos:
         rows = []
         for name, overrides in GRIDS[algo].items():
-            d = run_dir(config_dir(out, algo, name), SCENARIO, algo)
+            d = kept_dir(algo, name)
             if not os.path.exists(os.path.join(d, "summary.json")):
                 lines.append(f"| {algo} | {name} | (not run) | | | |")
                 continue
@@ -168,11 +185,10 @@ if __name__ == "__main__":
     if not args.write_only:
         for algo in algos:
             for name, overrides in GRIDS[algo].items():
+                if os.path.exists(os.path.join(kept_dir(algo, name), "summary.json")):
+                    continue  # finished, here or on another machine
                 print(f"[tune] {algo} {name}", flush=True)
-                sweep(
-                    sweep_config(algo, overrides),
-                    config_dir(args.out, algo, name),
-                    verbose=not args.quiet,
-                    report=False,
-                )
+                out = config_dir(args.out, algo, name)
+                sweep(sweep_config(algo, overrides), out, verbose=not args.quiet, report=False)
+                keep(args.out, algo, name)
     write(args.out, algos)
