@@ -14,9 +14,9 @@ configs (Zakka et al. 2025: 128 envs, batch 512, 8 updates per step, LayerNorm c
   gradient steps of ``batch_size`` transitions.  The replay ratio (transitions sampled
   per transition collected) is ``grad_steps * batch_size / (num_boats * rollout_len)``,
   8 in the preset (1 x 1024 / 128).  Its cost: one gradient step of the critic, the
-  actor and the temperature per 128 env steps, about 2.1 MFLOP per sampled transition
-  with the 3 x 128 networks and 188 inputs, so about 17 MFLOP per env step, some 6x the
-  LSTM-PPO preset's 2.9.
+  actor and the temperature per 128 env steps, 14.3 MFLOP per env step with the 3 x 128
+  networks and 188 inputs (XLA's cost analysis of one update; its loops run once), about
+  5x the LSTM-PPO preset's 2.9.
 - Twin Q critics with LayerNorm (one ``nn.vmap``-ped ensemble), Polyak-averaged targets
   with ``tau`` 0.02: 2M env steps give 15,600 gradient steps, N x tau = 312 target
   refreshes.
