@@ -72,7 +72,7 @@ def main():
         p = (
             "-"
             if label == "LSTM-PPO"
-            else ablations.fmt(stats.probability_of_improvement({"t": lstm}, {"t": per_seed}, reps=2000), ".2f")
+            else ablations.fmt(stats.probability_of_improvement([lstm], [per_seed], reps=2000), ".2f")
         )
         lines.append(
             f"| {label} | {ablations.fmt(c['success_rate'], '.3f')} | {ablations.fmt(c['collision_rate'], '.3f')} | "
