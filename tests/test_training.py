@@ -277,14 +277,19 @@ def test_run_directories_of_earlier_versions_still_load():
     paths = glob.glob(
         os.path.join(os.path.dirname(__file__), "..", "experiments", "results", "**", "config.json"), recursive=True
     )
-    assert len(paths) >= 8
+    old_format = 0
     for path in paths:
         with open(path) as f:
             saved = json.load(f)
         cfg = C.from_dict(saved)
         assert cfg.algo == saved["algo"] and cfg.agent.lr == saved["agent"]["lr"], path
         assert cfg.agent.num_boats == saved["agent"]["num_boats"] and cfg.env.n_rays == saved["env"]["n_rays"]
-        assert cfg.env.params.get("max_steps", 400) == saved["env"]["max_steps"]
+        if "max_steps" in saved["env"]:  # the old EnvConfig: EnvParams fields as its own
+            old_format += 1
+            assert cfg.env.params.get("max_steps", 400) == saved["env"]["max_steps"]
+        else:  # today's: EnvParams leaves under env.params, defaults omitted
+            assert cfg.env.params == saved["env"].get("params", {}), path
+    assert old_format >= 8
     with pytest.raises(ValueError, match="agent.loss"):
         C.from_dict({"algo": "a2c", "agent": {"loss": "ppo"}})
 

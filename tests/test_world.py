@@ -103,7 +103,9 @@ def test_eval_suites_are_held_out_and_validation_is_apart_from_test():
             test_family, test_seeds = S.EVAL_SUITES[name[: -len("_val")]]
             assert test_family == family and not set(seeds) & set(test_seeds)
         else:
-            assert min(seeds) >= S.EVAL_SEED_BASE and f"{name}_val" in S.EVAL_SUITES
+            assert min(seeds) >= S.EVAL_SEED_BASE
+            # imazu is a fixed set of 22 cases, for evaluation only: it has no validation twin
+            assert f"{name}_val" in S.EVAL_SUITES or name == "imazu"
     with pytest.raises(ValueError, match="scenario"):
         S.make_scenario("atlantis", 0)
 
