@@ -143,21 +143,22 @@ def write(out: str, algos):
         "|---|---|---|---|---|---|",
     ]
     for algo in algos:
-        rows = []
+        rows = []  # in grid order; None where the configuration has not finished
         for name, overrides in GRIDS[algo].items():
             d = kept_dir(algo, name)
-            if not os.path.exists(os.path.join(d, "summary.json")):
-                lines.append(f"| {algo} | {name} | (not run) | | | |")
+            rows.append((*score(d), name, overrides) if os.path.exists(os.path.join(d, "summary.json")) else None)
+        done = [r for r in rows if r is not None]
+        # A pick only from a complete grid: every algorithm gets the same budget.
+        best = max(done, key=lambda r: (r[0], r[1])) if len(done) == len(rows) else None
+        if best is not None:
+            picks[algo] = {"name": best[3], "overrides": best[4], "val_success": best[0]}
+        for name, row in zip(GRIDS[algo], rows):
+            if row is None:
+                lines.append(f"| {algo} | {name} | (not run yet) | | | |")
                 continue
-            final, late, finals = score(d)
-            rows.append((final, late, name, overrides, finals))
-        if not rows:
-            continue
-        best = max(rows, key=lambda r: (r[0], r[1]))
-        picks[algo] = {"name": best[2], "overrides": best[3], "val_success": best[0]}
-        for final, late, name, _, finals in rows:
+            final, late, finals = row[:3]
             per_seed = ", ".join(f"{x:.2f}" for x in finals)
-            mark = "**pick**" if name == best[2] else ""
+            mark = "**pick**" if best is not None and name == best[3] else ""
             lines.append(f"| {algo} | {name} | {final:.3f} | {per_seed} | {late:.3f} | {mark} |")
     with open(os.path.join(RESULTS, "tuning.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
