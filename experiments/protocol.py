@@ -2,7 +2,8 @@
 
 - Budget: ``TOTAL_STEPS`` = 2,000,000 environment steps per seed for every algorithm,
   10 seeds per algorithm and scenario, each algorithm with its own preset's boats per
-  seed (LSTM-PPO and PPO 1024, SAC 128, A2C 32: the regime each method is built for).
+  seed (LSTM-PPO and PPO 1024, SAC 128, A2C 32: the regime each method is built for)
+  unless tuning picked another count (it picked 256 for PPO and LSTM-PPO).
 - Schedules: constant learning rates for every algorithm (``COMMON``: PPO's linear decay
   to 0 is switched off), so no run is annealed to zero at an arbitrary cut and a curve
   read at any budget is the curve of a run that could have gone on.
