@@ -12,21 +12,10 @@ import os
 import zlib
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import orbax.checkpoint as ocp
 
-
-def _is_key(x) -> bool:
-    return hasattr(x, "dtype") and jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
-
-
-def _to_saveable(tree):
-    return jax.tree.map(lambda x: jax.random.key_data(x) if _is_key(x) else x, tree)
-
-
-def _from_saved(saved, like):
-    return jax.tree.map(lambda s, ref: jax.random.wrap_key_data(s) if _is_key(ref) else s, saved, like)
+from usv_jax.training import prng
 
 
 class Checkpointer:
@@ -42,7 +31,7 @@ class Checkpointer:
         self.manager = ocp.CheckpointManager(os.path.abspath(directory), options=options)
 
     def save(self, step: int, state, meta: dict):
-        saveable = _to_saveable(state)
+        saveable = prng.to_data(state)
         if jax.process_count() > 1:  # orbax refuses one process's device arrays there; host arrays it takes
             saveable = jax.tree.map(np.asarray, saveable)
         self.manager.save(
@@ -106,7 +95,7 @@ class Checkpointer:
         step = self.latest_step() if step is None else step
         if step is None:
             raise FileNotFoundError(f"no checkpoint under {self.manager.directory}")
-        abstract = jax.eval_shape(_to_saveable, like)
+        abstract = jax.eval_shape(prng.to_data, like)
         self.verify(step)
         try:
             out = self.manager.restore(
@@ -118,7 +107,7 @@ class Checkpointer:
                 f"checkpoint {where} is damaged or does not match this run ({type(e).__name__}): restore it "
                 "from a copy, or delete that step's directory to resume from the checkpoint before it"
             ) from None
-        return _from_saved(out["state"], like), out["meta"]
+        return prng.from_data(out["state"], like), out["meta"]
 
     def close(self):
         self.manager.close()

@@ -22,8 +22,9 @@ from __future__ import annotations
 import json
 
 import jax
-import jax.numpy as jnp
 import numpy as np
+
+from usv_jax.training import prng
 
 
 def initialize(coordinator: str | None = None, num_processes: int | None = None, process_id: int | None = None):
@@ -35,7 +36,7 @@ def initialize(coordinator: str | None = None, num_processes: int | None = None,
 
 def shutdown():
     """Leave the cluster (every process, once its work is done), before the interpreter exits."""
-    if jax.process_count() > 1:
+    if active():
         jax.distributed.shutdown()
 
 
@@ -49,18 +50,6 @@ def is_primary() -> bool:
     return jax.process_index() == 0
 
 
-def _is_key(x) -> bool:
-    return hasattr(x, "dtype") and jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
-
-
-def _unwrap(tree):
-    return jax.tree.map(lambda x: jax.random.key_data(x) if _is_key(x) else x, tree)
-
-
-def _rewrap(tree, like):
-    return jax.tree.map(lambda x, ref: jax.random.wrap_key_data(jnp.asarray(x)) if _is_key(ref) else x, tree, like)
-
-
 def gather(tree):
     """The full value of every leaf of ``tree`` (global arrays laid out over all
     processes), on every process, as host arrays (typed PRNG keys stay keys).  Collective:
@@ -69,7 +58,7 @@ def gather(tree):
 
     if not active():
         return tree
-    return _rewrap(multihost_utils.process_allgather(_unwrap(tree), tiled=True), tree)
+    return prng.from_data(multihost_utils.process_allgather(prng.to_data(tree), tiled=True), tree)
 
 
 def broadcast(tree):
@@ -79,8 +68,8 @@ def broadcast(tree):
 
     if not active():
         return tree
-    host = jax.tree.map(np.asarray, _unwrap(tree))
-    return _rewrap(multihost_utils.broadcast_one_to_all(host), tree)
+    host = jax.tree.map(np.asarray, prng.to_data(tree))
+    return prng.from_data(multihost_utils.broadcast_one_to_all(host), tree)
 
 
 def broadcast_json(obj):

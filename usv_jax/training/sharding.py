@@ -19,10 +19,11 @@ the state out over ``jax.devices()`` of all of them.
 from __future__ import annotations
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
+
+from usv_jax.training import prng
 
 AXIS = "devices"
 
@@ -49,12 +50,8 @@ def _put(tree, sharding):
     if jax.process_count() == 1:
         return jax.device_put(tree, sharding)
 
-    def put(x):
-        if jnp.issubdtype(x.dtype, jax.dtypes.prng_key):
-            return jax.random.wrap_key_data(jax.device_put(np.asarray(jax.random.key_data(x)), sharding))
-        return jax.device_put(np.asarray(x), sharding)
-
-    return jax.tree.map(put, tree)
+    placed = jax.tree.map(lambda x: jax.device_put(np.asarray(x), sharding), prng.to_data(tree))
+    return prng.from_data(placed, tree)
 
 
 def shard_state(state, seeds: int, num_boats: int, mesh: Mesh | None = None):
