@@ -58,7 +58,7 @@ def make_policy_eval(algo, env, env_params, n_episodes: int, record: bool = Fals
     steps = int(env_params.max_steps)
     idx = jnp.arange(n_episodes) % env.num_scenarios
     traffic = getattr(env, "has_traffic", False)
-    rules = colreg.ColregParams()
+    rules = getattr(env, "colreg_params", None)  # the thresholds the env classifies with
 
     def encounters(state):
         vs = state.vessel
@@ -312,8 +312,7 @@ class EvalCallback(Callback):
         self.evaluator = make_evaluator(run.algo, self.env, env_params, run.cfg.eval_episodes, record=True)
 
     def on_chunk(self, run, chunk):
-        every = run.cfg.eval_every
-        if self.suite is None or not ((every and chunk.index % every == 0) or chunk.last):
+        if self.suite is None or not chunk.due(run.cfg.eval_every):
             return
         self.last_episodes = self.evaluator(run.algo.params_of(run.state))
         rows = [

@@ -72,7 +72,7 @@ class ProgressLog(Callback):
 
 class Checkpointing(Callback):
     def on_chunk(self, run, chunk):
-        if chunk.index % run.cfg.checkpoint_every == 0 or chunk.last:
+        if chunk.due(run.cfg.checkpoint_every):
             run.checkpoint(chunk.update)
 
 

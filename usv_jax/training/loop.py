@@ -95,6 +95,10 @@ class Chunk:
     line: list  # progress-line fields; callbacks append theirs
     extra: dict = dataclasses.field(default_factory=dict)  # scalars callbacks computed (e.g. evaluation)
 
+    def due(self, every: int) -> bool:
+        """Whether something done every ``every`` chunks (0: only at the end) is due now."""
+        return self.last or bool(every and self.index % every == 0)
+
 
 def _changes(saved, wanted) -> dict:
     """Dotted field -> (saved, wanted) where two configs differ."""
@@ -205,13 +209,6 @@ class _StopOnSigint:
             signal.signal(signal.SIGINT, self.previous)
 
 
-def _state_needed(cfg, chunk) -> bool:
-    """Whether a callback reads the train state after ``chunk`` (an evaluation or a
-    checkpoint is due; the schedules of EvalCallback and Checkpointing)."""
-    every = cfg.eval_every
-    return chunk.last or chunk.index % cfg.checkpoint_every == 0 or bool(every and chunk.index % every == 0)
-
-
 def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), verbose: bool = True):
     """Train ``cfg.seeds`` seeds of ``cfg`` into ``out_dir`` and return the summary (also
     in ``summary.json``), or None if a callback or Ctrl-C stopped the run early.
@@ -309,9 +306,10 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), v
                 final_means={k: [float(x) for x in means[k]] for k in ("episode_return", "success")},
             )
             # Callbacks see the whole state on the host: with several processes it is
-            # gathered (by all of them) where process 0 evaluates or checkpoints.
+            # gathered (by all of them) where process 0 checkpoints or evaluates (the
+            # schedules of Checkpointing and EvalCallback).
             training_state = run.state
-            gathered = multi and _state_needed(cfg, chunk)
+            gathered = multi and (chunk.due(cfg.checkpoint_every) or chunk.due(cfg.eval_every))
             if gathered:
                 run.state = distributed.gather(training_state)
             for p in pieces:
