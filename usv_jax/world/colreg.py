@@ -100,12 +100,16 @@ def geometry(p_os, psi_os, v_os, p_ts, psi_ts, v_ts) -> dict:
     }
 
 
+def _approaching(g: dict, params: ColregParams):
+    """The CPA lies ahead within ``tcpa_max`` and the target is nearer than ``range_max``."""
+    return (g["tcpa"] > 0.0) & (g["tcpa"] <= params.tcpa_max) & (g["range"] < params.range_max)
+
+
 def classify(g: dict, params: ColregParams):
     """The encounter type (int32, one of NONE..OVERTAKEN) of a :func:`geometry`."""
     beta, alpha = g["beta"], g["alpha"]
     abeam = 112.5 * _DEG
-    risk = (g["tcpa"] > 0.0) & (g["tcpa"] <= params.tcpa_max) & (g["dcpa"] < params.dcpa_max)
-    risk = risk & (g["range"] < params.range_max)
+    risk = _approaching(g, params) & (g["dcpa"] < params.dcpa_max)
     overtaking = (jnp.abs(alpha) > abeam) & (jnp.abs(beta) <= params.overtake_beta)
     overtaken = (jnp.abs(beta) > abeam) & (jnp.abs(alpha) <= params.overtake_beta)
     head_on = (jnp.abs(beta) <= params.head_on) & (jnp.abs(alpha) <= params.head_on)
@@ -117,12 +121,18 @@ def classify(g: dict, params: ColregParams):
     return jnp.where(risk, kind, NONE).astype(jnp.int32)
 
 
-def encounter_type(kinds) -> int:
-    """The type an encounter is judged by: the first non-NONE type of its per-step types
-    (latched at entry, so the label does not flicker once own ship starts to turn)."""
+def encounter_entry(kinds) -> tuple[int, int]:
+    """(type, step) of an encounter's entry: the first non-NONE of its per-step types
+    (latched there, so the label does not flicker once own ship starts to turn); (NONE, 0)
+    if it never formed."""
     kinds = np.asarray(kinds)
     active = np.flatnonzero(kinds != NONE)
-    return int(kinds[active[0]]) if active.size else NONE
+    return (int(kinds[active[0]]), int(active[0])) if active.size else (NONE, 0)
+
+
+def encounter_type(kinds) -> int:
+    """The type an encounter is judged by (see :func:`encounter_entry`)."""
+    return encounter_entry(kinds)[0]
 
 
 def compliance(kind: int, psi_os, speed_os, distance, start: int, params: ColregParams) -> dict:
@@ -204,7 +214,7 @@ def reward_terms(p_os, psi_os, v_os, yaw_rate_norm, obstacles, latched, params: 
     _, kinds, g, mask = step_encounters(p_os, psi_os, v_os, obstacles, params, with_geometry=True)
     latched = jnp.where(mask, latch(latched, kinds, g["tcpa"]), NONE)
     must_turn = jnp.any((latched == HEAD_ON) | (latched == GIVE_WAY))
-    risk = mask & (g["tcpa"] > 0.0) & (g["tcpa"] <= params.tcpa_max) & (g["range"] < params.range_max)
+    risk = mask & _approaching(g, params)
     terms = {
         "colreg_port": -jnp.where(must_turn, jnp.maximum(-yaw_rate_norm, 0.0), 0.0),
         "colreg_cpa": -jnp.sum(jnp.where(risk, jnp.exp(-g["dcpa"] / cpa_distance), 0.0)),
@@ -221,8 +231,7 @@ def episode_report(kinds, ranges, psi_os, speed_os, params: ColregParams) -> lis
     for k in range(kinds.shape[1]):
         if not np.isfinite(ranges[:, k]).any():
             continue  # an empty slot
-        kind = encounter_type(kinds[:, k])
-        entry = int(np.flatnonzero(kinds[:, k] != NONE)[0]) if kind != NONE else 0
+        kind, entry = encounter_entry(kinds[:, k])
         verdict = compliance(kind, psi_os, speed_os, ranges[:, k], entry, params)
         out.append({"type": ENCOUNTERS[kind], **verdict})
     return out

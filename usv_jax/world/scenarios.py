@@ -79,11 +79,11 @@ FAMILIES = {
     "colreg_crossing": Family(1, 3, 5),
     "colreg_overtaking": Family(1, 3, 5),
     "colreg_mixed": Family(1, 3, 5),
+    # The 22 Imazu cases (usv_jax.world.imazu) as a fixed evaluation family: suite seeds
+    # EVAL_SEED_BASE + k are case k; it has no training pool.
+    "imazu": Family(1, 3, 5),
 }
 COLREG_FAMILIES = ("colreg_headon", "colreg_crossing", "colreg_overtaking", "colreg_mixed")
-# The 22 Imazu cases (usv_jax.world.imazu) as a fixed evaluation family: suite seeds
-# EVAL_SEED_BASE + k are case k; it has no training pool.
-FAMILIES["imazu"] = Family(1, 3, 5)
 TRAFFIC_FAMILIES = (*COLREG_FAMILIES, "imazu")
 IMAZU_HULL_LENGTH = 8.0  # [m]
 TARGET_SPEED_OS = 2.0  # the own-ship speed encounters are timed for: the small USV's design speed [m/s]
@@ -120,7 +120,7 @@ def family_of(name: str) -> tuple[str, float]:
     allowed = (
         ["open_water", "two_goals", "paper_simple", "paper_complex", "random"]
         + [f"random_{k}" for k in DENSITIES]
-        + list(COLREG_FAMILIES)
+        + list(TRAFFIC_FAMILIES)
     )
     raise ValueError(f"scenario={name!r} is unknown: choose one of {allowed}")
 
