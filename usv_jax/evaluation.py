@@ -63,7 +63,7 @@ def make_policy_eval(algo, env, env_params, n_episodes: int, record: bool = Fals
     def encounters(state):
         vs = state.vessel
         p_os = jnp.stack([vs.x, vs.y], -1)
-        v_os = jnp.stack(vs.ground_velocity(env_params.disturbance), -1)
+        v_os = jnp.stack(vs.ground_velocity(env.disturbance(state, env_params)), -1)
         ranges, kinds = jax.vmap(colreg.step_encounters, in_axes=(0, 0, 0, 0, None))(
             p_os, vs.psi, v_os, state.obstacles, rules
         )

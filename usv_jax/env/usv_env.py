@@ -277,6 +277,16 @@ class USVEnv(BatchAPI):
         angle = jax.random.uniform(k_dir, (), minval=-jnp.pi, maxval=jnp.pi)
         return speed * jnp.stack([jnp.cos(angle), jnp.sin(angle)])
 
+    def disturbance(self, state: EnvState, params: EnvParams):
+        """The disturbance a boat meets: ``params.disturbance`` plus its episode's unobserved
+        ``random_current`` (any leading batch axes of ``state``)."""
+        dist = params.disturbance
+        if self.random_current is None:  # static: the default env adds nothing
+            return dist
+        return dist.replace(
+            current_x=dist.current_x + state.current[..., 0], current_y=dist.current_y + state.current[..., 1]
+        )
+
     def reset(self, key, params: EnvParams | None = None):
         """Start an episode on a pool scenario drawn with ``key``.  Returns (obs, state)."""
         params = self.default_params if params is None else params
@@ -332,11 +342,7 @@ class USVEnv(BatchAPI):
         params = self.default_params if params is None else params
         k_drift, k_reset = jax.random.split(key)
         p = params.vessel
-        dist = params.disturbance
-        if self.random_current is not None:  # static: the default env adds nothing
-            dist = dist.replace(
-                current_x=dist.current_x + state.current[0], current_y=dist.current_y + state.current[1]
-            )
+        dist = self.disturbance(state, params)
         action = jnp.asarray(action, jnp.float32)
         if action.shape != (self.action_size,):
             raise ValueError(
