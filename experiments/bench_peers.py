@@ -6,13 +6,16 @@
 - our PPO and SAC vs rejax's PPO and SAC on the same env through a gymnax-style adapter.
 
 Matched settings: the same number of boats, rollout length, epochs, minibatches,
-network sizes (LSTM 128 in front of 3 x 128 heads; MLPs 3 x 128), and for SAC the same
-gradient steps per environment step and batch size.  Each side runs whole training
-iterations (collect + learn); compile (ours, rejax) or set-up (SB3) is excluded by timing
-iterations after a first, warm-up one.  Needs the ``[bench]`` extra::
+network sizes (LSTM 128 in front of 3 x 128 heads; MLPs 3 x 128), and for SAC our
+study's recipe on both sides (one batched env step, then one gradient step of 1024
+transitions: the same replay ratio and batch; tau 0.02).  Each side runs whole training
+iterations (collect + learn), compile (ours, rejax) or set-up (SB3) apart: after a warm-up
+call, :func:`usv_jax.bench.timed_windows` times windows of at least ``--seconds`` each,
+``--repeats`` times, alternating ours and the peer, and reports the median and range.
+Needs the ``[bench]`` extra::
 
     pip install -e ".[bench]"
-    python experiments/bench_peers.py --json experiments/results/bench_peers_cpu.json
+    python experiments/bench_peers.py --boats 256,1024 --json experiments/results/bench_peers_cpu.json
 """
 
 from __future__ import annotations
@@ -26,10 +29,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from usv_jax import machine
-from usv_jax.bench import bench_train
+from usv_jax.bench import Side, fmt_rate, timed_windows, train_side
 from usv_jax.training import config as C
 
 ROLLOUT, EPOCHS, MINIBATCHES, HIDDEN, LSTM = 32, 2, 4, 128, 128
+SAC_ITERATIONS = 32  # SAC iterations (one batched env step each) per timed call, on both sides
 
 
 def make_env(scenario):
@@ -37,7 +41,7 @@ def make_env(scenario):
 
 
 # ---------------------------------------------------------------- SB3 RecurrentPPO
-def sb3_recurrent_ppo(scenario, boats, iterations):
+def sb3_recurrent_ppo(scenario, boats):
     import torch
     from sb3_contrib import RecurrentPPO
     from stable_baselines3.common.vec_env import VecEnv
@@ -104,15 +108,12 @@ def sb3_recurrent_ppo(scenario, boats, iterations):
         ),
     )
     steps = boats * ROLLOUT
-    model.learn(total_timesteps=steps)  # warm-up iteration (set-up, first allocations)
-    t = time.perf_counter()
-    model.learn(total_timesteps=steps * iterations, reset_num_timesteps=False)
-    dt = time.perf_counter() - t
-    return {
-        "env_steps_per_s": steps * iterations / dt,
-        "torch_threads": torch.get_num_threads(),
-        "torch": torch.__version__,
-    }
+
+    def learn(model):
+        model.learn(total_timesteps=steps, reset_num_timesteps=False)
+        return model
+
+    return Side(learn, model, steps), {"torch_threads": torch.get_num_threads(), "torch": torch.__version__}
 
 
 # ---------------------------------------------------------------- rejax PPO / SAC
@@ -146,7 +147,7 @@ class GymnaxUSV:
         return spaces.Box(-jnp.inf, jnp.inf, (self.env.observation_size,), jnp.float32)
 
 
-def rejax_algo(name, scenario, boats, iterations):
+def rejax_algo(name, scenario, boats):
     import rejax
 
     env, params = make_env(scenario)
@@ -154,7 +155,6 @@ def rejax_algo(name, scenario, boats, iterations):
         env=GymnaxUSV(env),
         env_params=params,
         num_envs=boats,
-        learning_rate=5e-4,
         agent_kwargs={"activation": "tanh" if name == "ppo" else "relu", "hidden_layer_sizes": (HIDDEN,) * 3},
         skip_initial_evaluation=True,
         total_timesteps=10**9,
@@ -162,94 +162,110 @@ def rejax_algo(name, scenario, boats, iterations):
     )
     if name == "ppo":
         algo = rejax.PPO.create(
-            **common, num_steps=ROLLOUT, num_epochs=EPOCHS, num_minibatches=MINIBATCHES, max_grad_norm=0.5
+            **common,
+            learning_rate=5e-4,
+            num_steps=ROLLOUT,
+            num_epochs=EPOCHS,
+            num_minibatches=MINIBATCHES,
+            max_grad_norm=0.5,
         )
-        steps = boats * ROLLOUT
+        iterations, steps = 1, boats * ROLLOUT
     else:
-        # Ours: 4 steps per boat, then 8 gradient steps of 512; rejax: one step per boat per
-        # iteration, so 2 gradient steps of 512 keep the same updates per env step.
+        # rejax: one env step per boat, then num_epochs gradient steps of batch_size.
         algo = rejax.SAC.create(
-            **common, num_epochs=2, batch_size=512, buffer_size=200_000, fill_buffer=0, hidden_layer_sizes=(HIDDEN,) * 3
+            **common,
+            learning_rate=3e-4,
+            num_epochs=1,
+            batch_size=1024,
+            buffer_size=262_144,
+            fill_buffer=0,
+            polyak=0.98,
         )
-        steps = boats
-        iterations *= ROLLOUT // 4 * 4  # comparable wall time per timed call
+        iterations = SAC_ITERATIONS
+        steps = boats * iterations
     ts = jax.jit(algo.init_state)(jax.random.key(0))
     run = jax.jit(lambda ts: jax.lax.fori_loop(0, iterations, lambda _, t: algo.train_iteration(t), ts))
     t0 = time.perf_counter()
     run = run.lower(ts).compile()
-    compile_s = time.perf_counter() - t0
-    ts = jax.block_until_ready(run(ts))
-    t = time.perf_counter()
-    jax.block_until_ready(run(ts))
-    return {"env_steps_per_s": steps * iterations / (time.perf_counter() - t), "compile_s": compile_s}
+    return Side(run, ts, steps), {"compile_s": time.perf_counter() - t0}
 
 
-def ours(algo, scenario, boats, updates):
+def ours(algo, scenario, boats):
     sets = ["agent.use_rnd=false"] if algo == "lstm_ppo" else []  # RecurrentPPO has no curiosity
-    row = bench_train([algo], [boats], scenario, updates, overrides=sets)[0]
-    return {"env_steps_per_s": row["env_steps_per_s"], "compile_s": row["compile_s"], "overrides": sets}
+    if algo == "sac":
+        sets += ["agent.grad_steps=1", "agent.batch_size=1024", "agent.rollout_len=1"]
+    updates = SAC_ITERATIONS if algo == "sac" else 1
+    side, compile_s, _, _ = train_side(algo, boats, scenario, updates, overrides=sets)
+    return side, {"compile_s": compile_s, "overrides": sets}
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="paper_simple")
-    ap.add_argument("--boats", type=int, default=256)
-    ap.add_argument("--iterations", type=int, default=2, help="timed training iterations per side")
+    ap.add_argument("--boats", default="256,1024", help="comma-separated boat counts")
+    ap.add_argument("--seconds", type=float, default=5.0, help="wall seconds per timed window (at least)")
+    ap.add_argument("--repeats", type=int, default=3, help="timed windows per side")
     ap.add_argument("--only", default="lstm,ppo,sac", help="comparisons to run")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     only = set(args.only.split(","))
     rows = []
 
-    def compare(what, ours_name, ours_fn, peer_name, peer_fn):
-        a, b = ours_fn(), peer_fn()
-        ratio = a["env_steps_per_s"] / b["env_steps_per_s"]
+    def compare(what, boats, ours_name, ours_side, peer_name, peer_side):
+        (a, a_info), (b, b_info) = ours_side, peer_side
+        r = timed_windows({"ours": a, "peer": b}, args.seconds, args.repeats)
+        ratio = r["ours"]["median"] / r["peer"]["median"]
         rows.append(
             {
                 "comparison": what,
-                "boats": args.boats,
+                "boats": boats,
                 "ours": ours_name,
-                "ours_result": a,
+                "ours_result": {**r["ours"], **a_info},
                 "peer": peer_name,
-                "peer_result": b,
+                "peer_result": {**r["peer"], **b_info},
                 "ratio": ratio,
             }
         )
         print(
-            f"{what:<10} {args.boats:>6} boats | ours {a['env_steps_per_s']:>10,.0f} env-steps/s | "
-            f"{peer_name} {b['env_steps_per_s']:>10,.0f} | ratio {ratio:6.1f}x",
+            f"{what:<9} {boats:>5} boats | ours {fmt_rate(r['ours']['median'], r['ours']['min'], r['ours']['max'])}"
+            f" | {peer_name} {fmt_rate(r['peer']['median'], r['peer']['min'], r['peer']['max'])}"
+            f" | ratio {ratio:5.2f}x",
             flush=True,
         )
 
     m = machine.info()
     print(f"side-by-side training throughput on {args.scenario}; jax {m['jax']}, {m['cpu']} ({m['cpu_count']} cores)")
-    if "lstm" in only:
-        compare(
-            "LSTM-PPO",
-            "usv_jax lstm_ppo",
-            lambda: ours("lstm_ppo", args.scenario, args.boats, args.iterations),
-            "sb3-contrib RecurrentPPO",
-            lambda: sb3_recurrent_ppo(args.scenario, args.boats, args.iterations),
-        )
-    if "ppo" in only:
-        compare(
-            "PPO",
-            "usv_jax ppo",
-            lambda: ours("ppo", args.scenario, args.boats, args.iterations),
-            "rejax PPO",
-            lambda: rejax_algo("ppo", args.scenario, args.boats, args.iterations),
-        )
-    if "sac" in only:
-        compare(
-            "SAC",
-            "usv_jax sac",
-            lambda: ours("sac", args.scenario, args.boats, args.iterations * 8),
-            "rejax SAC",
-            lambda: rejax_algo("sac", args.scenario, args.boats, args.iterations),
-        )
+    print(f"env-steps/s, median [min-max] of {args.repeats} alternating windows of >= {args.seconds:g} s per side")
+    comparisons = [
+        ("lstm", "LSTM-PPO", "lstm_ppo", "sb3-contrib RecurrentPPO", sb3_recurrent_ppo),
+        ("ppo", "PPO", "ppo", "rejax PPO", lambda sc, b: rejax_algo("ppo", sc, b)),
+        ("sac", "SAC", "sac", "rejax SAC", lambda sc, b: rejax_algo("sac", sc, b)),
+    ]
+    for boats in [int(b) for b in args.boats.split(",")]:
+        for key, what, algo, peer_name, peer in comparisons:
+            if key in only:
+                compare(
+                    what,
+                    boats,
+                    f"usv_jax {algo}",
+                    ours(algo, args.scenario, boats),
+                    peer_name,
+                    peer(args.scenario, boats),
+                )
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"benchmark": "peers", "scenario": args.scenario, "machine": m, "rows": rows}, f, indent=2)
+            json.dump(
+                {
+                    "benchmark": "peers",
+                    "scenario": args.scenario,
+                    "seconds_per_window": args.seconds,
+                    "repeats": args.repeats,
+                    "machine": m,
+                    "rows": rows,
+                },
+                f,
+                indent=2,
+            )
 
 
 if __name__ == "__main__":

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
+import statistics
 import time
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -10,7 +14,9 @@ import jax.numpy as jnp
 
 def best_time(fn, *args, repeats: int = 5) -> float:
     """Best wall seconds of ``repeats`` calls of ``fn(*args)`` after one warm-up call
-    (compilation, first allocations), each waited for with ``block_until_ready``."""
+    (compilation, first allocations), each waited for with ``block_until_ready``.
+    For kernels of milliseconds (the roofline's ceilings); training figures use
+    :func:`timed_windows`."""
     jax.block_until_ready(fn(*args))
     best = float("inf")
     for _ in range(repeats):
@@ -18,6 +24,65 @@ def best_time(fn, *args, repeats: int = 5) -> float:
         jax.block_until_ready(fn(*args))
         best = min(best, time.perf_counter() - t)
     return best
+
+
+@dataclasses.dataclass
+class Side:
+    """One thing to time: ``step(state) -> state`` does ``units`` of work (env steps, say)
+    per call; ``state`` is threaded through the calls (a train state), so each call does
+    new work.  ``step`` may be a jitted function or any Python callable (a peer library's
+    ``learn``); the result is waited for with ``block_until_ready``."""
+
+    step: Callable
+    state: object
+    units: float
+
+
+def timed_windows(sides: dict, seconds: float = 5.0, repeats: int = 3) -> dict:
+    """Throughput of each of ``sides`` (name -> :class:`Side`) in ``repeats`` windows of at
+    least ``seconds`` wall seconds each, the sides alternating window by window (A B A B
+    ...) so that a slow phase of a shared machine hits every side alike.
+
+    Each side first runs one warm-up call (compilation, first allocations: not timed) and
+    one calibration call, from which the number of calls per window is chosen so that a
+    window lasts at least ``seconds``.  Returns name -> {"rates": units/s per window,
+    "median", "min", "max", "calls_per_window", "window_s"}."""
+    calls, states = {}, {}
+    for name, side in sides.items():
+        state = jax.block_until_ready(side.step(side.state))
+        t = time.perf_counter()
+        state = jax.block_until_ready(side.step(state))
+        one = max(time.perf_counter() - t, 1e-6)
+        calls[name], states[name] = max(1, math.ceil(seconds / one)), state
+    rates = {name: [] for name in sides}
+    window_s = {name: [] for name in sides}
+    for _ in range(repeats):
+        for name, side in sides.items():
+            state = states[name]
+            t = time.perf_counter()
+            for _ in range(calls[name]):
+                state = side.step(state)
+            jax.block_until_ready(state)
+            dt = time.perf_counter() - t
+            states[name] = state
+            window_s[name].append(dt)
+            rates[name].append(calls[name] * side.units / dt)
+    return {
+        name: {
+            "rates": rates[name],
+            "median": statistics.median(rates[name]),
+            "min": min(rates[name]),
+            "max": max(rates[name]),
+            "calls_per_window": calls[name],
+            "window_s": window_s[name],
+        }
+        for name in sides
+    }
+
+
+def fmt_rate(median: float, lo: float, hi: float) -> str:
+    """``median [min-max]`` of a rate."""
+    return f"{median:>10,.0f} [{lo:,.0f}-{hi:,.0f}]"
 
 
 def bench_env(scenario: str, batch_sizes, steps: int = 50, repeats: int = 3, pool_size: int = 64):
@@ -70,48 +135,187 @@ def bench_env(scenario: str, batch_sizes, steps: int = 50, repeats: int = 3, poo
     return rows
 
 
-def bench_train(algos, batch_sizes, scenario: str = "paper_simple", updates: int = 3, repeats: int = 1, overrides=()):
-    """Training throughput: env steps per second of ``updates`` full updates (rollout +
-    learning) of each algorithm's preset (plus ``overrides``, ``agent.field=value``) at each
-    number of boats, one seed, compile time apart; the best of ``repeats`` timed calls."""
-    import dataclasses
-
+def train_side(algo_name: str, boats: int, scenario: str = "paper_simple", updates: int = 3, overrides=()):
+    """A :class:`Side` of ``updates`` full training updates (rollout + learning) of
+    ``algo_name``'s preset (plus ``overrides``, ``agent.field=value``) at ``boats`` boats,
+    one seed, compiled ahead.  Returns (side, compile seconds, algorithm, config)."""
     from usv_jax.agents.common import run_updates
     from usv_jax.training import config as C
+
+    base = C.apply_overrides(C.preset(algo_name), list(overrides))
+    agent = base.agent
+    changes = {"num_boats": boats}
+    if algo_name == "sac":
+        changes["buffer_size"] = max(agent.buffer_size, 4 * boats * agent.rollout_len)
+        changes["learning_starts"] = 0
+    agent = dataclasses.replace(agent, **changes)
+    # Long enough a nominal budget that no schedule reaches its end while timed.
+    agent = dataclasses.replace(agent, total_steps=min(2**31 - 1, agent.steps_per_update * 100_000))
+    cfg = dataclasses.replace(base, env=dataclasses.replace(base.env, scenario=scenario), agent=agent)
+    env, env_params = cfg.env.make()
+    algo = C.make_algorithm(cfg, env, env_params)
+    state = jax.jit(algo.init)(jax.random.key(0))
+    t0 = time.perf_counter()
+    fn = jax.jit(lambda s: run_updates(algo, s, updates)[0]).lower(state).compile()
+    compile_s = time.perf_counter() - t0
+    return Side(fn, state, updates * algo.steps_per_update), compile_s, algo, cfg
+
+
+def bench_train(
+    algos,
+    batch_sizes,
+    scenario: str = "paper_simple",
+    updates: int = 3,
+    seconds: float = 5.0,
+    repeats: int = 3,
+    overrides=(),
+    ceiling_gflops: float | None = None,
+):
+    """Training throughput: env steps per second of each algorithm's preset (plus
+    ``overrides``) at each number of boats, one seed, ``updates`` updates per jitted call,
+    compile time apart; :func:`timed_windows` of ``seconds`` x ``repeats``.  Each row also
+    has the FLOPs per env step (:func:`jaxpr_flops` of one update), the GFLOP/s they make
+    at the median rate and, given ``ceiling_gflops`` (:func:`matmul_ceiling` measured in
+    the same run), the fraction of it."""
+    from usv_jax.agents.common import run_updates
 
     rows = []
     for algo_name in algos:
         for B in batch_sizes:
-            base = C.apply_overrides(C.preset(algo_name), overrides)
-            agent = base.agent
-            changes = {"num_boats": B}
-            if algo_name == "sac":
-                changes["buffer_size"] = max(agent.buffer_size, 4 * B * agent.rollout_len)
-                changes["learning_starts"] = 0
-            agent = dataclasses.replace(agent, **changes)
-            agent = dataclasses.replace(agent, total_steps=agent.steps_per_update * updates * (repeats + 2))
-            cfg = dataclasses.replace(base, env=dataclasses.replace(base.env, scenario=scenario), agent=agent)
-            env, env_params = cfg.env.make()
-            algo = C.make_algorithm(cfg, env, env_params)
-            state = jax.jit(algo.init)(jax.random.key(0))
-            t0 = time.perf_counter()
-            fn = jax.jit(lambda s, algo=algo: run_updates(algo, s, updates)).lower(state).compile()
-            compile_s = time.perf_counter() - t0
-            state, _ = jax.block_until_ready(fn(state))
-            best = float("inf")
-            for _ in range(repeats):
-                t = time.perf_counter()
-                state, _ = jax.block_until_ready(fn(state))
-                best = min(best, time.perf_counter() - t)
+            side, compile_s, algo, _ = train_side(algo_name, B, scenario, updates, overrides)
+            f = jaxpr_flops(lambda s, algo=algo: run_updates(algo, s, 1)[0], side.state)
+            per_step = {k: f[k] / algo.steps_per_update for k in ("matmul", "elementwise", "total")}
+            r = timed_windows({algo_name: side}, seconds, repeats)[algo_name]
+            gflops = r["median"] * per_step["total"] / 1e9
             rows.append(
                 {
                     "algo": algo_name,
                     "overrides": list(overrides),
                     "boats": B,
                     "steps_per_update": algo.steps_per_update,
-                    "env_steps_per_s": updates * algo.steps_per_update / best,
-                    "s_per_update": best / updates,
+                    "env_steps_per_s": r["median"],
+                    "env_steps_per_s_range": [r["min"], r["max"]],
+                    "env_steps_per_s_windows": r["rates"],
+                    "window_s": r["window_s"],
+                    "s_per_update": algo.steps_per_update / r["median"],
                     "compile_s": compile_s,
+                    "flops_per_env_step": per_step,
+                    "gflops": gflops,
+                    "fraction_of_matmul_ceiling": gflops / ceiling_gflops if ceiling_gflops else None,
                 }
             )
     return rows
+
+
+# Primitives that move or relabel data without arithmetic: no FLOPs.
+_NO_FLOPS = {
+    "broadcast_in_dim",
+    "reshape",
+    "squeeze",
+    "expand_dims",
+    "transpose",
+    "slice",
+    "dynamic_slice",
+    "dynamic_update_slice",
+    "concatenate",
+    "pad",
+    "gather",
+    "scatter",
+    "copy",
+    "copy_p",
+    "convert_element_type",
+    "iota",
+    "select_n",
+    "rev",
+    "bitcast_convert_type",
+    "device_put",
+    "stop_gradient",
+    "random_bits",
+    "random_seed",
+    "random_wrap",
+    "random_unwrap",
+    "threefry2x32",
+    "shift_right_logical",
+    "shift_left",
+    "and",
+    "or",
+    "not",
+    "xor",
+    "eq",
+    "ne",
+    "lt",
+    "le",
+    "gt",
+    "ge",
+    "argmax",
+    "argmin",
+    "sort",
+    "optimization_barrier",
+}
+
+
+def jaxpr_flops(fn, *args) -> dict:
+    """FLOPs of one call of ``fn(*args)`` counted on its jaxpr, with every ``scan`` body
+    counted as often as it runs (XLA's cost analysis counts a loop body once, so a
+    training update, made of scans, would read 10-100x too low).  ``matmul``: 2 M N K per
+    ``dot_general``; ``elementwise``: one per output element of every arithmetic
+    primitive (XLA's convention), data movement and comparisons excluded.  A ``cond``
+    counts its cheapest branch, so the count is a lower bound (the rollout's time-out
+    bootstrap, a ``cond``, runs only in steps where a boat times out); a ``while`` loop, whose trip count
+    is not known at trace time, counts its body once and is reported in
+    ``while_loops``."""
+    import numpy as np
+
+    out = {"matmul": 0.0, "elementwise": 0.0, "while_loops": 0}
+
+    def size(v):
+        return float(np.prod(v.aval.shape)) if hasattr(v.aval, "shape") else 1.0
+
+    def walk(jaxpr, times):
+        for eq in jaxpr.eqns:
+            name = eq.primitive.name
+            p = eq.params
+            if name == "dot_general":
+                (lc, _), _ = p["dimension_numbers"]
+                k = float(np.prod([eq.invars[0].aval.shape[d] for d in lc]))
+                out["matmul"] += times * 2.0 * size(eq.outvars[0]) * k
+            elif name == "scan":
+                walk(p["jaxpr"].jaxpr, times * p["length"])
+            elif name == "while":
+                out["while_loops"] += 1
+                walk(p["cond_jaxpr"].jaxpr, times)
+                walk(p["body_jaxpr"].jaxpr, times)
+            elif name == "cond":
+                costs = []
+                for br in p["branches"]:
+                    before = dict(out)
+                    walk(br.jaxpr, times)
+                    costs.append({k: out[k] - before[k] for k in out})
+                    out.update(before)
+                best = min(costs, key=lambda c: c["matmul"] + c["elementwise"])
+                for k in out:
+                    out[k] += best[k]
+            else:
+                sub = [v for k, v in p.items() if k in ("jaxpr", "call_jaxpr", "fun_jaxpr")]
+                if sub:
+                    for j in sub:
+                        walk(getattr(j, "jaxpr", j), times)
+                elif name not in _NO_FLOPS:
+                    out["elementwise"] += times * sum(size(v) for v in eq.outvars)
+
+    walk(jax.make_jaxpr(fn)(*args).jaxpr, 1.0)
+    out["total"] = out["matmul"] + out["elementwise"]
+    return out
+
+
+def matmul_ceiling(seconds: float = 2.0) -> float:
+    """This machine's f32 matmul ceiling in GFLOP/s: the best of square 512-2048 matmuls,
+    each timed in windows of ``seconds`` (:func:`timed_windows`)."""
+    best = 0.0
+    for n in (512, 1024, 2048):
+        a = jax.random.normal(jax.random.key(0), (n, n), jnp.float32)
+        # Each call multiplies by a fixed matrix, scaled so values stay bounded.
+        mm = jax.jit(lambda x, a=a, n=n: (x @ a) * (1.0 / n**0.5))
+        r = timed_windows({"mm": Side(mm, a, 2.0 * n**3 / 1e9)}, seconds, 1)["mm"]
+        best = max(best, r["median"])
+    return best

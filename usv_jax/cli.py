@@ -416,31 +416,44 @@ def cmd_plot(args) -> int:
 
 
 def cmd_bench_train(args) -> int:
-    from usv_jax.bench import bench_train
+    from usv_jax.bench import bench_train, fmt_rate, matmul_ceiling
 
+    ceiling = matmul_ceiling() if args.ceiling else None
     rows = bench_train(
         args.algos.split(","),
         [int(b) for b in args.boats.split(",")],
         args.scenario,
         args.updates,
+        args.seconds,
+        args.repeats,
         overrides=args.set or (),
+        ceiling_gflops=ceiling,
     )
     result = {
         "benchmark": "train",
         "overrides": args.set or [],
         "scenario": args.scenario,
+        "seconds_per_window": args.seconds,
+        "repeats": args.repeats,
+        "matmul_ceiling_gflops": ceiling,
         "machine": machine.info(),
         "rows": rows,
     }
+    m = result["machine"]
+    print(f"training throughput, scenario {args.scenario}, jax {m['jax']}, {m['cpu']} ({m['cpu_count']} cores)")
+    print(f"{args.repeats} windows of >= {args.seconds:g} s each: median [min-max]")
+    if ceiling:
+        print(f"matmul ceiling measured in this run: {ceiling:.1f} GFLOP/s")
     print(
-        f"training throughput, scenario {args.scenario}, jax {result['machine']['jax']}, "
-        f"{result['machine']['cpu']} ({result['machine']['cpu_count']} cores)"
+        f"{'algo':>9} {'boats':>6} {'env-steps/s median [range]':>30} {'MFLOP/step':>10} {'GFLOP/s':>8} "
+        f"{'of ceiling':>10} {'compile s':>10}"
     )
-    print(f"{'algo':>9} {'boats':>6} {'env-steps/s':>12} {'s/update':>9} {'compile s':>10}")
     for r in rows:
+        frac = r["fraction_of_matmul_ceiling"]
         print(
-            f"{r['algo']:>9} {r['boats']:>6} {r['env_steps_per_s']:>12,.0f} {r['s_per_update']:>9.3f} "
-            f"{r['compile_s']:>10.1f}"
+            f"{r['algo']:>9} {r['boats']:>6} {fmt_rate(r['env_steps_per_s'], *r['env_steps_per_s_range']):>30} "
+            f"{r['flops_per_env_step']['total'] / 1e6:>10.2f} {r['gflops']:>8.1f} "
+            f"{'-' if frac is None else f'{frac:.0%}':>10} {r['compile_s']:>10.1f}"
         )
     if args.json:
         with open(args.json, "w") as f:
@@ -485,7 +498,10 @@ def build_parser() -> argparse.ArgumentParser:
     bt.add_argument("--algos", default="lstm_ppo,ppo,a2c,sac")
     bt.add_argument("--boats", default="1024,4096")
     bt.add_argument("--scenario", default="paper_simple")
-    bt.add_argument("--updates", type=int, default=3, help="updates per timed call")
+    bt.add_argument("--updates", type=int, default=3, help="updates per jitted call")
+    bt.add_argument("--seconds", type=float, default=5.0, help="wall seconds per timed window (at least)")
+    bt.add_argument("--repeats", type=int, default=3, help="timed windows per row (median and range)")
+    bt.add_argument("--ceiling", action="store_true", help="also measure the matmul ceiling and the fraction reached")
     bt.add_argument("--set", nargs="*", metavar="FIELD=VALUE", help="overrides applied to every preset")
     bt.add_argument("--json", default=None)
     bt.set_defaults(func=cmd_bench_train)

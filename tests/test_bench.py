@@ -1,0 +1,47 @@
+"""The benchmark harness itself (never timing: what it counts and how it alternates)."""
+
+import jax
+import jax.numpy as jnp
+
+from usv_jax.bench import Side, jaxpr_flops, timed_windows
+
+
+def test_jaxpr_flops_counts_every_scan_iteration_and_the_backward_pass():
+    x = jnp.ones((32, 16))
+    w = jnp.ones((16, 16))
+
+    def f(x, n):
+        return jax.lax.scan(lambda c, _: (jnp.tanh(c @ w), None), x, None, n)[0]
+
+    one = 2 * 32 * 16 * 16
+    assert jaxpr_flops(lambda x: f(x, 10), x)["matmul"] == 10 * one
+    # XLA's own cost analysis counts the loop body once.
+    xla = jax.jit(lambda x: f(x, 10)).lower(x).compile().cost_analysis()
+    xla = xla[0] if isinstance(xla, (list, tuple)) else xla
+    assert xla["flops"] < 2 * one
+    # Backward: the input gradient of each step's matmul (w is closed over, a constant).
+    g = jaxpr_flops(jax.grad(lambda x: f(x, 10).sum()), x)
+    assert g["matmul"] == 20 * one and g["elementwise"] > 0
+
+
+def test_jaxpr_flops_counts_the_cheapest_branch_of_a_cond():
+    x = jnp.ones((8, 8))
+    f = jaxpr_flops(lambda x: jax.lax.cond(x[0, 0] > 0, lambda: x @ x @ x, lambda: x @ x), x)
+    assert f["matmul"] == 2 * 8**3
+
+
+def test_timed_windows_alternate_sides_and_thread_the_state():
+    order = []
+
+    def make(name):
+        def step(n):
+            order.append(name)
+            return n + 1
+
+        return Side(step, 0, units=10.0)
+
+    r = timed_windows({"a": make("a"), "b": make("b")}, seconds=0.0, repeats=3)
+    # Warm-up and calibration per side, then one call per window, alternating.
+    assert order == ["a", "a", "b", "b", "a", "b", "a", "b", "a", "b"]
+    assert r["a"]["calls_per_window"] == 1 and len(r["a"]["rates"]) == 3
+    assert r["a"]["min"] <= r["a"]["median"] <= r["a"]["max"]
