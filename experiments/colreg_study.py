@@ -1,0 +1,243 @@
+#!/usr/bin/env python
+"""Traffic results: the four algorithms, with the comparison study's recipes
+(``protocol.py``: its budget, constant learning rates and tuned picks), trained on
+``colreg_mixed`` (2-3 target vessels in random head-on, crossing and overtaking
+encounters), 5 seeds each, once with the paper's reward and once with the COLREG terms
+added; every run evaluated on the held-out suites ``colreg_headon``, ``colreg_crossing``,
+``colreg_overtaking``, ``colreg_mixed`` (50 scenarios each) and ``imazu`` (the 22 cases,
+never trained on).  Every run observes each lidar ray's obstacle velocity
+(``env.ray_velocity=true``), since the targets move.
+
+The COLREG weights (``COLREG_REWARD``) were set once from the reward's scale, before any
+result, and not tuned on any suite: ``colreg_port`` 1.0 (a port turn at the small USV's
+yaw rate of about 0.1 rad/s costs about 0.2 per step, as much as about 0.2 m of progress)
+and ``colreg_cpa`` 0.5 (a target on a collision course, DCPA 0, costs 0.5 per step while
+it is at risk, so the cheapest way out is an early change of course).
+
+Restartable in pieces: each (reward, algorithm) is one sweep directory under ``--out``; a
+finished one has its summaries and evaluations copied into ``experiments/results/colreg/``
+(in the repo), and a piece found there is not trained again.  Then the table
+(``colreg.md``, ``colreg.json``: IQM over seeds with 95% stratified-bootstrap intervals,
+and every per-seed value) and the Imazu figure (``imazu_tracks.png``: the tracks of the
+policy with most Imazu cases passed and compliant) are written there.
+
+    python experiments/colreg_study.py --out runs/colreg [--algos ppo] [--rewards paper]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+
+import jax
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(__file__))
+import protocol  # noqa: E402
+
+from usv_jax.analysis import stats  # noqa: E402
+from usv_jax.sweep import run_dir, sweep  # noqa: E402
+from usv_jax.training.runs import read_json, write_json  # noqa: E402
+
+SCENARIO = "colreg_mixed"
+SEEDS = 5
+COLREG_REWARD = ("env.reward.colreg_port=1.0", "env.reward.colreg_cpa=0.5")
+REWARDS = {"paper": (), "colreg": COLREG_REWARD}
+# Target vessels move, so every study run also sees each ray's obstacle velocity.
+TRAFFIC_ENV = ("env.ray_velocity=true",)
+SUITES = ("colreg_headon", "colreg_crossing", "colreg_overtaking", "colreg_mixed", "imazu")
+METRICS = ("success_rate", "collision_rate", "near_miss_rate", "compliance_rate")
+RESULTS = os.path.join(os.path.dirname(__file__), "results", "colreg")
+KEPT = ("config.json", "summary.json", "eval_curve.csv", "metrics.csv")
+
+
+def piece_dir(root: str, reward: str, algo: str) -> str:
+    return run_dir(os.path.join(root, reward), SCENARIO, algo)
+
+
+def train_piece(args, reward: str, algo: str) -> str:
+    out = os.path.join(args.out, reward)
+    cfg = protocol.sweep_config(
+        algos=(algo,),
+        scenarios=(SCENARIO,),
+        seeds=args.seeds,
+        total_steps=int(args.total_steps),
+        overrides=protocol.study_overrides((algo,)) + TRAFFIC_ENV + REWARDS[reward],
+    )
+    sweep(cfg, out, verbose=not args.quiet, report=False)
+    return run_dir(out, SCENARIO, algo)
+
+
+def evaluate_piece(src: str, dest: str):
+    """Every held-out suite of :data:`SUITES` (the Imazu one with tracks), into ``dest``."""
+    from usv_jax import evaluation
+
+    os.makedirs(dest, exist_ok=True)
+    for f in KEPT:
+        shutil.copy2(os.path.join(src, f), os.path.join(dest, f))
+    for suite in SUITES:
+        name = "eval.json" if suite == SCENARIO else f"eval_{suite}.json"
+        if not os.path.exists(os.path.join(src, name)):
+            evaluation.evaluate(src, suite, episodes=22 if suite == "imazu" else 50, record=suite == "imazu")
+        shutil.copy2(os.path.join(src, name), os.path.join(dest, f"eval_{suite}.json"))
+    shutil.copy2(os.path.join(src, "eval_imazu_tracks.npz"), os.path.join(dest, "eval_imazu_tracks.npz"))
+
+
+def per_seed(dest: str, suite: str) -> dict:
+    seeds = read_json(os.path.join(dest, f"eval_{suite}.json"))["per_seed"]
+    out = {m: np.array([s[m] for s in seeds], float) for m in METRICS}
+    if suite == "imazu":
+        out["passed"] = np.array([sum(e["passed"] for e in s["per_episode"]) for s in seeds], float)
+        out["passed_and_compliant"] = np.array([s["passed_and_compliant"] for s in seeds], float)
+    return out
+
+
+def fmt(cell, spec):
+    p, lo, hi = cell
+    return "n/a" if not np.isfinite(p) else f"{p:{spec}} [{lo:{spec}}, {hi:{spec}}]"
+
+
+def write_table(pieces, args):
+    rows, lines = (
+        [],
+        [
+            "# Traffic: COLREG encounters and the Imazu problems",
+            "",
+            "Written by `python experiments/colreg_study.py` (its docstring has the protocol): each",
+            f"algorithm trained on `{SCENARIO}`, {args.seeds} seeds x {int(args.total_steps):,} env steps, with the",
+            "paper's reward and with the COLREG terms added (`" + "`, `".join(COLREG_REWARD) + "`).",
+            "Held-out suites of 50 scenarios each (Imazu: the 22 cases once). IQM over seeds",
+            "[95% stratified-bootstrap interval]. Near miss: an episode closer than the safe",
+            "distance to some target. Compliance: the share of encounters in which own ship's",
+            "manoeuvre was the one the rules ask for (`usv_jax.world.colreg.compliance`).",
+            "",
+        ],
+    )
+    for suite in SUITES:
+        lines += [f"## {suite}", ""]
+        head = "| reward | algorithm | success | collision | near miss | compliance |"
+        if suite == "imazu":
+            head += " passed (of 22) | passed and compliant | per seed: passed / compliant |"
+        lines += [head, "|" + "---|" * (head.count("|") - 1)]
+        for reward, algo, dest in pieces:
+            v = per_seed(dest, suite)
+            cells = {m: stats.stratified_bootstrap(v[m], stats.iqm, reps=2000) for m in v}
+            line = f"| {reward} | {algo} | " + " | ".join(fmt(cells[m], ".3f") for m in METRICS) + " |"
+            if suite == "imazu":
+                line += (
+                    f" {fmt(cells['passed'], '.1f')} | {fmt(cells['passed_and_compliant'], '.1f')} | "
+                    + ", ".join(f"{int(a)}/{int(b)}" for a, b in zip(v["passed"], v["passed_and_compliant"]))
+                    + " |"
+                )
+            lines.append(line)
+            rows.append(
+                {
+                    "reward": reward,
+                    "algo": algo,
+                    "suite": suite,
+                    **{f"{m}_iqm_ci": [float(x) for x in cells[m]] for m in cells},
+                    **{f"{m}_per_seed": [float(x) for x in v[m]] for m in v},
+                }
+            )
+        lines.append("")
+    best = max(
+        (
+            (r["reward"], r["algo"], s, ok, p)
+            for r in rows
+            if r["suite"] == "imazu"
+            for s, (ok, p) in enumerate(zip(r["passed_and_compliant_per_seed"], r["passed_per_seed"]))
+        ),
+        key=lambda t: (t[4] == 22, t[3], t[4]),
+    )
+    lines += [
+        f"Most Imazu cases passed and compliant: {best[0]} reward, {best[1]}, seed {best[2]}: "
+        f"{int(best[4])} of 22 passed, {int(best[3])} of them compliant (the tracks in `imazu_tracks.png`).",
+        "",
+    ]
+    with open(os.path.join(args.results, "colreg.md"), "w") as f:
+        f.write("\n".join(lines))
+    write_json(
+        os.path.join(args.results, "colreg.json"),
+        {
+            "scenario": SCENARIO,
+            "seeds": args.seeds,
+            "total_steps": int(args.total_steps),
+            "colreg_reward": list(COLREG_REWARD),
+            "rows": rows,
+            "best_imazu": list(best),
+        },
+    )
+    print("\n".join(lines))
+    return best
+
+
+def plot_imazu(results: str, reward: str, algo: str, seed: int, path: str):
+    """The 22 cases: own ship's track (the policy's), each target's straight course over the
+    same time, start markers and the goal."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from usv_jax.training import config as C
+
+    env, params = C.EnvConfig(scenario="imazu").make_eval("imazu")
+    dest = piece_dir(results, reward, algo)
+    tracks = np.load(os.path.join(dest, "eval_imazu_tracks.npz"))["tracks"][seed]  # [steps, 22, 2]
+    episodes = read_json(os.path.join(dest, "eval_imazu.json"))["per_seed"][seed]["per_episode"]
+    fig, axes = plt.subplots(4, 6, figsize=(18, 12))
+    for k, ax in zip(range(1, 23), axes.flat):
+        _, state = env.reset_to(k - 1, params)
+        ob = jax.tree.map(np.asarray, state.obstacles)
+        tr = tracks[:, k - 1]
+        n = int(np.sum(np.isfinite(tr[:, 0])))
+        ax.plot(tr[:n, 0], tr[:n, 1], "C0-", lw=1.5)
+        ax.plot(*np.asarray(env.pool_goal[k - 1]), "g*", ms=10)
+        t = np.arange(n)[:, None] * float(params.dt)
+        for j in np.nonzero(ob.poly_mask & ob.poly_moving)[0]:
+            centre = ob.poly_vertices[j][ob.poly_vertex_mask[j]].mean(0)
+            course = centre + t * ob.poly_cruise[j]
+            ax.plot(course[:, 0], course[:, 1], "C3--", lw=1)
+            ax.plot(*centre, "C3o", ms=4)
+        e = episodes[k - 1]
+        ax.set_title(
+            f"case {k}: {'passed' if e['passed'] else 'failed'}, {'compliant' if e['compliant'] else 'not'}", fontsize=9
+        )
+        ax.set_aspect("equal")
+        ax.tick_params(labelsize=6)
+    for ax in axes.flat[22:]:
+        ax.axis("off")
+    fig.suptitle(f"Imazu cases: own ship (blue) under {algo} ({reward} reward, seed {seed}); targets (red, dashed)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=SEEDS)
+    ap.add_argument("--total-steps", type=float, default=protocol.TOTAL_STEPS)
+    ap.add_argument("--algos", default="ppo,lstm_ppo,a2c,sac")
+    ap.add_argument("--rewards", default="paper,colreg")
+    ap.add_argument("--out", default="runs/colreg")
+    ap.add_argument("--results", default=RESULTS, help="where finished pieces, the table and the figure go")
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args()
+    pieces = []
+    for reward in args.rewards.split(","):
+        for algo in args.algos.split(","):
+            dest = piece_dir(args.results, reward, algo)
+            if not os.path.exists(os.path.join(dest, "eval_imazu.json")):
+                evaluate_piece(train_piece(args, reward, algo), dest)
+            pieces.append((reward, algo, dest))
+    reward, algo, seed, *_ = write_table(pieces, args)
+    figure = os.path.join(args.results, "imazu_tracks.png")
+    plot_imazu(args.results, reward, algo, seed, figure)
+    print(json.dumps({"figure": figure}))
+
+
+if __name__ == "__main__":
+    main()
