@@ -40,10 +40,9 @@ def make_env(scenario):
     return C.EnvConfig(scenario=scenario).make()
 
 
-# ---------------------------------------------------------------- SB3 RecurrentPPO
-def sb3_recurrent_ppo(scenario, boats):
-    import torch
-    from sb3_contrib import RecurrentPPO
+def sb3_vec_env(env, params, boats: int, seed: int = 0):
+    """SB3's ``VecEnv`` over :class:`usv_jax.env.wrappers.GymnasiumVectorEnv` (all boats in
+    one jitted step)."""
     from stable_baselines3.common.vec_env import VecEnv
 
     from usv_jax.env.wrappers import GymnasiumVectorEnv
@@ -84,8 +83,16 @@ def sb3_recurrent_ppo(scenario, boats):
         def env_is_wrapped(self, wrapper_class, indices=None):
             return [False] * self.num_envs
 
+    return Shim(GymnasiumVectorEnv(env, params, num_envs=boats, seed=seed))
+
+
+# ---------------------------------------------------------------- SB3 RecurrentPPO
+def sb3_recurrent_ppo(scenario, boats):
+    import torch
+    from sb3_contrib import RecurrentPPO
+
     env, params = make_env(scenario)
-    vec = Shim(GymnasiumVectorEnv(env, params, num_envs=boats, seed=0))
+    vec = sb3_vec_env(env, params, boats)
     model = RecurrentPPO(
         "MlpLstmPolicy",
         vec,
