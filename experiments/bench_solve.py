@@ -41,8 +41,8 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
+from commits import REPO, worktree  # noqa: E402
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LINE = re.compile(r"([\d,]+) steps/seed.*eval success ([\d.]+)")
 
 
@@ -80,13 +80,6 @@ def run_train(argv, pythonpath: str, cwd: str, threshold: float, timeout: float,
         p.wait()
     out["wall_s"] = round(time.perf_counter() - t0, 2)
     return out
-
-
-def baseline_tree(commit: str) -> str:
-    path = os.path.join(tempfile.gettempdir(), f"usv_jax_{commit}")
-    if not os.path.isdir(path):
-        subprocess.run(["git", "-C", REPO, "worktree", "add", "--detach", path, commit], check=True)
-    return path
 
 
 # ---------------------------------------------------------------- SB3 PPO (a worker process)
@@ -208,7 +201,7 @@ def main():
         flush=True,
     )
     rows = []
-    base = baseline_tree(args.baseline) if args.baseline else None
+    base = worktree(args.baseline) if args.baseline else None
     for algo in args.algos.split(","):
         row = {"algo": algo}
         with tempfile.TemporaryDirectory() as tmp:

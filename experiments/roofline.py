@@ -101,7 +101,7 @@ def main():
     m = machine.info()
     c = ceilings()
     f = per_step_flops()
-    env_rate = bench_env("paper_complex", [4096], 50, 3)[0]["boat_steps_per_s"]
+    env_rate = bench_env("paper_complex", [4096], 50)[0]["boat_steps_per_s"]
     train_rate = bench_train(["lstm_ppo"], [1024], "paper_simple", 2)[0]["env_steps_per_s"]
     # LSTM-PPO per env step: one forward while collecting, then epochs x (forward + backward)
     # in the update (the preset: 2 epochs), plus the env step itself; RND adds two small MLPs.

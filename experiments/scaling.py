@@ -86,7 +86,7 @@ def main():
     ap.add_argument("--json", default=None)
     ap.add_argument("--plot", default=None)
     args = ap.parse_args()
-    env_rows = bench_env("paper_complex", [int(b) for b in args.env_boats.split(",")], 50, 2)
+    env_rows = bench_env("paper_complex", [int(b) for b in args.env_boats.split(",")], 50, repeats=2)
     for r in env_rows:
         print(f"env   {r['boats']:>6} boats {r['boat_steps_per_s']:>10,.0f} boat-steps/s", flush=True)
     train_rows = []

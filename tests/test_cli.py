@@ -32,6 +32,8 @@ def test_bench_env_prints_table_and_json(tmp_path, capsys):
                 "2",
                 "--repeats",
                 "1",
+                "--seconds",
+                "0",
                 "--json",
                 str(path),
             ]

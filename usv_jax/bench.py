@@ -36,6 +36,7 @@ class Side:
     step: Callable
     state: object
     units: float
+    compile_s: float = 0.0  # how long building ``step`` took (not timed by timed_windows)
 
 
 def timed_windows(sides: dict, seconds: float = 5.0, repeats: int = 3) -> dict:
@@ -85,51 +86,59 @@ def fmt_rate(median: float, lo: float, hi: float) -> str:
     return f"{median:>10,.0f} [{lo:,.0f}-{hi:,.0f}]"
 
 
-def bench_env(scenario: str, batch_sizes, steps: int = 50, repeats: int = 3, pool_size: int = 64):
-    """Throughput of the full env step (actuators, dynamics, obstacle motion, contact, lidar,
-    observation, reward, auto-reset) under ``jit(vmap)``, ``steps`` steps per call in a
-    ``lax.scan`` with uniform random actions.  Compile time is measured apart; the best of
-    ``repeats`` timed calls is reported."""
+def env_side(env, params, boats: int, steps: int = 50, seed: int = 0) -> Side:
+    """A :class:`Side` of ``steps`` full env steps (actuators, dynamics, obstacle motion,
+    contact, lidar, observation, reward, auto-reset) of ``boats`` boats under one jitted
+    ``lax.scan`` with uniform random actions; the state carries the env state, the key and
+    a count of ended episodes (plus 1,000,000 for any non-finite observation or reward).
+    Uses only the batch API (``reset_batch``, ``step_batch``)."""
+
+    def run(carry):
+        key, state, acc = carry
+        key, k = jax.random.split(key)
+
+        def body(c, k):
+            state, acc = c
+            ka, ks = jax.random.split(k)
+            action = jax.random.uniform(ka, (boats, 2), minval=-1.0, maxval=1.0)
+            obs, state, reward, term, trunc, info = env.step_batch(ks, state, action, params)
+            bad = jnp.any(~jnp.isfinite(obs)) | jnp.any(~jnp.isfinite(reward))
+            return (state, acc + jnp.sum(info["done"]) + 1_000_000 * bad), None
+
+        (state, acc), _ = jax.lax.scan(body, (state, acc), jax.random.split(k, steps))
+        return key, state, acc
+
+    k0, k1 = jax.random.split(jax.random.key(seed))
+    _, state = env.reset_batch(k0, boats, params)
+    init = (k1, state, jnp.int32(0))
+    t0 = time.perf_counter()
+    compiled = jax.jit(run).lower(init).compile()
+    return Side(compiled, init, boats * steps, time.perf_counter() - t0)
+
+
+def bench_env(scenario: str, batch_sizes, steps: int = 50, seconds: float = 5.0, repeats: int = 3, pool_size: int = 64):
+    """Throughput of the full env step (:func:`env_side`) at each number of boats:
+    :func:`timed_windows` of ``seconds`` x ``repeats``, compile time apart."""
     from usv_jax.env import USVEnv
 
     env = USVEnv(scenario, pool_size=pool_size)
     params = env.default_params
     rows = []
     for B in batch_sizes:
-
-        def run(key, n=B):
-            k0, k1 = jax.random.split(key)
-            obs, state = env.reset_batch(k0, n, params)
-
-            def body(carry, k):
-                state, acc = carry
-                ka, ks = jax.random.split(k)
-                action = jax.random.uniform(ka, (n, 2), minval=-1.0, maxval=1.0)
-                obs, state, reward, term, trunc, info = env.step_batch(ks, state, action, params)
-                bad = jnp.any(~jnp.isfinite(obs)) | jnp.any(~jnp.isfinite(reward))
-                return (state, acc + jnp.sum(info["done"]) + 1_000_000 * bad), None
-
-            (state, acc), _ = jax.lax.scan(body, (state, jnp.int32(0)), jax.random.split(k1, steps))
-            return acc
-
-        t0 = time.perf_counter()
-        compiled = jax.jit(run).lower(jax.random.key(0)).compile()
-        compile_s = time.perf_counter() - t0
-        jax.block_until_ready(compiled(jax.random.key(1)))
-        best = float("inf")
-        for r in range(repeats):
-            t = time.perf_counter()
-            acc = jax.block_until_ready(compiled(jax.random.key(2 + r)))
-            best = min(best, time.perf_counter() - t)
-        if int(acc) >= 1_000_000:
+        side = env_side(env, params, B, steps)
+        r = timed_windows({"env": side}, seconds, repeats)["env"]
+        acc = int(side.step(side.state)[2])
+        if acc >= 1_000_000:
             raise RuntimeError(f"non-finite observation or reward at {B} boats")
         rows.append(
             {
                 "boats": B,
-                "boat_steps_per_s": B * steps / best,
-                "ms_per_step": 1e3 * best / steps,
-                "compile_s": compile_s,
-                "episodes_ended": int(acc),
+                "boat_steps_per_s": r["median"],
+                "boat_steps_per_s_range": [r["min"], r["max"]],
+                "boat_steps_per_s_windows": r["rates"],
+                "ms_per_step": 1e3 * B / r["median"],
+                "compile_s": side.compile_s,
+                "episodes_ended": acc,
             }
         )
     return rows

@@ -154,23 +154,25 @@ def cmd_demo(args) -> int:
 
 
 def cmd_bench_env(args) -> int:
-    from usv_jax.bench import bench_env
+    from usv_jax.bench import bench_env, fmt_rate
 
-    rows = bench_env(args.scenario, [int(b) for b in args.boats.split(",")], args.steps, args.repeats)
+    rows = bench_env(args.scenario, [int(b) for b in args.boats.split(",")], args.steps, args.seconds, args.repeats)
     result = {
         "benchmark": "env",
         "scenario": args.scenario,
         "steps_per_call": args.steps,
+        "seconds_per_window": args.seconds,
+        "repeats": args.repeats,
         "machine": machine.info(),
         "rows": rows,
     }
-    print(
-        f"env step throughput, scenario {args.scenario}, jax {result['machine']['jax']}, "
-        f"{result['machine']['cpu']} ({result['machine']['cpu_count']} cores)"
-    )
-    print(f"{'boats':>7} {'boat-steps/s':>14} {'ms/step':>9} {'compile s':>10}")
+    m = result["machine"]
+    print(f"env step throughput, scenario {args.scenario}, jax {m['jax']}, {m['cpu']} ({m['cpu_count']} cores)")
+    print(f"{args.repeats} windows of >= {args.seconds:g} s each: median [min-max]")
+    print(f"{'boats':>7} {'boat-steps/s median [range]':>32} {'ms/step':>9} {'compile s':>10}")
     for r in rows:
-        print(f"{r['boats']:>7} {r['boat_steps_per_s']:>14,.0f} {r['ms_per_step']:>9.2f} {r['compile_s']:>10.1f}")
+        rate = fmt_rate(r["boat_steps_per_s"], *r["boat_steps_per_s_range"])
+        print(f"{r['boats']:>7} {rate:>32} {r['ms_per_step']:>9.2f} {r['compile_s']:>10.1f}")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f, indent=2)
@@ -491,7 +493,8 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--scenario", default="paper_complex")
     be.add_argument("--boats", default="1,64,1024,4096")
     be.add_argument("--steps", type=int, default=50, help="steps per jitted call (lax.scan)")
-    be.add_argument("--repeats", type=int, default=3)
+    be.add_argument("--seconds", type=float, default=5.0, help="wall seconds per timed window (at least)")
+    be.add_argument("--repeats", type=int, default=3, help="timed windows per row (median and range)")
     be.add_argument("--json", default=None, help="also write the result to this file")
     be.set_defaults(func=cmd_bench_env)
     bt = bsub.add_parser("train", help="training env-steps/s of each algorithm")

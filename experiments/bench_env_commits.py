@@ -1,0 +1,106 @@
+#!/usr/bin/env python
+"""The env step's speed at several commits, side by side: e.g. before and after target
+vessels were added, on scenarios without traffic.
+
+Each commit is checked out into a git worktree (:mod:`commits`); for each scenario and
+boat count, one process per commit times the env step (``usv_jax.bench.env_side`` of
+this checkout, which uses only the batch API, on that commit's ``USVEnv``) in one window
+of at least ``--seconds``; the commits alternate, ``--repeats`` rounds, and the median
+and range are reported.  Compile time is apart (each process compiles before timing).
+
+    python experiments/bench_env_commits.py --commits aa33be9,HEAD --scenarios paper_simple,paper_complex
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import statistics
+import subprocess
+import sys
+
+sys.path.insert(0, os.path.dirname(__file__))
+from commits import REPO, worktree  # noqa: E402
+
+
+def worker(args):
+    # This checkout's harness, loaded by path; the env from whichever usv_jax is on PYTHONPATH.
+    spec = importlib.util.spec_from_file_location("harness", os.path.join(REPO, "usv_jax", "bench.py"))
+    harness = importlib.util.module_from_spec(spec)
+    sys.modules["harness"] = harness  # dataclasses look their module up there
+    spec.loader.exec_module(harness)
+    import usv_jax
+    from usv_jax.env import USVEnv
+
+    env = USVEnv(args.scenarios, pool_size=64)
+    side = harness.env_side(env, env.default_params, args.boats, args.steps)
+    r = harness.timed_windows({"env": side}, args.seconds, 1)["env"]
+    print(json.dumps({"rate": r["median"], "compile_s": side.compile_s, "usv_jax": usv_jax.__file__}))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--commits", default="aa33be9,HEAD")
+    ap.add_argument("--scenarios", default="paper_simple,paper_complex")
+    ap.add_argument("--boats", type=int, default=4096)
+    ap.add_argument("--steps", type=int, default=50, help="env steps per jitted call")
+    ap.add_argument("--seconds", type=float, default=5.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    if args.worker:
+        return worker(args)
+    from usv_jax import machine
+
+    m = machine.info()
+    commits = args.commits.split(",")
+    trees = {c: worktree(c) for c in commits}
+    print(
+        f"env step, {args.boats} boats, boat-steps/s: median [min-max] of {args.repeats} alternating windows of "
+        f">= {args.seconds:g} s; jax {m['jax']}, {m['cpu']} ({m['cpu_count']} cores)"
+    )
+    rows = []
+    for scenario in args.scenarios.split(","):
+        rates = {c: [] for c in commits}
+        for _ in range(args.repeats):
+            for c in commits:
+                p = subprocess.run(
+                    [
+                        sys.executable,
+                        __file__,
+                        "--worker",
+                        "--scenarios",
+                        scenario,
+                        "--boats",
+                        str(args.boats),
+                        "--steps",
+                        str(args.steps),
+                        "--seconds",
+                        str(args.seconds),
+                    ],
+                    env=dict(os.environ, PYTHONPATH=trees[c]),
+                    cwd=trees[c],
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                )
+                out = json.loads(p.stdout.strip().splitlines()[-1])
+                assert out["usv_jax"].startswith(trees[c]), out["usv_jax"]
+                rates[c].append(out["rate"])
+        for c in commits:
+            row = {"scenario": scenario, "commit": c, "rates": rates[c], "median": statistics.median(rates[c])}
+            rows.append(row)
+            print(f"{scenario:>14} {c:>9}: {row['median']:>10,.0f} [{min(rates[c]):,.0f}-{max(rates[c]):,.0f}]")
+        base = statistics.median(rates[commits[0]])
+        for c in commits[1:]:
+            print(f"{scenario:>14} {c} / {commits[0]}: {statistics.median(rates[c]) / base:.3f}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"benchmark": "env_commits", "boats": args.boats, "machine": m, "rows": rows}, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
