@@ -3,7 +3,8 @@
 import jax
 import jax.numpy as jnp
 
-from usv_jax.bench import Side, jaxpr_flops, timed_windows
+from usv_jax.analysis.flops import jaxpr_flops
+from usv_jax.bench import Side, timed_windows
 
 
 def test_jaxpr_flops_counts_every_scan_iteration_and_the_backward_pass():

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from usv_jax.analysis import stats
+from usv_jax.analysis import stats, study
 from usv_jax.cli import main
 from usv_jax.sweep import SweepConfig
 
@@ -115,7 +115,18 @@ def test_sweep_writes_table_and_figures_and_skips_finished_runs(tmp_path, capsys
     for name in ("table1.md", "table1.csv", "fig12_learning_curves.png"):
         assert os.path.getsize(os.path.join(out, name)) > 200, name
     with open(os.path.join(out, "table1.csv")) as f:
-        assert len(f.read().strip().splitlines()) == 1 + 2 * 8  # header + 2 rows x 8 metrics
+        assert len(f.read().strip().splitlines()) == 1 + 2 * len(study.METRICS)  # header + 2 rows x metrics
+    # One run: the equal wall-clock budget is its own training time, so success there is
+    # its last evaluation's, which evaluated the final policy like eval.json.
+    assert table["equal_wall_s"]["open_water"] == json.load(open(summary))["wall_s"]
+    assert row["success_at_equal_wall"]["per_seed"]["open_water"] == per_seed
+    budget = table["budget"]["open_water/ppo"]
+    cfg = json.load(open(os.path.join(out, "open_water", "ppo", "config.json")))
+    assert budget["replay_ratio"] == cfg["agent"]["epochs"]
+    assert budget["boats_per_seed"] == cfg["agent"]["num_boats"] and budget["flops_per_env_step"] > 0
+    assert budget["gradient_steps_per_seed"] % (cfg["agent"]["epochs"] * cfg["agent"]["minibatches"]) == 0
+    pl = table["plateau"]["open_water/ppo"]
+    assert len(pl["iqm_success"]) == len(pl["env_steps"]) and 0.0 <= pl["last_fifth_range"] <= 1.0
     # Other settings in the same directory are refused rather than mixed in.
     assert main(["sweep", "--algos", "ppo", *TINY, "--seeds", "3", "--out", out]) == 2
     assert "seeds" in capsys.readouterr().err

@@ -74,6 +74,10 @@ class A2CConfig(UpdateBudget):
         for name in ("ent_coef", "vf_coef"):
             V.non_negative(_OWNER, name, getattr(self, name))
 
+    # One gradient step on each rollout as it was collected.
+    replay_ratio = 1.0
+    gradient_steps_per_update = 1
+
 
 @struct.dataclass
 class A2CState:

@@ -101,6 +101,15 @@ class PPOConfig(UpdateBudget):
             V.non_negative(_OWNER, name, getattr(self, name))
 
     @property
+    def replay_ratio(self) -> float:
+        """Times each collected transition is learned from (once per epoch)."""
+        return float(self.epochs)
+
+    @property
+    def gradient_steps_per_update(self) -> int:
+        return self.epochs * self.minibatches
+
+    @property
     def recurrent(self) -> bool:
         """Whether the network carries state over time (minibatches keep whole sequences)."""
         return self.network != "mlp"

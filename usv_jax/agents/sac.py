@@ -101,6 +101,10 @@ class SACConfig(UpdateBudget):
         """Transitions sampled for learning per transition collected."""
         return self.grad_steps * self.batch_size / (self.num_boats * self.rollout_len)
 
+    @property
+    def gradient_steps_per_update(self) -> int:
+        return self.grad_steps
+
 
 @struct.dataclass
 class ReplayBuffer:

@@ -14,6 +14,20 @@ wall seconds since the start of the run (compilation included; all K seeds of an
 algorithm train together in one program, so this is the wall time of K seeds).  A seed
 that never gets there has no value; the count that did is reported beside the aggregate.
 
+Success at an equal wall-clock budget (the paper's convergence-time axis): per scenario,
+W is the shortest total training time of the algorithms in it, and each seed's value is
+its held-out success at the last evaluation at or before W seconds (``eval_curve.csv``);
+the same at W/4, where the algorithms' speeds of learning differ most.
+
+Cost per algorithm (``budget`` in ``table1.json``): boats per seed, gradient steps per
+seed, the replay ratio (times each collected transition is learned from) and the FLOPs
+per environment step of one update (:func:`usv_jax.analysis.flops.jaxpr_flops`, every
+loop iteration counted; the whole update: env steps, network passes, optimiser).
+
+Plateau check: the IQM over seeds of held-out success at each evaluation point, and its
+range over the last fifth of the budget; a range of at most 0.05 (2.5 episodes of 50)
+reads as flat.
+
 The paper's Table 1 (convergence time and path length measured on its route, Fig. 10;
 success rate in its complex environment, Fig. 11) is printed beside ours.
 """
@@ -25,6 +39,7 @@ import json
 import os
 import time
 
+import jax
 import numpy as np
 
 from usv_jax.agents import registry
@@ -48,7 +63,11 @@ METRICS = (
     ("smoothness", "yaw rate [deg/s]", "{:.2f}"),
     ("convergence_env_steps", "steps to 90% held", "{:,.0f}"),
     ("convergence_wall_s", "wall s to 90% held", "{:,.0f}"),
+    ("success_at_quarter_wall", "success at W/4", "{:.3f}"),
+    ("success_at_equal_wall", "success at W", "{:.3f}"),
 )
+PLATEAU_FRACTION = 0.2  # the last fifth of the budget
+PLATEAU_RANGE = 0.05  # IQM success may move this much there and still read as flat
 
 
 def load_sweep(out_dir: str) -> tuple[dict, dict]:
@@ -68,13 +87,75 @@ def load_sweep(out_dir: str) -> tuple[dict, dict]:
     return spec, runs
 
 
-def per_seed_values(run: dict) -> dict:
+def eval_curve(run: dict) -> dict:
+    """The run's held-out evaluations: env_steps [E], wall_s [E], success [E, seeds]."""
+    path = os.path.join(run["dir"], "eval_curve.csv")
+    seeds = len(run["eval"]["per_seed"])
+    if not os.path.exists(path):
+        return {"env_steps": np.zeros(0), "wall_s": np.zeros(0), "success": np.zeros((0, seeds))}
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    steps = sorted({int(r["env_steps"]) for r in rows})
+    success = np.full((len(steps), seeds), np.nan)
+    wall = np.zeros(len(steps))
+    for r in rows:
+        i = steps.index(int(r["env_steps"]))
+        success[i, int(r["seed"])] = float(r["success_rate"])
+        wall[i] = float(r["wall_s"])
+    return {"env_steps": np.array(steps, float), "wall_s": wall, "success": success}
+
+
+def success_at(curve: dict, wall_s: float) -> np.ndarray:
+    """Per seed: held-out success at the last evaluation at or before ``wall_s`` (0 before the first)."""
+    done = np.nonzero(curve["wall_s"] <= wall_s + 1e-9)[0]
+    if len(done) == 0:
+        return np.zeros(curve["success"].shape[1])
+    return curve["success"][done[-1]]
+
+
+def plateau(curve: dict, total_steps: int) -> dict:
+    """IQM over seeds at each evaluation, and its range over the last fifth of the budget."""
+    iqm = np.array([stats.iqm(row) for row in curve["success"]]) if len(curve["env_steps"]) else np.zeros(0)
+    last = curve["env_steps"] >= (1.0 - PLATEAU_FRACTION) * total_steps
+    spread = float(np.ptp(iqm[last])) if last.any() else float("nan")
+    return {
+        "env_steps": curve["env_steps"].tolist(),
+        "iqm_success": iqm.tolist(),
+        "last_fifth_range": spread,
+        "flat": bool(np.isfinite(spread) and spread <= PLATEAU_RANGE),
+    }
+
+
+def run_budget(run: dict) -> dict:
+    """Boats, gradient steps, replay ratio and FLOPs per env step of a run's algorithm."""
+    from usv_jax.analysis.flops import jaxpr_flops
+    from usv_jax.training import runs as runs_lib
+
+    cfg = runs_lib.read_config(run["dir"])
+    agent = cfg.agent
+    _, _, algo = runs_lib.build(cfg)
+    state = jax.eval_shape(algo.init, jax.random.key(0))
+    f = jaxpr_flops(lambda s: algo.update(s)[0], state)
+    return {
+        "boats_per_seed": agent.num_boats,
+        "gradient_steps_per_seed": agent.num_updates * agent.gradient_steps_per_update,
+        "replay_ratio": float(agent.replay_ratio),
+        "flops_per_env_step": f["total"] / algo.steps_per_update,
+        "matmul_flops_per_env_step": f["matmul"] / algo.steps_per_update,
+    }
+
+
+def per_seed_values(run: dict, equal_wall_s: float | None = None) -> dict:
     """metric -> float array over seeds (NaN where undefined)."""
     out = {k: np.array([s[k] for s in run["eval"]["per_seed"]], float) for k, _, _ in METRICS[:6]}
     conv = run["summary"].get("convergence_90", {})
     seeds = len(run["eval"]["per_seed"])
     for key, field in (("convergence_env_steps", "env_steps"), ("convergence_wall_s", "wall_s")):
         out[key] = np.array([conv[str(i)][field] if conv.get(str(i)) else np.nan for i in range(seeds)], float)
+    wall = run["summary"]["wall_s"] if equal_wall_s is None else equal_wall_s
+    curve = eval_curve(run)
+    out["success_at_quarter_wall"] = success_at(curve, wall / 4)
+    out["success_at_equal_wall"] = success_at(curve, wall)
     return out
 
 
@@ -90,7 +171,13 @@ def build_table(out_dir: str, reps: int = 2000, seed: int = 0) -> dict:
         raise ValueError(f"{out_dir!r} holds no finished runs (summary.json and eval.json): run the sweep first")
     algos = [a for a in spec["algos"] if any((s, a) in runs for s in spec["scenarios"])]
     scenarios = [s for s in spec["scenarios"] if any((s, a) in runs for a in algos)]
-    values = {k: per_seed_values(r) for k, r in runs.items()}
+    # Equal wall-clock budget per scenario: the shortest run's total training time.
+    equal_wall = {sc: min(runs[(sc, a)]["summary"]["wall_s"] for a in algos if (sc, a) in runs) for sc in scenarios}
+    values = {k: per_seed_values(r, equal_wall[k[0]]) for k, r in runs.items()}
+    budgets = {f"{sc}/{a}": run_budget(r) for (sc, a), r in runs.items()}
+    plateaus = {
+        f"{sc}/{a}": plateau(eval_curve(r), int(r["summary"]["env_steps_per_seed"])) for (sc, a), r in runs.items()
+    }
     rows = []
     for group in [*scenarios, "all"]:
         tasks = scenarios if group == "all" else [group]
@@ -124,6 +211,9 @@ def build_table(out_dir: str, reps: int = 2000, seed: int = 0) -> dict:
         "spec": spec,
         "rows": rows,
         "paper": PAPER,
+        "equal_wall_s": equal_wall,
+        "budget": budgets,
+        "plateau": plateaus,
         "machine": first.get("machine"),
         "total_wall_s": float(sum(r["summary"]["wall_s"] for r in runs.values())),
         "eval_episodes_per_seed": first.get("eval_episodes", spec.get("eval_episodes")),
@@ -144,15 +234,21 @@ def _fmt_interval(cell: dict, fmt: str, agg: str = "iqm") -> str:
 
 def _markdown(table: dict) -> str:
     spec, m = table["spec"], table["machine"] or {}
+    boats = f"{spec['num_boats']} boats" if spec["num_boats"] else "boats per seed: each algorithm its own, below"
     lines = [
         "# Table 1: LSTM-PPO vs PPO, SAC and A2C",
         "",
         f"{spec['seeds']} seeds per algorithm and scenario, {spec['total_steps']:,} environment steps per seed "
-        f"on {spec['num_boats']} boats per seed; final policy evaluated deterministically on "
+        f"({boats}); "
+        "final policy evaluated deterministically on "
         f"{spec['eval_episodes']} held-out scenarios per seed (yaw rate: mean absolute, a smoothness measure). "
         "Cells: IQM over seeds [95% stratified-bootstrap interval]. "
         f"Machine: {m.get('cpu', '?')} ({m.get('cpu_count', '?')} cores), JAX {m.get('jax', '?')} "
-        f"on {m.get('backend', '?')}. Total training wall time {table['total_wall_s'] / 60:.1f} min.",
+        f"on {m.get('backend', '?')}. Total training wall time {table['total_wall_s'] / 60:.1f} min. "
+        "Success at W (and W/4): at the last evaluation within the equal wall-clock budget W = "
+        + ", ".join(f"{w:,.0f} s ({sc})" for sc, w in table["equal_wall_s"].items())
+        + ", the shortest run's training time in each scenario (all seeds of a run train together, so wall "
+        "seconds are those of the whole run).",
         "",
     ]
     head = ["scenario", "algorithm", *[label for _, label, _ in METRICS], "P(LSTM-PPO > X), success"]
@@ -170,6 +266,25 @@ def _markdown(table: dict) -> str:
         p = row.get("p_lstm_ppo_better_success")
         cells.append(f"{p['point']:.2f} [{p['low']:.2f}, {p['high']:.2f}]" if p and np.isfinite(p["point"]) else "-")
         lines.append("| " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "Cost per algorithm and scenario: boats per seed, gradient steps per seed, replay ratio (times each "
+        "collected transition is learned from), FLOPs per env step of one whole update (env, networks, optimiser; "
+        "every loop iteration counted), and the plateau check: the range of the IQM held-out success over the "
+        f"last {PLATEAU_FRACTION:.0%} of the budget (flat: at most {PLATEAU_RANGE}).",
+        "",
+        "| scenario | algorithm | boats/seed | gradient steps/seed | replay ratio | MFLOP/env step | "
+        "IQM success range, last fifth | flat |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for key, b in table["budget"].items():
+        sc, algo = key.split("/")
+        pl = table["plateau"][key]
+        lines.append(
+            f"| {sc} | {ALGO_NAMES[algo]} | {b['boats_per_seed']} | {b['gradient_steps_per_seed']:,} | "
+            f"{b['replay_ratio']:g} | {b['flops_per_env_step'] / 1e6:.2f} | {pl['last_fifth_range']:.3f} | "
+            f"{'yes' if pl['flat'] else 'no'} |"
+        )
     lines += [
         "",
         "Means instead of IQMs (same intervals' method):",

@@ -1,0 +1,106 @@
+"""FLOPs of a JAX function counted on its jaxpr (:func:`jaxpr_flops`), with every loop
+iteration counted: the cost of a training update per environment step, for the benchmarks
+and the comparison report."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+
+# Primitives that move or relabel data without arithmetic: no FLOPs.
+_NO_FLOPS = {
+    "broadcast_in_dim",
+    "reshape",
+    "squeeze",
+    "expand_dims",
+    "transpose",
+    "slice",
+    "dynamic_slice",
+    "dynamic_update_slice",
+    "concatenate",
+    "pad",
+    "gather",
+    "scatter",
+    "copy",
+    "copy_p",
+    "convert_element_type",
+    "iota",
+    "select_n",
+    "rev",
+    "bitcast_convert_type",
+    "device_put",
+    "stop_gradient",
+    "random_bits",
+    "random_seed",
+    "random_wrap",
+    "random_unwrap",
+    "threefry2x32",
+    "shift_right_logical",
+    "shift_left",
+    "and",
+    "or",
+    "not",
+    "xor",
+    "eq",
+    "ne",
+    "lt",
+    "le",
+    "gt",
+    "ge",
+    "argmax",
+    "argmin",
+    "sort",
+    "optimization_barrier",
+}
+
+
+def jaxpr_flops(fn, *args) -> dict:
+    """FLOPs of one call of ``fn(*args)`` counted on its jaxpr, with every ``scan`` body
+    counted as often as it runs (XLA's cost analysis counts a loop body once, so a
+    training update, made of scans, would read 10-100x too low).  ``matmul``: 2 M N K per
+    ``dot_general``; ``elementwise``: one per output element of every arithmetic
+    primitive (XLA's convention), data movement and comparisons excluded.  A ``cond``
+    counts its cheapest branch, so the count is a lower bound (the rollout's time-out
+    bootstrap, a ``cond``, runs only in steps where a boat times out); a ``while`` loop, whose trip count
+    is not known at trace time, counts its body once and is reported in
+    ``while_loops``."""
+    out = {"matmul": 0.0, "elementwise": 0.0, "while_loops": 0}
+
+    def size(v):
+        return float(np.prod(v.aval.shape)) if hasattr(v.aval, "shape") else 1.0
+
+    def walk(jaxpr, times):
+        for eq in jaxpr.eqns:
+            name = eq.primitive.name
+            p = eq.params
+            if name == "dot_general":
+                (lc, _), _ = p["dimension_numbers"]
+                k = float(np.prod([eq.invars[0].aval.shape[d] for d in lc]))
+                out["matmul"] += times * 2.0 * size(eq.outvars[0]) * k
+            elif name == "scan":
+                walk(p["jaxpr"].jaxpr, times * p["length"])
+            elif name == "while":
+                out["while_loops"] += 1
+                walk(p["cond_jaxpr"].jaxpr, times)
+                walk(p["body_jaxpr"].jaxpr, times)
+            elif name == "cond":
+                costs = []
+                for br in p["branches"]:
+                    before = dict(out)
+                    walk(br.jaxpr, times)
+                    costs.append({k: out[k] - before[k] for k in out})
+                    out.update(before)
+                best = min(costs, key=lambda c: c["matmul"] + c["elementwise"])
+                for k in out:
+                    out[k] += best[k]
+            else:
+                sub = [v for k, v in p.items() if k in ("jaxpr", "call_jaxpr", "fun_jaxpr")]
+                if sub:
+                    for j in sub:
+                        walk(getattr(j, "jaxpr", j), times)
+                elif name not in _NO_FLOPS:
+                    out["elementwise"] += times * sum(size(v) for v in eq.outvars)
+
+    walk(jax.make_jaxpr(fn)(*args).jaxpr, 1.0)
+    out["total"] = out["matmul"] + out["elementwise"]
+    return out
