@@ -7,7 +7,8 @@
 - Schedules: constant learning rates for every algorithm (``COMMON``: PPO's linear decay
   to 0 is switched off), so no run is annealed to zero at an arbitrary cut and a curve
   read at any budget is the curve of a run that could have gone on.
-- Evaluation: every ``EVAL_EVERY`` chunks of ``CHUNK_STEPS`` env steps (every 131,072
+- Evaluation: every ``EVAL_EVERY`` chunks of 65,536 env steps (the host loop's default
+  chunk, ``usv_jax.training.config.CHUNK_ENV_STEPS``; every 131,072
   env steps, the same points for every algorithm), 50 episodes of the held-out suite.
 - Tuning: ``tune.py`` searched 5 configurations x 2 seeds per algorithm on validation
   scenarios; its picks (``results/tuning.json``) are applied on top of the presets.
@@ -18,7 +19,6 @@ import os
 
 TOTAL_STEPS = 2_000_000
 SEEDS = 10
-CHUNK_STEPS = 65_536  # env steps per jitted chunk (one metrics row)
 EVAL_EVERY = 2  # chunks between held-out evaluations
 COMMON = {"ppo": ("agent.anneal_lr=false",), "lstm_ppo": ("agent.anneal_lr=false",), "a2c": (), "sac": ()}
 TUNING = os.path.join(os.path.dirname(__file__), "results", "tuning.json")
@@ -39,11 +39,12 @@ def tuned_overrides(algo: str) -> tuple:
 
 
 def log_every(algo: str, overrides=()) -> int:
-    """Updates per chunk so that a chunk is ``CHUNK_STEPS`` env steps of ``algo``."""
+    """Updates per chunk of ``algo`` (with ``overrides``): the loop's default chunk, written
+    out so that the sweep's saved settings name it."""
     from usv_jax.training import config as C
 
     cfg = C.apply_overrides(C.preset(algo), list(overrides))
-    return max(1, CHUNK_STEPS // cfg.agent.steps_per_update)
+    return C.chunk_updates(cfg.agent.steps_per_update)
 
 
 def study_overrides(algos) -> tuple:

@@ -50,6 +50,32 @@ def test_lstm_carry_resets_inside_the_scan():
     assert np.max(np.abs(np.asarray(v_full[6:, 0] - v_fresh[:, 0]))) > 1e-4
 
 
+def test_whole_sequence_lstm_equals_the_scanned_flax_cell_in_outputs_and_gradients():
+    """usv_jax.agents.lstm (one input matmul, a hand-written backward pass) against
+    nn.scan of OptimizedLSTMCell: same parameters, outputs and gradients (parameters,
+    initial carry and inputs) to float rounding, with resets inside the sequence."""
+    T, B, D = 7, 5, 11
+    k = jax.random.split(jax.random.key(0), 4)
+    obs = jax.random.normal(k[0], (T, B, D))
+    reset = jax.random.uniform(k[1], (T, B)) < 0.25
+    carry = (jax.random.normal(k[2], (B, 8)), jax.random.normal(k[3], (B, 8)))
+    scanned, fused = (LSTMActorCritic(2, (16, 16), 2, 8, 6, fused=f) for f in (False, True))
+    params = scanned.init(jax.random.key(1), carry, obs, reset)
+    assert jax.tree.structure(params) == jax.tree.structure(fused.init(jax.random.key(1), carry, obs, reset))
+
+    def loss(net):
+        def f(p, c, o):
+            c, pi, v = net.apply(p, c, o, reset)
+            return jnp.sum(pi.mean**2) + jnp.sum(v**3) + jnp.sum(c[0] * c[1])
+
+        return jax.value_and_grad(f, argnums=(0, 1, 2))
+
+    (va, ga), (vf, gf) = loss(scanned)(params, carry, obs), loss(fused)(params, carry, obs)
+    np.testing.assert_allclose(vf, va, rtol=1e-6)
+    for x, y in zip(jax.tree.leaves(ga), jax.tree.leaves(gf)):
+        np.testing.assert_allclose(y, x, rtol=1e-5, atol=1e-6 * float(jnp.max(jnp.abs(x))))
+
+
 def test_frame_stack_sees_the_last_frames_and_zeros_after_a_reset():
     net = FrameStackActorCritic(hidden=(16,), frames=3, obs_size=2)
     params = policy_of(net).init(jax.random.key(0), 2)

@@ -23,6 +23,7 @@ rate reaches ``threshold`` (0.9) and stays there at every later evaluation, in e
 
 from __future__ import annotations
 
+import concurrent.futures
 import csv
 import os
 import warnings
@@ -188,14 +189,34 @@ def summarise(episodes: dict) -> dict:
     }
 
 
-def make_evaluator(algo, env, env_params, n_episodes: int, record: bool = False):
+def make_evaluator(algo, env, env_params, n_episodes: int, record: bool = False, params_like=None):
     """Jitted ``evaluate(policy_params_by_seed, key=None)`` for a stack of per-seed policy
-    params (leading axis = seed), returning a list (per seed) of numpy episode dicts."""
+    params (leading axis = seed), returning a list (per seed) of numpy episode dicts.
+
+    With ``params_like`` (params of the shapes, dtypes and placement it will be called
+    with), the program is compiled at once in a background thread, so a training run
+    compiles its evaluation while it compiles and runs its first chunk instead of at its
+    first evaluation."""
     run = jax.jit(jax.vmap(make_policy_eval(algo, env, env_params, n_episodes, record), in_axes=(0, None)))
+    default_key = jax.random.key(12345)
+    ahead = None
+    if params_like is not None:
+        pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="usv-jax-eval-compile")
+        ahead = pool.submit(lambda: run.lower(params_like, default_key).compile())
+        pool.shutdown(wait=False)
 
     def evaluate_seeds(policy_params_by_seed, key=None):
-        key = jax.random.key(12345) if key is None else key
-        out = jax.tree.map(np.asarray, run(policy_params_by_seed, key))
+        key = default_key if key is None else key
+        fn = run
+        if ahead is not None:
+            compiled = ahead.result()
+            # A call with another placement (a gathered multi-process state) takes the jit path.
+            if jax.tree.structure(policy_params_by_seed) == jax.tree.structure(params_like) and all(
+                getattr(a, "sharding", None) == getattr(b, "sharding", None)
+                for a, b in zip(jax.tree.leaves(policy_params_by_seed), jax.tree.leaves(params_like))
+            ):
+                fn = compiled
+        out = jax.tree.map(np.asarray, fn(policy_params_by_seed, key))
         return [{k: v[i] for k, v in out.items()} for i in range(out["success"].shape[0])]
 
     return evaluate_seeds
@@ -309,7 +330,8 @@ class EvalCallback(Callback):
             runs.truncate_rows(self.path, "update", run.start_update)
         # Tracks are recorded at every evaluation so the final one doubles as eval.json.
         self.env, env_params = run.cfg.env.make_eval(self.suite)
-        self.evaluator = make_evaluator(run.algo, self.env, env_params, run.cfg.eval_episodes, record=True)
+        like = run.algo.params_of(run.state)
+        self.evaluator = make_evaluator(run.algo, self.env, env_params, run.cfg.eval_episodes, True, like)
 
     def on_chunk(self, run, chunk):
         if self.suite is None or not chunk.due(run.cfg.eval_every):

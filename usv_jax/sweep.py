@@ -40,7 +40,7 @@ class SweepConfig:
     seed: int = _field(0, "base seed")
     total_steps: int = _field(750_000, "environment steps per seed, every algorithm")
     num_boats: int | None = _field(None, "parallel boats per seed, every algorithm (default: each preset's)")
-    log_every: int = _field(10, "updates per chunk")
+    log_every: int | None = _field(None, "updates per chunk (None: each algorithm's default, about 65,536 env steps)")
     eval_every: int = _field(2, "chunks between held-out evaluations")
     eval_episodes: int = _field(50, "held-out episodes per evaluation")
     overrides: tuple = _field((), "section.field=value for all, algo:section.field=value for one")
@@ -63,7 +63,9 @@ class SweepConfig:
                     f"SweepConfig.scenarios contains {s!r}, which has no held-out suite: "
                     f"choose from {sorted(scn.EVAL_SUITES)}"
                 )
-        V.integers("SweepConfig", self, ("seeds", "total_steps", "log_every", "eval_every", "eval_episodes"))
+        V.integers("SweepConfig", self, ("seeds", "total_steps", "eval_every", "eval_episodes"))
+        if self.log_every is not None:
+            V.integers("SweepConfig", self, ("log_every",))
         if self.num_boats is not None:
             V.integers("SweepConfig", self, ("num_boats",))
         V.integers("SweepConfig", self, ("seed",), minimum=0)

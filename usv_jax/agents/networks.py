@@ -3,8 +3,10 @@
 - :class:`ActorCritic` (MLP-PPO, A2C): separate actor and critic MLPs (3 x 128, tanh), a
   state-independent log-std, and ``num_values`` critic outputs (2 when RND adds an
   intrinsic value head); no carry.
-- :class:`LSTMActorCritic` (LSTM-PPO): an ``OptimizedLSTMCell`` (hidden 128) scanned over
-  time in front of the same heads.  Inputs are time-major ``[T, B, obs]`` with a
+- :class:`LSTMActorCritic` (LSTM-PPO): an ``OptimizedLSTMCell`` (hidden 128) over time in
+  front of the same heads, computed by :func:`usv_jax.agents.lstm.lstm_sequence` (the
+  cell's parameters and arithmetic, whole-sequence matmuls and a hand-written backward
+  pass; ``fused=False`` scans the flax cell itself).  Inputs are time-major ``[T, B, obs]`` with a
   ``reset [T, B]`` flag that is True where an episode starts at that step; the carry is
   replaced by zeros *inside* the scanned cell (``jnp.where(reset, 0, carry)``), so a
   sequence that spans an episode boundary never leaks memory across it.
@@ -31,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from usv_jax.agents.distributions import SquashedGaussian
+from usv_jax.agents.lstm import lstm_sequence
 
 SQRT2 = float(np.sqrt(2.0))  # the orthogonal-init gain of tanh/relu hidden layers
 
@@ -111,12 +114,17 @@ class LSTMActorCritic(nn.Module):
     num_values: int = 1
     lstm_size: int = 128
     embed: int = 128
+    fused: bool = True  # run the cell with usv_jax.agents.lstm (same parameters and results, faster)
 
     @nn.compact
     def __call__(self, carry, obs, reset):
         x = nn.tanh(_dense(self.embed)(obs)) if self.embed else obs
-        scan = nn.scan(_ResetLSTM, variable_broadcast="params", split_rngs={"params": False}, in_axes=0, out_axes=0)
-        carry, y = scan(self.lstm_size, name="lstm")(carry, (x, reset))
+        if self.fused and not self.is_initializing():
+            # The parameters the scanned cell below creates, used by the whole-sequence LSTM.
+            carry, y = lstm_sequence(self.variables["params"]["lstm"]["cell"], carry, x, reset)
+        else:
+            scan = nn.scan(_ResetLSTM, variable_broadcast="params", split_rngs={"params": False}, in_axes=0, out_axes=0)
+            carry, y = scan(self.lstm_size, name="lstm")(carry, (x, reset))
         pi, values = PolicyValueHeads(self.action_size, self.hidden, self.num_values)(y)
         return carry, pi, values
 

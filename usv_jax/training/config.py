@@ -201,6 +201,15 @@ def coerce_field(owner: str, f, value):
     return coerce(f"{owner}.{f.name}", value, _prototype(f))
 
 
+CHUNK_ENV_STEPS = 65_536  # env steps per seed in a default chunk (one progress line, the eval grid's unit)
+
+
+def chunk_updates(steps_per_update: int) -> int:
+    """Updates per default chunk of an algorithm whose update takes ``steps_per_update``
+    env steps per seed."""
+    return max(1, CHUNK_ENV_STEPS // steps_per_update)
+
+
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     """A run: algorithm, env, agent hyperparameters and the host loop's settings."""
@@ -210,8 +219,12 @@ class TrainConfig:
     agent: object = dataclasses.field(default=None, metadata={"help": "the algorithm's config; None: its preset"})
     seeds: int = _field(1, "seeds trained together (vmapped)")
     seed: int = _field(0, "seed i of the run uses PRNG key fold_in(key(seed), i)")
-    log_every: int = _field(10, "updates per jitted chunk (one progress line and metrics row each)")
-    eval_every: int = _field(5, "chunks between held-out evaluations (0: only at the end)")
+    log_every: int | None = _field(
+        None,
+        "updates per jitted chunk (one progress line and metrics row each); None: as many as make "
+        f"about {CHUNK_ENV_STEPS:,} env steps per seed",
+    )
+    eval_every: int = _field(2, "chunks between held-out evaluations (0: only at the end)")
     eval_suite: str | None = _field(None, "held-out suite; default: the one named like the scenario")
     eval_episodes: int = _field(50, "held-out episodes per evaluation")
     checkpoint_every: int = _field(5, "chunks between checkpoints (and always at the end)")
@@ -227,11 +240,22 @@ class TrainConfig:
                 f"TrainConfig.agent is a {type(self.agent).__name__}: algo {self.algo!r} "
                 f"needs a {spec.config_cls.__name__}"
             )
-        V.integers("TrainConfig", self, ("seeds", "log_every", "eval_episodes", "checkpoint_every"))
+        V.integers("TrainConfig", self, ("seeds", "eval_episodes", "checkpoint_every"))
+        if self.log_every is not None:
+            V.integers("TrainConfig", self, ("log_every",))
         V.integers("TrainConfig", self, ("seed", "eval_every"), minimum=0)
         suite = self.suite
         if suite is not None and suite not in scn.EVAL_SUITES:
             raise ValueError(f"TrainConfig.eval_suite={suite!r} is unknown: choose one of {sorted(scn.EVAL_SUITES)}")
+
+    @property
+    def updates_per_chunk(self) -> int:
+        """``log_every``, or by default the updates that make about :data:`CHUNK_ENV_STEPS`
+        env steps per seed (at least one): a chunk of every algorithm is then about as
+        long in env steps, whatever its update's size."""
+        if self.log_every is not None:
+            return self.log_every
+        return chunk_updates(self.agent.steps_per_update)
 
     @property
     def suite(self) -> str | None:

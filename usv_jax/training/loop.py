@@ -228,7 +228,7 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), v
     if multi:
         cfg = config_lib.from_dict(distributed.broadcast_json(config_lib.to_dict(cfg) if primary else None))
     env, env_params, algo = runs.build(cfg)
-    n_updates, per_chunk = algo.num_updates, cfg.log_every
+    n_updates, per_chunk = algo.num_updates, cfg.updates_per_chunk
     meta = {"chunk": 0, "update": 0, "wall_s": 0.0, "compile_s": 0.0}
     run = Run(cfg, out_dir, algo, env, env_params, resume, ckpt, meta)
     log = print if verbose and primary else (lambda *a, **k: None)
