@@ -106,7 +106,28 @@ def make_policy_eval(algo, env, env_params, n_episodes: int, record: bool = Fals
             return (obs, state_next, carry, jnp.zeros_like(reset), new), (track if record else None, seen)
 
         init = (obs, state, carry, jnp.ones((n_episodes,), bool), acc)
-        (_, _, _, _, acc), (tracks, seen) = jax.lax.scan(body, init, jax.random.split(key, steps))
+        keys = jax.random.split(key, steps)
+        # Step until every episode has ended (a while loop, not a scan over all max_steps:
+        # a trained policy ends most episodes in half of them), recording into buffers of
+        # the full length; rows after the end are NaN tracks and zeros, never read.
+        example = jax.eval_shape(lambda c: body(c, keys[0])[1], init)
+        fill = lambda x, v: jnp.full((steps, *x.shape), v, x.dtype)  # noqa: E731
+        records = (
+            None if example[0] is None else fill(example[0], jnp.nan),
+            None if example[1] is None else jax.tree.map(lambda x: fill(x, 0), example[1]),
+        )
+
+        def more(loop):
+            t, c, _ = loop
+            return (t < steps) & jnp.any(c[4]["alive"])
+
+        def advance(loop):
+            t, c, rec = loop
+            c, out = body(c, keys[t])
+            rec = jax.tree.map(lambda buf, x: buf.at[t].set(x), rec, out)
+            return t + 1, c, rec
+
+        _, (_, _, _, _, acc), (tracks, seen) = jax.lax.while_loop(more, advance, (jnp.int32(0), init, records))
         dt = env_params.dt
         out = {k: acc[k] for k in ("success", "collision", "out_of_area", "steps", "path_length")}
         out["timeout"] = 1.0 - out["success"] - out["collision"] - out["out_of_area"]
