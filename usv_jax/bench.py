@@ -1,4 +1,7 @@
-"""Benchmark scripts (never timed tests).  ``usv-jax bench env`` calls :func:`bench_env`."""
+"""Benchmark scripts (never timed tests).  ``usv-jax bench env`` calls :func:`bench_env`.
+
+This module imports nothing of ``usv_jax`` at its top, so ``experiments/bench_commits.py``
+can load it by path beside an older version of the package."""
 
 from __future__ import annotations
 
@@ -10,8 +13,6 @@ from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
-
-from usv_jax.analysis.flops import jaxpr_flops
 
 
 def best_time(fn, *args, repeats: int = 5) -> float:
@@ -189,6 +190,7 @@ def bench_train(
     at the median rate and, given ``ceiling_gflops`` (:func:`matmul_ceiling` measured in
     the same run), the fraction of it."""
     from usv_jax.agents.common import run_updates
+    from usv_jax.analysis.flops import jaxpr_flops
 
     rows = []
     for algo_name in algos:

@@ -1,14 +1,18 @@
 #!/usr/bin/env python
-"""The env step's speed at several commits, side by side: e.g. before and after target
-vessels were added, on scenarios without traffic.
+"""Speed at several commits, side by side: the env step (``--what env``; e.g. before and
+after target vessels were added, on scenarios without traffic) or a preset's training
+update (``--what train --algo lstm_ppo``; e.g. before and after a change to the LSTM).
 
-Each commit is checked out into a git worktree (:mod:`commits`); for each scenario and
-boat count, one process per commit times the env step (``usv_jax.bench.env_side`` of
-this checkout, which uses only the batch API, on that commit's ``USVEnv``) in one window
-of at least ``--seconds``; the commits alternate, ``--repeats`` rounds, and the median
-and range are reported.  Compile time is apart (each process compiles before timing).
+Each commit is checked out into a git worktree (:mod:`commits`); for each scenario, one
+process per commit times the work with this checkout's harness (``usv_jax.bench``, loaded
+by path: ``env_side`` uses only the env's batch API, ``train_side`` only the config and
+algorithm API) on that commit's code, in one window of at least ``--seconds``; the
+commits alternate, ``--repeats`` rounds, and the median and range are reported.  Compile
+time is apart (each process compiles before timing).
 
-    python experiments/bench_env_commits.py --commits aa33be9,HEAD --scenarios paper_simple,paper_complex
+    python experiments/bench_commits.py --commits aa33be9,HEAD --scenarios paper_simple,paper_complex
+    python experiments/bench_commits.py --what train --algo lstm_ppo --boats 1024 --commits 25a6950,HEAD \
+        --scenarios paper_simple
 """
 
 from __future__ import annotations
@@ -32,16 +36,23 @@ def worker(args):
     sys.modules["harness"] = harness  # dataclasses look their module up there
     spec.loader.exec_module(harness)
     import usv_jax
-    from usv_jax.env import USVEnv
 
-    env = USVEnv(args.scenarios, pool_size=64)
-    side = harness.env_side(env, env.default_params, args.boats, args.steps)
+    if args.what == "env":
+        from usv_jax.env import USVEnv
+
+        env = USVEnv(args.scenarios, pool_size=64)
+        side = harness.env_side(env, env.default_params, args.boats, args.steps)
+    else:
+        side = harness.train_side(args.algo, args.boats, args.scenarios, args.updates)[0]
     r = harness.timed_windows({"env": side}, args.seconds, 1)["env"]
     print(json.dumps({"rate": r["median"], "compile_s": side.compile_s, "usv_jax": usv_jax.__file__}))
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--what", choices=("env", "train"), default="env")
+    ap.add_argument("--algo", default="lstm_ppo", help="preset timed with --what train")
+    ap.add_argument("--updates", type=int, default=1, help="training updates per jitted call (--what train)")
     ap.add_argument("--commits", default="aa33be9,HEAD")
     ap.add_argument("--scenarios", default="paper_simple,paper_complex")
     ap.add_argument("--boats", type=int, default=4096)
@@ -99,7 +110,8 @@ def main():
             print(f"{scenario:>14} {c} / {commits[0]}: {statistics.median(rates[c]) / base:.3f}")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"benchmark": "env_commits", "boats": args.boats, "machine": m, "rows": rows}, f, indent=2)
+            result = {"benchmark": f"{args.what}_commits", "algo": args.algo, "boats": args.boats, "machine": m}
+            json.dump({**result, "rows": rows}, f, indent=2)
 
 
 if __name__ == "__main__":
