@@ -3,8 +3,6 @@ and the figures (:mod:`usv_jax.analysis.study_plots`)."""
 
 from __future__ import annotations
 
-import os
-
 from usv_jax.analysis import study, study_plots
 
 
@@ -14,5 +12,5 @@ def write(out_dir: str, verbose: bool = True, figures: bool = True, reps: int = 
     if figures:
         paths = study_plots.plot_all(out_dir, reps=max(100, reps // 10))
         if verbose:
-            print("wrote", *(os.path.join(out_dir, p) if not os.path.isabs(p) else p for p in paths))
+            print("wrote", *paths)  # plot_all's paths already lie in out_dir
     return table
