@@ -69,8 +69,9 @@ def main():
     m = machine.info()
     commits = args.commits.split(",")
     trees = {c: worktree(c) for c in commits}
+    what = "env step, boat-steps/s" if args.what == "env" else f"{args.algo} training, env-steps/s"
     print(
-        f"env step, {args.boats} boats, boat-steps/s: median [min-max] of {args.repeats} alternating windows of "
+        f"{what}, {args.boats} boats: median [min-max] of {args.repeats} alternating windows of "
         f">= {args.seconds:g} s; jax {m['jax']}, {m['cpu']} ({m['cpu_count']} cores)"
     )
     rows = []
@@ -91,6 +92,12 @@ def main():
                         str(args.steps),
                         "--seconds",
                         str(args.seconds),
+                        "--what",
+                        args.what,
+                        "--algo",
+                        args.algo,
+                        "--updates",
+                        str(args.updates),
                     ],
                     env=dict(os.environ, PYTHONPATH=trees[c]),
                     cwd=trees[c],

@@ -30,6 +30,9 @@ def signal_during_save(n: int, delay: float, sig):
 
 
 if __name__ == "__main__":
+    # As at a terminal: a process started from a background job (`cmd &` in a script, as a
+    # detached test run is) inherits SIGINT ignored, and then no Ctrl-C reaches the loop.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     out, argv = sys.argv[1], sys.argv[2:]
     for flag, sig in (("--kill-in-save", signal.SIGKILL), ("--sigint-in-save", signal.SIGINT)):
         if flag in argv:
