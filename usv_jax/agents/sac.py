@@ -158,14 +158,15 @@ class ReplayBuffer:
         boat = jax.random.randint(k_boat, (batch_size,), 0, boats)
         alive = jnp.ones((batch_size,), bool)
         ret, discount = jnp.zeros((batch_size,)), jnp.ones((batch_size,))
-        boot_obs = self.next_obs[start, boat]
+        last = start  # the row whose next observation bootstraps the return
         for j in range(n_step):  # n_step is small and static: unrolled
             r = (start + j) % rows
             ret = ret + jnp.where(alive, discount * self.reward[r, boat], 0.0)
-            boot_obs = jnp.where(alive[:, None], self.next_obs[r, boat], boot_obs)
+            last = jnp.where(alive, r, last)
             discount = jnp.where(alive, discount * gamma * (1.0 - self.terminated[r, boat]), discount)
             alive = alive & (self.done[r, boat] == 0)
-        return self.obs[start, boat], self.action[start, boat], ret, boot_obs, discount
+        # One gather of the bootstrap observations (not one per step of the return).
+        return self.obs[start, boat], self.action[start, boat], ret, self.next_obs[last, boat], discount
 
 
 @struct.dataclass
