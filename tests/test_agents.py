@@ -282,6 +282,40 @@ def test_sac_reaches_the_goal_in_open_water(open_water):
     assert summarise(episodes)["success_rate"] >= 0.9
 
 
+def test_sac_n_step_sample_stops_at_episode_ends_and_bootstraps_from_the_final_obs():
+    """3-step returns from a one-boat buffer with a termination (row 4) and a time-out
+    (row 7), against the definition: rewards summed up to the window's end or the
+    episode's, discount gamma^k (0 after a termination), bootstrap from the next
+    observation of the last row used (the time-out's final observation)."""
+    rows, n, gamma = 10, 3, 0.9
+    buf = sac.ReplayBuffer.create(16, 1, 1, 2)
+    terminated, done = {4}, {4, 7}
+    for t in range(rows):
+        buf = buf.add(
+            jnp.full((1, 1), float(t)),
+            jnp.zeros((1, 2)),
+            jnp.full((1,), t + 1.0),
+            jnp.full((1, 1), t + 0.5),
+            jnp.array([t in terminated]),
+            jnp.array([t in done]),
+        )
+    obs, _, ret, boot, discount = buf.sample(jax.random.key(0), 512, n, gamma)
+    starts = np.asarray(obs[:, 0]).astype(int)
+    assert set(starts) == set(range(rows - n + 1))  # every start whose window was written
+    for s0, r, b, d in zip(starts, np.asarray(ret), np.asarray(boot[:, 0]), np.asarray(discount)):
+        want_r, k, last, ended = 0.0, 0, s0, False
+        for j in range(n):
+            t = s0 + j
+            want_r += gamma**j * (t + 1.0)
+            k, last = j + 1, t
+            if t in done:
+                ended = t in terminated
+                break
+        np.testing.assert_allclose(r, want_r, rtol=1e-6)
+        assert b == last + 0.5
+        np.testing.assert_allclose(d, 0.0 if ended else gamma**k, rtol=1e-6)
+
+
 def test_bad_agent_config_names_the_field():
     with pytest.raises(ValueError, match="PPOConfig.lr"):
         ppo.PPOConfig(lr=-1.0)
