@@ -25,10 +25,11 @@ def test_jaxpr_flops_counts_every_scan_iteration_and_the_backward_pass():
     assert g["matmul"] == 20 * one and g["elementwise"] > 0
 
 
-def test_jaxpr_flops_counts_the_cheapest_branch_of_a_cond():
+def test_jaxpr_flops_counts_the_cheapest_or_the_costliest_branch_of_a_cond():
     x = jnp.ones((8, 8))
-    f = jaxpr_flops(lambda x: jax.lax.cond(x[0, 0] > 0, lambda: x @ x @ x, lambda: x @ x), x)
-    assert f["matmul"] == 2 * 8**3
+    fn = lambda x: jax.lax.cond(x[0, 0] > 0, lambda: x @ x @ x, lambda: x @ x)  # noqa: E731
+    assert jaxpr_flops(fn, x)["matmul"] == 2 * 8**3
+    assert jaxpr_flops(fn, x, cond="max")["matmul"] == 2 * 2 * 8**3
 
 
 def test_timed_windows_alternate_sides_and_thread_the_state():

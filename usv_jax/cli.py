@@ -446,15 +446,17 @@ def cmd_bench_train(args) -> int:
     print(f"{args.repeats} windows of >= {args.seconds:g} s each: median [min-max]")
     if ceiling:
         print(f"matmul ceiling measured in this run: {ceiling:.1f} GFLOP/s")
+    print("MFLOP/step: every cond at its cheapest-costliest branch; GFLOP/s and the fraction from the cheapest")
     print(
-        f"{'algo':>9} {'boats':>6} {'env-steps/s median [range]':>30} {'MFLOP/step':>10} {'GFLOP/s':>8} "
+        f"{'algo':>9} {'boats':>6} {'env-steps/s median [range]':>30} {'MFLOP/step':>11} {'GFLOP/s':>8} "
         f"{'of ceiling':>10} {'compile s':>10}"
     )
     for r in rows:
         frac = r["fraction_of_matmul_ceiling"]
         print(
             f"{r['algo']:>9} {r['boats']:>6} {fmt_rate(r['env_steps_per_s'], *r['env_steps_per_s_range']):>30} "
-            f"{r['flops_per_env_step']['total'] / 1e6:>10.2f} {r['gflops']:>8.1f} "
+            f"{r['flops_per_env_step']['total'] / 1e6:>5.2f}-{r['flops_per_env_step']['total_upper'] / 1e6:<5.2f} "
+            f"{r['gflops']:>8.1f} "
             f"{'-' if frac is None else f'{frac:.0%}':>10} {r['compile_s']:>10.1f}"
         )
     if args.json:

@@ -54,17 +54,21 @@ _NO_FLOPS = {
 }
 
 
-def jaxpr_flops(fn, *args) -> dict:
+def jaxpr_flops(fn, *args, cond: str = "min") -> dict:
     """FLOPs of one call of ``fn(*args)`` counted on its jaxpr, with every ``scan`` body
     counted as often as it runs (XLA's cost analysis counts a loop body once, so a
     training update, made of scans, would read 10-100x too low).  ``matmul``: 2 M N K per
     ``dot_general``; ``elementwise``: one per output element of every arithmetic
     primitive (XLA's convention), data movement and comparisons excluded.  A ``cond``
-    counts its cheapest branch, so the count is a lower bound (the rollout's time-out
-    bootstrap, a ``cond``, runs only in steps where a boat times out); a ``while`` loop, whose trip count
-    is not known at trace time, counts its body once and is reported in
-    ``while_loops``."""
-    out = {"matmul": 0.0, "elementwise": 0.0, "while_loops": 0}
+    counts its cheapest branch with ``cond="min"`` (a lower bound) or its most expensive
+    one with ``"max"`` (an upper bound): which runs is known only at run time (the
+    rollout's time-out bootstrap runs in steps where some boat times out; SAC's learning
+    step once the buffer holds enough, nearly always).  A ``while`` loop, whose trip
+    count is not known at trace time, counts its body once and is reported in
+    ``while_loops``; ``conds`` counts the conds met."""
+    if cond not in ("min", "max"):
+        raise ValueError(f"cond={cond!r} is invalid: choose 'min' or 'max'")
+    out = {"matmul": 0.0, "elementwise": 0.0, "while_loops": 0, "conds": 0}
 
     def size(v):
         return float(np.prod(v.aval.shape)) if hasattr(v.aval, "shape") else 1.0
@@ -84,13 +88,15 @@ def jaxpr_flops(fn, *args) -> dict:
                 walk(p["cond_jaxpr"].jaxpr, times)
                 walk(p["body_jaxpr"].jaxpr, times)
             elif name == "cond":
+                out["conds"] += 1
                 costs = []
                 for br in p["branches"]:
                     before = dict(out)
                     walk(br.jaxpr, times)
                     costs.append({k: out[k] - before[k] for k in out})
                     out.update(before)
-                best = min(costs, key=lambda c: c["matmul"] + c["elementwise"])
+                pick = min if cond == "min" else max
+                best = pick(costs, key=lambda c: c["matmul"] + c["elementwise"])
                 for k in out:
                     out[k] += best[k]
             else:

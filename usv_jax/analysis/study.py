@@ -136,11 +136,13 @@ def run_budget(run: dict) -> dict:
     _, _, algo = runs_lib.build(cfg)
     state = jax.eval_shape(algo.init, jax.random.key(0))
     f = jaxpr_flops(lambda s: algo.update(s)[0], state)
+    hi = jaxpr_flops(lambda s: algo.update(s)[0], state, cond="max")
     return {
         "boats_per_seed": agent.num_boats,
         "gradient_steps_per_seed": agent.num_updates * agent.gradient_steps_per_update,
         "replay_ratio": float(agent.replay_ratio),
-        "flops_per_env_step": f["total"] / algo.steps_per_update,
+        "flops_per_env_step": f["total"] / algo.steps_per_update,  # every cond's cheapest branch
+        "flops_per_env_step_upper": hi["total"] / algo.steps_per_update,  # and its costliest
         "matmul_flops_per_env_step": f["matmul"] / algo.steps_per_update,
     }
 
@@ -270,7 +272,9 @@ def _markdown(table: dict) -> str:
         "",
         "Cost per algorithm and scenario: boats per seed, gradient steps per seed, replay ratio (times each "
         "collected transition is learned from), FLOPs per env step of one whole update (env, networks, optimiser; "
-        "every loop iteration counted), and the plateau check: the range of the IQM held-out success over the "
+        "every loop iteration counted; each conditional at its cheapest-costliest branch: the time-out bootstrap "
+        "of the on-policy rollouts runs only in some steps, SAC's learning step in nearly all), "
+        "and the plateau check: the range of the IQM held-out success over the "
         f"last {PLATEAU_FRACTION:.0%} of the budget (flat: at most {PLATEAU_RANGE}).",
         "",
         "| scenario | algorithm | boats/seed | gradient steps/seed | replay ratio | MFLOP/env step | "
@@ -282,7 +286,8 @@ def _markdown(table: dict) -> str:
         pl = table["plateau"][key]
         lines.append(
             f"| {sc} | {ALGO_NAMES[algo]} | {b['boats_per_seed']} | {b['gradient_steps_per_seed']:,} | "
-            f"{b['replay_ratio']:g} | {b['flops_per_env_step'] / 1e6:.2f} | {pl['last_fifth_range']:.3f} | "
+            f"{b['replay_ratio']:g} | {b['flops_per_env_step'] / 1e6:.2f}-{b['flops_per_env_step_upper'] / 1e6:.2f} | "
+            f"{pl['last_fifth_range']:.3f} | "
             f"{'yes' if pl['flat'] else 'no'} |"
         )
     lines += [
