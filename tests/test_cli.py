@@ -45,6 +45,17 @@ def test_bench_env_prints_table_and_json(tmp_path, capsys):
     assert "boat-steps/s" in capsys.readouterr().out
 
 
+def test_bench_train_prints_rates_and_flop_bounds(tmp_path, capsys):
+    path = tmp_path / "train.json"
+    argv = ["bench", "train", "--algos", "a2c", "--boats", "4", "--updates", "1", "--seconds", "0", "--repeats", "2"]
+    assert main([*argv, "--set", "env.n_rays=8", "--json", str(path)]) == 0
+    (row,) = json.loads(path.read_text())["rows"]
+    assert len(row["env_steps_per_s_windows"]) == 2 and row["env_steps_per_s"] > 0
+    f = row["flops_per_env_step"]
+    assert 0 < f["matmul"] <= f["total"] <= f["total_upper"]
+    assert "MFLOP/step" in capsys.readouterr().out
+
+
 def test_maneuver_prints_json(capsys):
     assert main(["maneuver", "--preset", "small_usv", "--zigzag", "10"]) == 0
     out = json.loads(capsys.readouterr().out)
