@@ -79,30 +79,27 @@ def load_sweep(out_dir: str) -> tuple[dict, dict]:
             d = os.path.join(out_dir, scenario, algo)
             if not (os.path.exists(os.path.join(d, "summary.json")) and os.path.exists(os.path.join(d, "eval.json"))):
                 continue
+            evaluation = read_json(os.path.join(d, "eval.json"))
             runs[(scenario, algo)] = {
                 "dir": d,
                 "summary": read_json(os.path.join(d, "summary.json")),
-                "eval": read_json(os.path.join(d, "eval.json")),
+                "eval": evaluation,
+                "curve": eval_curve(d, len(evaluation["per_seed"])),
             }
     return spec, runs
 
 
-def eval_curve(run: dict) -> dict:
-    """The run's held-out evaluations: env_steps [E], wall_s [E], success [E, seeds]."""
-    path = os.path.join(run["dir"], "eval_curve.csv")
-    seeds = len(run["eval"]["per_seed"])
-    if not os.path.exists(path):
+def eval_curve(run_dir: str, seeds: int) -> dict:
+    """The held-out evaluations of the run in ``run_dir`` (``eval_curve.csv``): env_steps
+    [E], wall_s [E], success [E, seeds]."""
+    from usv_jax.analysis.run_plots import _by_seed, read_csv
+
+    cols = read_csv(os.path.join(run_dir, "eval_curve.csv"))
+    if not cols:
         return {"env_steps": np.zeros(0), "wall_s": np.zeros(0), "success": np.zeros((0, seeds))}
-    with open(path) as f:
-        rows = list(csv.DictReader(f))
-    steps = sorted({int(r["env_steps"]) for r in rows})
-    success = np.full((len(steps), seeds), np.nan)
-    wall = np.zeros(len(steps))
-    for r in rows:
-        i = steps.index(int(r["env_steps"]))
-        success[i, int(r["seed"])] = float(r["success_rate"])
-        wall[i] = float(r["wall_s"])
-    return {"env_steps": np.array(steps, float), "wall_s": wall, "success": success}
+    steps, success = _by_seed(cols, "env_steps", "success_rate")
+    _, wall = _by_seed(cols, "env_steps", "wall_s")  # the same for every seed: they train together
+    return {"env_steps": steps, "wall_s": np.nanmax(wall, axis=0), "success": success.T}
 
 
 def success_at(curve: dict, wall_s: float) -> np.ndarray:
@@ -155,7 +152,7 @@ def per_seed_values(run: dict, equal_wall_s: float | None = None) -> dict:
     for key, field in (("convergence_env_steps", "env_steps"), ("convergence_wall_s", "wall_s")):
         out[key] = np.array([conv[str(i)][field] if conv.get(str(i)) else np.nan for i in range(seeds)], float)
     wall = run["summary"]["wall_s"] if equal_wall_s is None else equal_wall_s
-    curve = eval_curve(run)
+    curve = run["curve"]
     out["success_at_quarter_wall"] = success_at(curve, wall / 4)
     out["success_at_equal_wall"] = success_at(curve, wall)
     return out
@@ -178,7 +175,7 @@ def build_table(out_dir: str, reps: int = 2000, seed: int = 0) -> dict:
     values = {k: per_seed_values(r, equal_wall[k[0]]) for k, r in runs.items()}
     budgets = {f"{sc}/{a}": run_budget(r) for (sc, a), r in runs.items()}
     plateaus = {
-        f"{sc}/{a}": plateau(eval_curve(r), int(r["summary"]["env_steps_per_seed"])) for (sc, a), r in runs.items()
+        f"{sc}/{a}": plateau(r["curve"], int(r["summary"]["env_steps_per_seed"])) for (sc, a), r in runs.items()
     }
     rows = []
     for group in [*scenarios, "all"]:
