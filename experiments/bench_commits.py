@@ -72,7 +72,7 @@ def main():
     what = "env step, boat-steps/s" if args.what == "env" else f"{args.algo} training, env-steps/s"
     print(
         f"{what}, {args.boats} boats: median [min-max] of {args.repeats} alternating windows of "
-        f">= {args.seconds:g} s; jax {m['jax']}, {m['cpu']} ({m['cpu_count']} cores)"
+        f">= {args.seconds:g} s; {machine.describe(m)}"
     )
     rows = []
     for scenario in args.scenarios.split(","):

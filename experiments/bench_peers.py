@@ -241,7 +241,7 @@ def main():
         )
 
     m = machine.info()
-    print(f"side-by-side training throughput on {args.scenario}; jax {m['jax']}, {m['cpu']} ({m['cpu_count']} cores)")
+    print(f"side-by-side training throughput on {args.scenario}; {machine.describe(m)}")
     print(f"env-steps/s, median [min-max] of {args.repeats} alternating windows of >= {args.seconds:g} s per side")
     comparisons = [
         ("lstm", "LSTM-PPO", "lstm_ppo", "sb3-contrib RecurrentPPO", sb3_recurrent_ppo),

@@ -196,8 +196,7 @@ def main():
 
     m = machine.info()
     print(
-        f"seconds to {args.threshold:.0%} held-out success on {args.scenario}; jax {m['jax']}, {m['cpu']} "
-        f"({m['cpu_count']} cores)",
+        f"seconds to {args.threshold:.0%} held-out success on {args.scenario}; {machine.describe(m)}",
         flush=True,
     )
     rows = []
@@ -217,24 +216,9 @@ def main():
                 )
             cache = {"USV_JAX_CACHE_DIR": os.path.join(tmp, "cache")}
             ours = [*common, "--eval-every", str(args.eval_every)]
-            row["cold"] = run_train(
-                [*ours, "--out", os.path.join(tmp, "cold")],
-                REPO,
-                REPO,
-                args.threshold,
-                args.timeout,
-                cache,
-                args.to_end,
-            )
-            row["warm"] = run_train(
-                [*ours, "--out", os.path.join(tmp, "warm")],
-                REPO,
-                REPO,
-                args.threshold,
-                args.timeout,
-                cache,
-                args.to_end,
-            )
+            for name in ("cold", "warm"):  # the second run finds the cache the first one filled
+                out = [*ours, "--out", os.path.join(tmp, name)]
+                row[name] = run_train(out, REPO, REPO, args.threshold, args.timeout, cache, args.to_end)
         rows.append(row)
         print(
             json.dumps(

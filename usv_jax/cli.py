@@ -167,7 +167,7 @@ def cmd_bench_env(args) -> int:
         "rows": rows,
     }
     m = result["machine"]
-    print(f"env step throughput, scenario {args.scenario}, jax {m['jax']}, {m['cpu']} ({m['cpu_count']} cores)")
+    print(f"env step throughput, scenario {args.scenario}, {machine.describe(m)}")
     print(f"{args.repeats} windows of >= {args.seconds:g} s each: median [min-max]")
     print(f"{'boats':>7} {'boat-steps/s median [range]':>32} {'ms/step':>9} {'compile s':>10}")
     for r in rows:
@@ -442,7 +442,7 @@ def cmd_bench_train(args) -> int:
         "rows": rows,
     }
     m = result["machine"]
-    print(f"training throughput, scenario {args.scenario}, jax {m['jax']}, {m['cpu']} ({m['cpu_count']} cores)")
+    print(f"training throughput, scenario {args.scenario}, {machine.describe(m)}")
     print(f"{args.repeats} windows of >= {args.seconds:g} s each: median [min-max]")
     if ceiling:
         print(f"matmul ceiling measured in this run: {ceiling:.1f} GFLOP/s")

@@ -28,3 +28,9 @@ def info() -> dict:
         "cpu_count": os.cpu_count(),
         "python": platform.python_version(),
     }
+
+
+def describe(m: dict | None = None) -> str:
+    """``jax X, CPU model (N cores)``: the line every benchmark prints beside its figures."""
+    m = info() if m is None else m
+    return f"jax {m['jax']}, {m['cpu']} ({m['cpu_count']} cores)"
