@@ -186,19 +186,19 @@ def bench_train(
     """Training throughput: env steps per second of each algorithm's preset (plus
     ``overrides``) at each number of boats, one seed, ``updates`` updates per jitted call,
     compile time apart; :func:`timed_windows` of ``seconds`` x ``repeats``.  Each row also
-    has the FLOPs per env step (:func:`jaxpr_flops` of one update; ``total`` with every
+    has the FLOPs per env step (``flop_bounds`` of one update; ``total`` with every
     ``cond`` at its cheapest branch, ``total_upper`` at its costliest), the GFLOP/s the
     lower count makes at the median rate and, given ``ceiling_gflops``
     (:func:`matmul_ceiling` measured in the same run), the fraction of it."""
     from usv_jax.agents.common import run_updates
-    from usv_jax.analysis.flops import jaxpr_flops
+    from usv_jax.analysis.flops import flop_bounds
 
     rows = []
     for algo_name in algos:
         for B in batch_sizes:
             side, compile_s, algo, _ = train_side(algo_name, B, scenario, updates, overrides)
             one = lambda s, algo=algo: run_updates(algo, s, 1)[0]  # noqa: E731
-            f, hi = jaxpr_flops(one, side.state), jaxpr_flops(one, side.state, cond="max")
+            f, hi = flop_bounds(one, side.state)
             per_step = {k: f[k] / algo.steps_per_update for k in ("matmul", "elementwise", "total")}
             per_step["total_upper"] = hi["total"] / algo.steps_per_update  # every cond's costliest branch
             r = timed_windows({algo_name: side}, seconds, repeats)[algo_name]

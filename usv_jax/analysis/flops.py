@@ -1,4 +1,4 @@
-"""FLOPs of a JAX function counted on its jaxpr (:func:`jaxpr_flops`), with every loop
+"""FLOPs of a JAX function counted on its jaxpr (:func:`jaxpr_flops`, :func:`flop_bounds`), with every loop
 iteration counted: the cost of a training update per environment step, for the benchmarks
 and the comparison report."""
 
@@ -55,7 +55,18 @@ _NO_FLOPS = {
 
 
 def jaxpr_flops(fn, *args, cond: str = "min") -> dict:
-    """FLOPs of one call of ``fn(*args)`` counted on its jaxpr, with every ``scan`` body
+    """:func:`count_flops` of ``fn``'s jaxpr for ``args``."""
+    return count_flops(jax.make_jaxpr(fn)(*args), cond)
+
+
+def flop_bounds(fn, *args) -> tuple[dict, dict]:
+    """(cheapest, costliest) :func:`count_flops` of ``fn``, traced once."""
+    closed = jax.make_jaxpr(fn)(*args)
+    return count_flops(closed, "min"), count_flops(closed, "max")
+
+
+def count_flops(closed_jaxpr, cond: str = "min") -> dict:
+    """FLOPs of one call of a function, counted on its (closed) jaxpr, with every ``scan`` body
     counted as often as it runs (XLA's cost analysis counts a loop body once, so a
     training update, made of scans, would read 10-100x too low).  ``matmul``: 2 M N K per
     ``dot_general``; ``elementwise``: one per output element of every arithmetic
@@ -107,6 +118,6 @@ def jaxpr_flops(fn, *args, cond: str = "min") -> dict:
                 elif name not in _NO_FLOPS:
                     out["elementwise"] += times * sum(size(v) for v in eq.outvars)
 
-    walk(jax.make_jaxpr(fn)(*args).jaxpr, 1.0)
+    walk(closed_jaxpr.jaxpr, 1.0)
     out["total"] = out["matmul"] + out["elementwise"]
     return out

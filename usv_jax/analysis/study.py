@@ -125,15 +125,14 @@ def plateau(curve: dict, total_steps: int) -> dict:
 
 def run_budget(run: dict) -> dict:
     """Boats, gradient steps, replay ratio and FLOPs per env step of a run's algorithm."""
-    from usv_jax.analysis.flops import jaxpr_flops
+    from usv_jax.analysis.flops import flop_bounds
     from usv_jax.training import runs as runs_lib
 
     cfg = runs_lib.read_config(run["dir"])
     agent = cfg.agent
     _, _, algo = runs_lib.build(cfg)
     state = jax.eval_shape(algo.init, jax.random.key(0))
-    f = jaxpr_flops(lambda s: algo.update(s)[0], state)
-    hi = jaxpr_flops(lambda s: algo.update(s)[0], state, cond="max")
+    f, hi = flop_bounds(lambda s: algo.update(s)[0], state)
     return {
         "boats_per_seed": agent.num_boats,
         "gradient_steps_per_seed": agent.num_updates * agent.gradient_steps_per_update,
