@@ -37,6 +37,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 import protocol  # noqa: E402
+from ablations import fmt  # noqa: E402  an interval cell, as in the ablation tables
 
 from usv_jax.analysis import stats  # noqa: E402
 from usv_jax.sweep import run_dir, sweep  # noqa: E402
@@ -93,11 +94,6 @@ def per_seed(dest: str, suite: str) -> dict:
         out["passed"] = np.array([sum(e["passed"] for e in s["per_episode"]) for s in seeds], float)
         out["passed_and_compliant"] = np.array([s["passed_and_compliant"] for s in seeds], float)
     return out
-
-
-def fmt(cell, spec):
-    p, lo, hi = cell
-    return "n/a" if not np.isfinite(p) else f"{p:{spec}} [{lo:{spec}}, {hi:{spec}}]"
 
 
 def write_table(pieces, args):
