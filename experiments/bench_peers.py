@@ -154,6 +154,18 @@ class GymnaxUSV:
         return spaces.Box(-jnp.inf, jnp.inf, (self.env.observation_size,), jnp.float32)
 
 
+def _check_hidden(train_state, name):
+    """Fail loudly unless every hidden Dense layer of rejax's networks is HIDDEN wide: rejax
+    takes the sizes from a different argument per algorithm and ignores a misplaced one."""
+    widths = {
+        leaf.shape[-1]
+        for path, leaf in jax.tree_util.tree_leaves_with_path(train_state)
+        if "kernel" in jax.tree_util.keystr(path) and leaf.ndim >= 2 and leaf.shape[-1] > 4
+    }
+    if widths != {HIDDEN}:
+        raise RuntimeError(f"rejax {name}: hidden widths {sorted(widths)}, expected {HIDDEN}")
+
+
 def rejax_algo(name, scenario, boats):
     import rejax
 
@@ -162,14 +174,15 @@ def rejax_algo(name, scenario, boats):
         env=GymnaxUSV(env),
         env_params=params,
         num_envs=boats,
-        agent_kwargs={"activation": "tanh" if name == "ppo" else "relu", "hidden_layer_sizes": (HIDDEN,) * 3},
+        agent_kwargs={"activation": "tanh" if name == "ppo" else "relu"},
         skip_initial_evaluation=True,
         total_timesteps=10**9,
         eval_freq=10**9,
     )
     if name == "ppo":
+        # rejax's PPO reads the layer sizes from agent_kwargs ...
         algo = rejax.PPO.create(
-            **common,
+            **common | {"agent_kwargs": {**common["agent_kwargs"], "hidden_layer_sizes": (HIDDEN,) * 3}},
             learning_rate=5e-4,
             num_steps=ROLLOUT,
             num_epochs=EPOCHS,
@@ -179,8 +192,11 @@ def rejax_algo(name, scenario, boats):
         iterations, steps = 1, boats * ROLLOUT
     else:
         # rejax: one env step per boat, then num_epochs gradient steps of batch_size.
+        # ... and its SAC from the top level (in agent_kwargs it is silently replaced by
+        # (64, 64): the comparison before this check ran rejax's SAC at 2 x 64).
         algo = rejax.SAC.create(
             **common,
+            hidden_layer_sizes=(HIDDEN,) * 3,
             learning_rate=3e-4,
             num_epochs=1,
             batch_size=1024,
@@ -191,6 +207,7 @@ def rejax_algo(name, scenario, boats):
         iterations = SAC_ITERATIONS
         steps = boats * iterations
     ts = jax.jit(algo.init_state)(jax.random.key(0))
+    _check_hidden(ts, name)
     run = jax.jit(lambda ts: jax.lax.fori_loop(0, iterations, lambda _, t: algo.train_iteration(t), ts))
     t0 = time.perf_counter()
     run = run.lower(ts).compile()
