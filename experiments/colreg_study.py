@@ -14,7 +14,8 @@ yaw rate of about 0.1 rad/s costs about 0.2 per step, as much as about 0.2 m of 
 and ``colreg_cpa`` 0.5 (a target on a collision course, DCPA 0, costs 0.5 per step while
 it is at risk, so the cheapest way out is an early change of course).
 
-Restartable in pieces: each (reward, algorithm) is one sweep directory under ``--out``; a
+Restartable in pieces: each (reward, algorithm) is one sweep directory under ``--out``
+(``OUT/REWARD/ALGO``); a
 finished one has its summaries and evaluations copied into ``experiments/results/colreg/``
 (in the repo), and a piece found there is not trained again.  Then the table
 (``colreg.md``, ``colreg.json``: IQM over seeds with 95% stratified-bootstrap intervals,
@@ -60,7 +61,9 @@ def piece_dir(root: str, reward: str, algo: str) -> str:
 
 
 def train_piece(args, reward: str, algo: str) -> str:
-    out = os.path.join(args.out, reward)
+    # One sweep directory per piece: a sweep directory keeps one set of overrides, and the
+    # pieces' overrides differ by algorithm.
+    out = os.path.join(args.out, reward, algo)
     cfg = protocol.sweep_config(
         algos=(algo,),
         scenarios=(SCENARIO,),
