@@ -44,7 +44,7 @@ def worker(args):
         side = harness.env_side(env, env.default_params, args.boats, args.steps)
     else:
         side = harness.train_side(args.algo, args.boats, args.scenarios, args.updates)[0]
-    r = harness.timed_windows({"env": side}, args.seconds, 1)["env"]
+    r = harness.timed_windows({"side": side}, args.seconds, 1)["side"]  # the env step or a training update
     print(json.dumps({"rate": r["median"], "compile_s": side.compile_s, "usv_jax": usv_jax.__file__}))
 
 
