@@ -8,11 +8,16 @@ added; every run evaluated on the held-out suites ``colreg_headon``, ``colreg_cr
 never trained on).  Every run observes each lidar ray's obstacle velocity
 (``env.ray_velocity=true``), since the targets move.
 
-The COLREG weights (``COLREG_REWARD``) were set once from the reward's scale, before any
-result, and not tuned on any suite: ``colreg_port`` 1.0 (a port turn at the small USV's
-yaw rate of about 0.1 rad/s costs about 0.2 per step, as much as about 0.2 m of progress)
-and ``colreg_cpa`` 0.5 (a target on a collision course, DCPA 0, costs 0.5 per step while
-it is at risk, so the cheapest way out is an early change of course).
+The COLREG weights (``COLREG_REWARD``) were set from the reward's scale and not tuned on
+any suite: ``colreg_port`` 1.0 (a port turn at the small USV's yaw rate of about 0.1 rad/s
+costs about 0.2 per step, as much as about 0.2 m of progress), ``colreg_stand_on`` 1.0
+(any turn while standing on, beyond the extremis range, costs the same) and
+``colreg_cpa`` 0.5 (a target on a collision course, DCPA 0, costs 0.5 per step while it
+is at risk, so the cheapest way out is an early change of course).  The stand-on term was
+added after the first piece (PPO, paper reward) had been trained and before any run with
+COLREG terms: on the *validation* suites ``colreg_crossing_val`` and
+``colreg_mixed_val`` that policy's stand-on compliance was 0.0, and the reward had no
+term for Rule 17 (the other rules' checks each had one).
 
 Restartable in pieces: each (reward, algorithm) is one sweep directory under ``--out``
 (``OUT/REWARD/ALGO``); a
@@ -46,7 +51,7 @@ from usv_jax.training.runs import read_json, write_json  # noqa: E402
 
 SCENARIO = "colreg_mixed"
 SEEDS = 5
-COLREG_REWARD = ("env.reward.colreg_port=1.0", "env.reward.colreg_cpa=0.5")
+COLREG_REWARD = ("env.reward.colreg_port=1.0", "env.reward.colreg_stand_on=1.0", "env.reward.colreg_cpa=0.5")
 REWARDS = {"paper": (), "colreg": COLREG_REWARD}
 # Target vessels move, so every study run also sees each ray's obstacle velocity.
 TRAFFIC_ENV = ("env.ray_velocity=true",)

@@ -232,6 +232,54 @@ def test_colreg_reward_terms_penalise_port_turns_in_head_on_and_a_small_predicte
     assert with_weights == pytest.approx(plain + port["colreg_port"] + port["colreg_cpa"], rel=1e-5, abs=1e-5)
 
 
+def test_colreg_stand_on_term_penalises_any_turn_and_exempts_the_cpa_term_before_extremis():
+    """A target crossing from port on a collision course (own ship stands on, Rule 17):
+    turning either way costs ``colreg_stand_on``; holding course costs nothing, and the
+    predicted-CPA term stays 0 while the target is beyond the extremis range."""
+    import dataclasses
+
+    from usv_jax import USVEnv
+
+    env = USVEnv("colreg_headon", pool_size=4, n_rays=16)
+    base = env.default_params
+    weighted = base.replace(reward=dataclasses.replace(base.reward, colreg_stand_on=1.0, colreg_cpa=1.0))
+    _, state = env.reset_to(0)
+    psi = float(state.vessel.psi)
+    fwd, stb = np.array([np.cos(psi), np.sin(psi)]), np.array([-np.sin(psi), np.cos(psi)])
+    own = np.array([float(state.vessel.x), float(state.vessel.y)])
+    # Both ships meet in 25 s: own ship 50 m ahead, the target from 50 m to port, heading
+    # across own ship's bow to starboard at 2 m/s (bearing -45 deg, contact angle +45 deg).
+    meet = own + 50.0 * fwd
+    hull = np.asarray(state.obstacles.poly_vertices[0])
+    centre = hull[np.asarray(state.obstacles.poly_vertex_mask[0])].mean(axis=0)
+    c, s = stb  # rotate the hull to the target's new heading
+    old = np.asarray(state.obstacles.poly_cruise[0])
+    rot = np.arctan2(s, c) - np.arctan2(old[1], old[0])
+    R = np.array([[np.cos(rot), -np.sin(rot)], [np.sin(rot), np.cos(rot)]])
+    verts = (hull - centre) @ R.T + (meet - 50.0 * stb)
+    obstacles = state.obstacles.replace(
+        poly_vertices=state.obstacles.poly_vertices.at[0].set(jnp.asarray(verts, jnp.float32)),
+        poly_cruise=state.obstacles.poly_cruise.at[0].set(jnp.asarray(2.0 * stb, jnp.float32)),
+        poly_velocity=state.obstacles.poly_velocity.at[0].set(jnp.asarray(2.0 * stb, jnp.float32)),
+    )
+    state = state.replace(obstacles=obstacles, vessel=state.vessel.replace(u=jnp.float32(2.0)))
+    step = jax.jit(env.step)
+
+    def terms_after(rudder, steps=4):
+        s = state
+        for t in range(steps):
+            _, s, _, _, _, info = step(jax.random.key(t), s, jnp.array([1.0, rudder]), weighted)
+        return {k: float(v) for k, v in info["reward_terms"].items()}, int(s.encounter[0])
+
+    port, kind = terms_after(-1.0)
+    starboard, _ = terms_after(1.0)
+    straight, _ = terms_after(0.0)
+    assert kind == C.STAND_ON
+    assert port["colreg_stand_on"] < -0.05 and starboard["colreg_stand_on"] < -0.05
+    assert straight["colreg_stand_on"] == pytest.approx(0.0, abs=1e-3)
+    assert straight["colreg_cpa"] == 0.0 and straight["colreg_port"] == 0.0
+
+
 def test_imazu_suite_is_evaluation_only_and_reported_per_case():
     from usv_jax.evaluation import evaluate_params, summarise
     from usv_jax.training.config import EnvConfig

@@ -13,9 +13,12 @@ R = sum_k w_k R_k with, per step:
 - ``colreg_port`` (scenarios with target vessels; weight 0 by default): minus own ship's
   port yaw rate, max(0, -r L / U0), while some target is a head-on or give-way encounter
   (Rules 14-16 ask for a starboard turn there);
+- ``colreg_stand_on`` (same): minus own ship's yaw rate magnitude, |r L / U0|, while some
+  target is a stand-on or overtaken encounter still beyond the extremis range (Rule 17(a):
+  keep course until the give-way vessel's inaction forces own ship to act);
 - ``colreg_cpa`` (same): minus the sum over targets at risk (0 < TCPA <= 60 s, range
   < 120 m) of exp(-DCPA / ``cpa_distance``), a safe-distance term on the predicted closest
-  approach.
+  approach (a target own ship stands on for counts only within the extremis range).
 Weights are pytree leaves, so they can be swept or scheduled (the paper's staged
 schedule: a high collision weight early, a higher path weight later).
 """
@@ -27,8 +30,19 @@ from flax import struct
 
 from usv_jax import _validation as V
 
-TERMS = ("end", "distance", "proximity", "collision", "direction", "drift", "time", "colreg_port", "colreg_cpa")
-COLREG_TERMS = ("colreg_port", "colreg_cpa")
+TERMS = (
+    "end",
+    "distance",
+    "proximity",
+    "collision",
+    "direction",
+    "drift",
+    "time",
+    "colreg_port",
+    "colreg_stand_on",
+    "colreg_cpa",
+)
+COLREG_TERMS = ("colreg_port", "colreg_stand_on", "colreg_cpa")
 _OWNER = "RewardParams"
 
 
@@ -42,6 +56,7 @@ class RewardParams:
     drift: float = 0.1
     time: float = 0.05
     colreg_port: float = 0.0
+    colreg_stand_on: float = 0.0
     colreg_cpa: float = 0.0
     proximity_range: float = 35.0  # [m]
     cpa_distance: float = 10.0  # DCPA scale of the colreg_cpa term [m]
@@ -69,8 +84,7 @@ def reward_terms(
     closeness = jnp.clip(1.0 - jnp.maximum(clearance, 0.0) / params.proximity_range, 0.0, 1.0)
     zero = jnp.zeros_like(goal_distance)
     return {
-        "colreg_port": zero,  # set by the env where there are target vessels
-        "colreg_cpa": zero,
+        **{k: zero for k in COLREG_TERMS},  # set by the env where there are target vessels
         "end": success.astype(jnp.float32),
         "distance": distance,
         "proximity": -(closeness**2),

@@ -208,15 +208,26 @@ def latch(previous, kinds, tcpa):
 
 def reward_terms(p_os, psi_os, v_os, yaw_rate_norm, obstacles, latched, params: ColregParams, cpa_distance):
     """The optional COLREG reward terms of one step (see :mod:`usv_jax.env.reward`) and the
-    updated latched types [K]: ``colreg_port`` = -max(0, -yaw_rate_norm) while a target's
-    latched type is head-on or give-way, ``colreg_cpa`` = -sum over targets at risk of
-    exp(-dcpa / cpa_distance)."""
-    _, kinds, g, mask = step_encounters(p_os, psi_os, v_os, obstacles, params, with_geometry=True)
+    updated latched types [K]:
+
+    - ``colreg_port`` = -max(0, -yaw_rate_norm) while some target's latched type is head-on
+      or give-way (Rules 14-16 ask for a starboard turn there);
+    - ``colreg_stand_on`` = -|yaw_rate_norm| while some target's latched type is stand-on
+      or overtaken and it is still beyond ``extremis_range`` (Rule 17(a): keep course);
+    - ``colreg_cpa`` = -sum over targets at risk of exp(-dcpa / cpa_distance), where a
+      target own ship stands on for counts only once it is within ``extremis_range``
+      (before that the rules leave the avoiding to the other vessel, so an early
+      stand-on manoeuvre must not pay).
+
+    ``yaw_rate_norm`` is r L / U0 (dimensionless, + = starboard)."""
+    ranges, kinds, g, mask = step_encounters(p_os, psi_os, v_os, obstacles, params, with_geometry=True)
     latched = jnp.where(mask, latch(latched, kinds, g["tcpa"]), NONE)
     must_turn = jnp.any((latched == HEAD_ON) | (latched == GIVE_WAY))
-    risk = mask & _approaching(g, params)
+    standing_on = mask & ((latched == STAND_ON) | (latched == OVERTAKEN)) & (ranges >= params.extremis_range)
+    risk = mask & _approaching(g, params) & ~standing_on
     terms = {
         "colreg_port": -jnp.where(must_turn, jnp.maximum(-yaw_rate_norm, 0.0), 0.0),
+        "colreg_stand_on": -jnp.where(jnp.any(standing_on), jnp.abs(yaw_rate_norm), 0.0),
         "colreg_cpa": -jnp.sum(jnp.where(risk, jnp.exp(-g["dcpa"] / cpa_distance), 0.0)),
     }
     return terms, latched
