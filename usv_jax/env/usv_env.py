@@ -226,10 +226,12 @@ class USVEnv(BatchAPI):
         EnvParams(substeps=substeps)  # validates substeps early
         self.scenarios = scn.scenario_pool(scenario, scenario_seeds, float(self.vessel.B) / 2)
         self.pool = stack_obstacles([scn.scenario_obstacles(s) for s in self.scenarios])
-        self.pool_start = jnp.asarray(np.stack([s.start for s in self.scenarios]), jnp.float32)
-        self.pool_goal = jnp.asarray(np.stack([s.goal for s in self.scenarios]), jnp.float32)
-        self.pool_area = jnp.asarray(np.stack([s.area for s in self.scenarios]), jnp.float32)
-        self.pool_seed = jnp.asarray(scenario_seeds, jnp.int32)
+        # Host arrays placed as they are (no per-shape conversion programs to compile).
+        stacked = lambda field, dtype=np.float32: jax.device_put(
+            np.asarray(np.stack([getattr(s, field) for s in self.scenarios]), dtype)
+        )
+        self.pool_start, self.pool_goal, self.pool_area = stacked("start"), stacked("goal"), stacked("area")
+        self.pool_seed = jax.device_put(np.asarray(scenario_seeds, np.int32))
         scan_all = jax.jit(jax.vmap(lambda pose, o: lidar.scan(pose, o, self.lidar)))
         self.pool_reading = scan_all(self.pool_start, self.pool)
 

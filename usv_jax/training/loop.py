@@ -42,7 +42,8 @@ def init_seeds(algo, keys):
     that program on 2 cores (0% CPU, never returning).  The result is the same arrays."""
     init = jax.jit(algo.init)
     states = [init(keys[i]) for i in range(keys.shape[0])]
-    return jax.tree.map(lambda *xs: jnp.stack(xs), *states)
+    # One program stacks every leaf (leaf by leaf, eager stacks compile one per shape).
+    return jax.jit(lambda states: jax.tree.map(lambda *xs: jnp.stack(xs), *states))(states)
 
 
 # Metrics that count up over the run: a chunk reports their value at its last update.

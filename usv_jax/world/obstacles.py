@@ -180,18 +180,20 @@ def make_obstacles(
     pmov[: len(polys)] = pm
     pcru = np.zeros((np_, 2))
     pcru[: len(polys)] = pc
-    f32 = lambda a: jnp.asarray(a, jnp.float32)
+    # Converted on the host and then placed: ``jnp.asarray(a, float32)`` would compile one
+    # small conversion program per shape, dozens of them while an env builds its pools.
+    f32 = lambda a: jax.device_put(np.asarray(a, np.float32))
     return Obstacles(
         f32(cc),
         f32(cr),
         f32(cvel),
-        jnp.asarray(cmask),
-        jnp.asarray(cmov),
+        jax.device_put(cmask),
+        jax.device_put(cmov),
         f32(pvx),
-        jnp.asarray(pvm),
+        jax.device_put(pvm),
         f32(pvel),
-        jnp.asarray(pmask),
-        jnp.asarray(pmov),
+        jax.device_put(pmask),
+        jax.device_put(pmov),
         f32(pcru),
     )
 
@@ -203,10 +205,13 @@ def stack_obstacles(items: Sequence[Obstacles], trim_edges: bool = True) -> Obst
     member uses, so unused padding is skipped by every per-edge computation.
     """
     items = [o.replace(edge_slots=None) for o in items]
-    stacked = jax.tree.map(lambda *xs: jnp.stack(xs), *items)
+    # Stacked on the host and placed once: a device-side stack of a pool of thousands of
+    # sets is one program with thousands of arguments, compiled anew for every pool size.
+    host = jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *items)
+    stacked = jax.tree.map(jax.device_put, host)
     if not trim_edges:
         return stacked
-    used = np.asarray(jnp.any(stacked.poly_vertex_mask & stacked.poly_mask[..., None], axis=0)).reshape(-1)
+    used = np.any(host.poly_vertex_mask & host.poly_mask[..., None], axis=0).reshape(-1)
     return stacked.replace(edge_slots=tuple(int(i) for i in np.nonzero(used)[0]) or (0,))
 
 
