@@ -359,6 +359,45 @@ def test_eval_on_another_suite_writes_beside_the_run_own_result(full_run, capsys
     assert open(os.path.join(out, "eval.json")).read() == own
 
 
+def _host(tree):
+    """Arrays of ``tree`` on the host, PRNG keys as their key data (for exact comparison)."""
+    as_np = lambda x: np.asarray(jax.random.key_data(x) if jnp.issubdtype(x.dtype, jax.dtypes.prng_key) else x)
+    return jax.tree.map(as_np, tree)
+
+
+def test_a_warm_start_loads_the_exported_chunk_untraced_and_computes_the_same(tmp_path):
+    from usv_jax.agents.common import run_updates
+    from usv_jax.training import loop, program_cache, runs
+
+    cfg = tiny_config()
+    _, _, algo = runs.build(cfg)
+    state = loop.init_seeds(algo, runs.seed_keys(cfg))
+    traces = []
+
+    def chunk(s):
+        traces.append(1)  # runs once per trace
+        return jax.vmap(lambda x: run_updates(algo, x, 2))(s)
+
+    where = str(tmp_path / "programs")
+    plain, how_plain = program_cache.compile_state_step(chunk, state, {"run": 1}, None)
+    cold, how_cold = program_cache.compile_state_step(chunk, state, {"run": 1}, where)
+    before = len(traces)
+    warm, how_warm = program_cache.compile_state_step(chunk, state, {"run": 1}, where)
+    assert (how_plain, how_cold, how_warm) == ("traced", "exported", "loaded")
+    assert len(traces) == before  # the warm start did not trace
+    want = _host(plain(state))
+    for got in (cold(state), warm(state)):
+        jax.tree.map(np.testing.assert_array_equal, _host(got), want)
+    # Another identity is another program; an unreadable file is traced again, with a warning.
+    assert program_cache.compile_state_step(chunk, state, {"run": 2}, where)[1] == "exported"
+    for name in os.listdir(where):
+        with open(os.path.join(where, name), "wb") as f:
+            f.write(b"not a program")
+    with pytest.warns(UserWarning, match="could not load"):
+        _, how = program_cache.compile_state_step(chunk, state, {"run": 1}, where)
+    assert how == "exported"
+
+
 def test_compile_cache_location_follows_the_documented_variables(monkeypatch):
     from usv_jax.training import compile_cache
 

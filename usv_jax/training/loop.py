@@ -29,7 +29,7 @@ import numpy as np
 
 from usv_jax import machine
 from usv_jax.agents.common import run_updates
-from usv_jax.training import compile_cache, distributed, runs
+from usv_jax.training import compile_cache, distributed, program_cache, runs
 from usv_jax.training import config as config_lib
 from usv_jax.training.callbacks import Checkpointing, MetricsCSV, ProgressLog, fmt
 from usv_jax.training.checkpoint import Checkpointer
@@ -176,6 +176,7 @@ def summarise(run: Run) -> dict:
         "updates": algo.num_updates,
         "wall_s": meta["wall_s"],
         "compile_s": meta["compile_s"],
+        "chunk_program": meta.get("chunk_program"),  # traced, exported or loaded (program_cache)
         "env_steps_per_s": cfg.seeds * steps / max(meta["wall_s"] - meta["compile_s"], 1e-9),
         "final_return": float(nanmean(final["episode_return"])),
         "final_return_per_seed": final["episode_return"],
@@ -217,7 +218,7 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), v
     None), or extends it to ``cfg``'s larger ``agent.total_steps``.  ``callbacks`` run
     after the metrics CSV and before the progress line and checkpoint."""
     t_start = time.perf_counter()
-    compile_cache.enable()
+    cache = compile_cache.enable()
     # Several processes (distributed.initialize): process 0 alone opens, reads and writes the
     # run directory and tells the others the config, the restored state and when to stop.
     multi, primary = distributed.active(), distributed.is_primary()
@@ -259,7 +260,12 @@ def train(cfg, out_dir: str | None = None, resume: bool = False, callbacks=(), v
     def chunk_fn(n):  # the last chunk may be shorter: a second program
         if n not in compiled:
             t = time.perf_counter()
-            compiled[n] = jax.jit(jax.vmap(lambda s: run_updates(algo, s, n))).lower(run.state).compile()
+            compiled[n], run.meta["chunk_program"] = program_cache.compile_state_step(
+                jax.vmap(lambda s: run_updates(algo, s, n)),
+                run.state,
+                {"config": config_lib.to_dict(cfg), "updates": n},
+                None if cache is None else os.path.join(cache, "programs"),
+            )
             run.meta["compile_s"] += time.perf_counter() - t
         return compiled[n]
 
