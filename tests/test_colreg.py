@@ -78,17 +78,15 @@ NEAR_MISS = np.abs(np.linspace(100.0, -33.3, 40)) + 4.0
 
 @pytest.mark.parametrize("kind", [C.HEAD_ON, C.GIVE_WAY])
 def test_give_way_and_head_on_need_an_apparent_starboard_turn(kind):
-    psi, v = _track({5: 30.0})
-    assert C.compliance(kind, psi, v, CLOSE, 2, P)["compliant"]
-    psi, v = _track({5: -30.0})  # to port
-    assert not C.compliance(kind, psi, v, CLOSE, 2, P)["compliant"]
-    psi, v = _track({5: 5.0})  # a nudge nobody sees (Rule 8)
-    assert not C.compliance(kind, psi, v, CLOSE, 2, P)["compliant"]
-    psi, v = _track({5: 30.0, 12: -20.0})  # starboard first, then swings to port before the CPA
-    assert not C.compliance(kind, psi, v, CLOSE, 2, P)["compliant"]
-    psi, v = _track({5: 30.0})
-    out = C.compliance(kind, psi, v, NEAR_MISS, 2, P)  # the right turn, too close: a near miss
+    verdict = lambda turns, ranges=CLOSE: C.compliance(kind, *_track(turns), ranges, 2, P)  # noqa: E731
+    assert verdict({5: 30.0})["compliant"] and verdict({5: 30.0})["violation"] == ""
+    assert verdict({5: -30.0})["violation"] == "port_turn_first"
+    assert verdict({5: 5.0})["violation"] == "no_apparent_turn"  # a nudge nobody sees (Rule 8)
+    # starboard first, then swings to port before the CPA
+    assert verdict({5: 30.0, 12: -20.0})["violation"] == "port_swing"
+    out = verdict({5: 30.0}, NEAR_MISS)  # the right turn, too close: a near miss
     assert not out["safe"] and not out["compliant"] and out["min_distance"] < P.safe_distance
+    assert out["violation"] == "unsafe"
 
 
 @pytest.mark.parametrize("kind", [C.STAND_ON, C.OVERTAKEN])
@@ -100,14 +98,14 @@ def test_stand_on_keeps_course_and_speed_until_action_is_required(kind):
     psi, v = _track({28: 40.0})  # acts once in extremis (Rule 17(b)), to starboard
     assert C.compliance(kind, psi, v, CLOSE, 2, P)["compliant"]
     psi, v = _track({8: 30.0})  # turns away early: the give-way ship is left guessing
-    assert not C.compliance(kind, psi, v, CLOSE, 2, P)["compliant"]
+    assert C.compliance(kind, psi, v, CLOSE, 2, P)["violation"] == "course_not_held"
     psi, v = _track({}, speed_change_at=8)  # slows down early
-    assert not C.compliance(kind, psi, v, CLOSE, 2, P)["compliant"]
+    assert C.compliance(kind, psi, v, CLOSE, 2, P)["violation"] == "speed_not_held"
 
 
 def test_a_crossing_stand_on_vessel_never_turns_to_port_for_a_ship_on_her_port_side():
     psi, v = _track({28: -40.0})  # in extremis, but to port (Rule 17(c))
-    assert not C.compliance(C.STAND_ON, psi, v, CLOSE, 2, P)["compliant"]
+    assert C.compliance(C.STAND_ON, psi, v, CLOSE, 2, P)["violation"] == "port_turn_in_extremis"
     assert C.compliance(C.OVERTAKEN, psi, v, CLOSE, 2, P)["compliant"]  # 17(c) is for crossings
 
 
@@ -189,6 +187,7 @@ def test_evaluation_reports_near_misses_and_compliance_with_target_vessels():
     s = summarise(ep)
     assert s["encounters"] == 12 and s["compliance_rate"] == 0.0 and s["near_miss_rate"] > 0.5
     assert s["compliance_head_on"] == 0.0 and np.isnan(s["compliance_give_way"])
+    assert s["violations"]["head_on"] == {"no_apparent_turn": 12}  # it never turned
     swerve = _Scripted(lambda t: jnp.where((t >= 10) & (t < 25), 1.0, jnp.where((t >= 25) & (t < 40), -0.3, 0.0)))
     (ep,) = evaluate_params(swerve, {"x": jnp.zeros((1,))}, env, params, 12)
     s = summarise(ep)

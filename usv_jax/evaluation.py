@@ -185,6 +185,11 @@ def traffic_summary(episodes: dict, rules: colreg.ColregParams | None = None) ->
     for kind in colreg.ENCOUNTERS[1:]:
         of_kind = [v["compliant"] for v in typed if v["type"] == kind]
         out[f"compliance_{kind}"] = float(np.mean(of_kind)) if of_kind else float("nan")
+    # Why the others were not: encounter counts per type and first failed check.
+    out["violations"] = {
+        kind: {r: n for r in colreg.VIOLATIONS if (n := sum(v["violation"] == r for v in typed if v["type"] == kind))}
+        for kind in colreg.ENCOUNTERS[1:]
+    }
     out["passed_rate"] = float(np.mean([e["passed"] for e in per_episode]))
     out["passed_and_compliant"] = int(sum(e["passed"] and e["compliant"] for e in per_episode))
     out["per_episode"] = per_episode  # for the imazu suite: episode i is case i + 1
@@ -256,7 +261,13 @@ def report(per_seed, env, suite: str, out_dir: str | None = None, suffix: str = 
     seeds = [summarise(e) for e in per_seed]
     with warnings.catch_warnings():  # a metric of successful episodes is NaN for seeds with none
         warnings.simplefilter("ignore", RuntimeWarning)
-        agg = {k: float(np.nanmean([s[k] for s in seeds])) for k in seeds[0] if k != "per_episode"}
+        agg = {k: float(np.nanmean([s[k] for s in seeds])) for k in seeds[0] if k not in ("per_episode", "violations")}
+    if "violations" in seeds[0]:  # counts: summed over seeds
+        agg["violations"] = {
+            kind: {r: sum(s["violations"][kind].get(r, 0) for s in seeds) for r in colreg.VIOLATIONS}
+            for kind in seeds[0]["violations"]
+        }
+        agg["violations"] = {kind: {r: n for r, n in c.items() if n} for kind, c in agg["violations"].items()}
     result = {"suite": suite, "episodes": episodes, "seeds": len(seeds), **agg, "per_seed": seeds}
     if out_dir is not None:
         result["files"] = [f"eval{suffix}.json", f"eval{suffix}_episodes.csv"] + (

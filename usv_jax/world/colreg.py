@@ -42,6 +42,16 @@ from usv_jax import _validation as V
 
 NONE, HEAD_ON, GIVE_WAY, STAND_ON, OVERTAKING, OVERTAKEN = range(6)
 ENCOUNTERS = ("none", "head_on", "give_way", "stand_on", "overtaking", "overtaken")
+# Why an encounter was judged non-compliant (the first failed check of :func:`compliance`).
+VIOLATIONS = (
+    "no_apparent_turn",
+    "port_turn_first",
+    "port_swing",
+    "course_not_held",
+    "speed_not_held",
+    "port_turn_in_extremis",
+    "unsafe",
+)
 _OWNER = "ColregParams"
 _DEG = np.pi / 180.0
 
@@ -154,29 +164,43 @@ def compliance(kind: int, psi_os, speed_os, distance, start: int, params: Colreg
       (a crossing from port) a later action must not be a port turn (Rule 17(c));
     - ``OVERTAKING`` (Rule 13): keeping clear, i.e. ``safe``.
 
-    Returns ``{"safe", "compliant", "min_distance", "cpa_step"}`` (``compliant`` includes
-    ``safe``)."""
+    Returns ``{"safe", "compliant", "violation", "min_distance", "cpa_step"}``
+    (``compliant`` includes ``safe``); ``violation`` names the first check that failed, in
+    :data:`VIOLATIONS` (``""`` when compliant, ``"unsafe"`` when only the distance failed)."""
     psi, speed, dist = (np.asarray(x, np.float64) for x in (psi_os, speed_os, distance))
     cpa_step = start + int(np.argmin(dist[start:]))
     min_distance = float(dist[start:].min())
     safe = min_distance >= params.safe_distance
     turn = np.asarray(wrap(psi[start : cpa_step + 1] - psi[start]), np.float64)  # + = starboard
     big = float(params.min_alteration)
+    violation = ""
     if kind in (HEAD_ON, GIVE_WAY):
         apparent = np.flatnonzero(np.abs(turn) >= big)
-        starboard_first = apparent.size > 0 and turn[apparent[0]] > 0
-        rule = bool(starboard_first and turn.min() > -big)
+        if apparent.size == 0:
+            violation = "no_apparent_turn"
+        elif turn[apparent[0]] < 0:
+            violation = "port_turn_first"
+        elif turn.min() <= -big:
+            violation = "port_swing"
     elif kind in (STAND_ON, OVERTAKEN):
         free = np.flatnonzero(dist[start : cpa_step + 1] < params.extremis_range)
         end = int(free[0]) if free.size else turn.size
-        held = np.abs(turn[:end]).max(initial=0.0) <= params.stand_on_tolerance
         v0 = max(float(speed[start]), 1e-6)
-        held = held and np.abs(speed[start : start + end] / v0 - 1.0).max(initial=0.0) <= params.speed_tolerance
-        no_port_turn = kind != STAND_ON or turn[end:].min(initial=0.0) > -big
-        rule = bool(held and no_port_turn)
-    else:
-        rule = True
-    return {"safe": bool(safe), "compliant": bool(safe and rule), "min_distance": min_distance, "cpa_step": cpa_step}
+        if np.abs(turn[:end]).max(initial=0.0) > params.stand_on_tolerance:
+            violation = "course_not_held"
+        elif np.abs(speed[start : start + end] / v0 - 1.0).max(initial=0.0) > params.speed_tolerance:
+            violation = "speed_not_held"
+        elif kind == STAND_ON and turn[end:].min(initial=0.0) <= -big:
+            violation = "port_turn_in_extremis"
+    if not violation and not safe:
+        violation = "unsafe"
+    return {
+        "safe": bool(safe),
+        "compliant": not violation,
+        "violation": violation,
+        "min_distance": min_distance,
+        "cpa_step": cpa_step,
+    }
 
 
 def targets_of(obstacles):
