@@ -233,7 +233,8 @@ def test_colreg_reward_terms_penalise_port_turns_in_head_on_and_a_small_predicte
 
 def test_colreg_stand_on_term_penalises_any_turn_and_exempts_the_cpa_term_before_extremis():
     """A target crossing from port on a collision course (own ship stands on, Rule 17):
-    turning either way costs ``colreg_stand_on``; holding course costs nothing, and the
+    turning either way, beyond the 5 deg tolerance of the heading at entry, costs
+    ``colreg_stand_on``; holding course costs nothing, and the
     predicted-CPA term stays 0 while the target is beyond the extremis range."""
     import dataclasses
 
@@ -268,12 +269,18 @@ def test_colreg_stand_on_term_penalises_any_turn_and_exempts_the_cpa_term_before
         s = state
         for t in range(steps):
             _, s, _, _, _, info = step(jax.random.key(t), s, jnp.array([1.0, rudder]), weighted)
-        return {k: float(v) for k, v in info["reward_terms"].items()}, int(s.encounter[0])
+        return (
+            {k: float(v) for k, v in info["reward_terms"].items()},
+            int(s.encounter[0]),
+            float(s.encounter_heading[0]),
+        )
 
-    port, kind = terms_after(-1.0)
-    starboard, _ = terms_after(1.0)
-    straight, _ = terms_after(0.0)
-    assert kind == C.STAND_ON
+    port, kind, entry = terms_after(-1.0)
+    starboard, *_ = terms_after(1.0)
+    straight, *_ = terms_after(0.0)
+    # Latched at the first step (the target is at risk from the start), with the heading
+    # the turn is then measured from.
+    assert kind == C.STAND_ON and entry == pytest.approx(psi, abs=0.02)
     assert port["colreg_stand_on"] < -0.05 and starboard["colreg_stand_on"] < -0.05
     assert straight["colreg_stand_on"] == pytest.approx(0.0, abs=1e-3)
     assert straight["colreg_cpa"] == 0.0 and straight["colreg_port"] == 0.0

@@ -10,15 +10,19 @@ R = sum_k w_k R_k with, per step:
 - ``direction``: cos of the angle between heading and the bearing to the goal;
 - ``drift``: -1 when |v| > |u| (sway exceeds surge);
 - ``time``: -1 per step;
-- ``colreg_port`` (scenarios with target vessels; weight 0 by default): minus own ship's
-  port yaw rate, max(0, -r L / U0), while some target is a head-on or give-way encounter
-  (Rules 14-16 ask for a starboard turn there);
-- ``colreg_stand_on`` (same): minus own ship's yaw rate magnitude, |r L / U0|, while some
-  target is a stand-on or overtaken encounter still beyond the extremis range (Rule 17(a):
-  keep course until the give-way vessel's inaction forces own ship to act);
+- ``colreg_port`` (scenarios with target vessels; weight 0 by default): while some target
+  is a head-on or give-way encounter, minus how far own ship is to port of her heading at
+  the encounter's entry, in units of 15 deg and clipped at 1 (Rules 14-16 ask for a
+  starboard alteration and no swing to port);
+- ``colreg_stand_on`` (same): while some target is a stand-on or overtaken encounter
+  still beyond the extremis range, minus how far own ship's heading has left its value at
+  entry beyond the 5 deg tolerance, in units of 5 deg and clipped at 1 (Rule 17(a): keep
+  course until the give-way vessel's inaction forces own ship to act);
 - ``colreg_cpa`` (same): minus the sum over targets at risk (0 < TCPA <= 60 s, range
   < 120 m) of exp(-DCPA / ``cpa_distance``), a safe-distance term on the predicted closest
   approach (a target own ship stands on for counts only within the extremis range).
+The three COLREG terms are computed by :func:`usv_jax.world.colreg.reward_terms` with the
+thresholds the compliance checks use.
 Weights are pytree leaves, so they can be swept or scheduled (the paper's staged
 schedule: a high collision weight early, a higher path weight later).
 """

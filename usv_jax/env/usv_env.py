@@ -98,6 +98,7 @@ class EnvState:
     current: jax.Array  # [2] this episode's unobserved current (x, y) [m/s], on top of params'
     blackout_left: jax.Array  # [] int32 steps of lidar blackout still to come
     encounter: jax.Array  # [P] int32 latched COLREG encounter type per polygon slot (traffic only)
+    encounter_heading: jax.Array  # [P] own heading at each latched encounter's entry [rad]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -334,6 +335,7 @@ class USVEnv(BatchAPI):
             current=jnp.zeros((2,), jnp.float32),
             blackout_left=jnp.int32(0),
             encounter=jnp.zeros(obstacles.poly_mask.shape, jnp.int32),
+            encounter_heading=jnp.zeros(obstacles.poly_mask.shape, jnp.float32),
         )
         if self.random_current is not None:
             state = state.replace(current=self._draw_current(jax.random.key(self.pool_seed[idx])))
@@ -402,19 +404,19 @@ class USVEnv(BatchAPI):
         )
         if self.has_traffic:  # static: scenarios without target vessels compute nothing more
             v_ground = jnp.stack(vs.ground_velocity(dist))
-            colreg_terms, encounter = colreg.reward_terms(
+            colreg_terms, encounter, encounter_heading = colreg.reward_terms(
                 jnp.stack([vs.x, vs.y]),
                 vs.psi,
                 v_ground,
-                vs.r * p.L / p.design_speed,
                 obstacles,
                 state.encounter,
+                state.encounter_heading,
                 self.colreg_params,
                 params.reward.cpa_distance,
             )
             terms.update(colreg_terms)
         else:
-            encounter = state.encounter
+            encounter, encounter_heading = state.encounter, state.encounter_heading
         reward = total_reward(terms, params.reward)
         obs = self._observe(vs, state.goal, reading, params)
         if self.goal_cue_steps is not None:
@@ -432,6 +434,7 @@ class USVEnv(BatchAPI):
             path_length=path_length,
             blackout_left=blackout_left,
             encounter=encounter,
+            encounter_heading=encounter_heading,
         )
         done = terminated | truncated
         reset_obs, reset_state = self.reset(k_reset, params)

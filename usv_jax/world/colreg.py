@@ -230,31 +230,39 @@ def latch(previous, kinds, tcpa):
     return jnp.where((previous != NONE) & (tcpa > 0.0), previous, kinds).astype(jnp.int32)
 
 
-def reward_terms(p_os, psi_os, v_os, yaw_rate_norm, obstacles, latched, params: ColregParams, cpa_distance):
-    """The optional COLREG reward terms of one step (see :mod:`usv_jax.env.reward`) and the
-    updated latched types [K]:
+def reward_terms(p_os, psi_os, v_os, obstacles, latched, entry_heading, params: ColregParams, cpa_distance):
+    """The optional COLREG reward terms of one step (see :mod:`usv_jax.env.reward`), the
+    updated latched types [K] and own ship's heading at each latched encounter's entry
+    [K] (rad).  Both terms on own ship's heading are judged against that entry heading,
+    as the compliance checks are (:func:`compliance`):
 
-    - ``colreg_port`` = -max(0, -yaw_rate_norm) while some target's latched type is head-on
-      or give-way (Rules 14-16 ask for a starboard turn there);
-    - ``colreg_stand_on`` = -|yaw_rate_norm| while some target's latched type is stand-on
-      or overtaken and it is still beyond ``extremis_range`` (Rule 17(a): keep course);
+    - ``colreg_port`` = -clip(-wrap(psi - psi_entry) / ``min_alteration``, 0, 1) for the
+      worst target latched head-on or give-way: 0 while own ship is on or to starboard of
+      her heading at entry, -1 once she is ``min_alteration`` (15 deg) to port of it
+      (Rules 14-16: a starboard alteration, never a swing to port);
+    - ``colreg_stand_on`` = -clip(|wrap(psi - psi_entry)| / ``stand_on_tolerance`` - 1,
+      0, 1) for the worst target latched stand-on or overtaken and still beyond
+      ``extremis_range``: 0 within the tolerance (5 deg), -1 at twice it (Rule 17(a): keep
+      course);
     - ``colreg_cpa`` = -sum over targets at risk of exp(-dcpa / cpa_distance), where a
       target own ship stands on for counts only once it is within ``extremis_range``
       (before that the rules leave the avoiding to the other vessel, so an early
-      stand-on manoeuvre must not pay).
-
-    ``yaw_rate_norm`` is r L / U0 (dimensionless, + = starboard)."""
+      stand-on manoeuvre must not pay)."""
     ranges, kinds, g, mask = step_encounters(p_os, psi_os, v_os, obstacles, params, with_geometry=True)
-    latched = jnp.where(mask, latch(latched, kinds, g["tcpa"]), NONE)
-    must_turn = jnp.any((latched == HEAD_ON) | (latched == GIVE_WAY))
-    standing_on = mask & ((latched == STAND_ON) | (latched == OVERTAKEN)) & (ranges >= params.extremis_range)
+    new = jnp.where(mask, latch(latched, kinds, g["tcpa"]), NONE)
+    entry_heading = jnp.where((new != NONE) & (latched == NONE), psi_os, entry_heading)
+    off_course = wrap(psi_os - entry_heading)  # + = to starboard of the entry heading
+    give_way = mask & ((new == HEAD_ON) | (new == GIVE_WAY))
+    standing_on = mask & ((new == STAND_ON) | (new == OVERTAKEN)) & (ranges >= params.extremis_range)
+    port = jnp.clip(-off_course / params.min_alteration, 0.0, 1.0)
+    drift = jnp.clip(jnp.abs(off_course) / params.stand_on_tolerance - 1.0, 0.0, 1.0)
     risk = mask & _approaching(g, params) & ~standing_on
     terms = {
-        "colreg_port": -jnp.where(must_turn, jnp.maximum(-yaw_rate_norm, 0.0), 0.0),
-        "colreg_stand_on": -jnp.where(jnp.any(standing_on), jnp.abs(yaw_rate_norm), 0.0),
+        "colreg_port": -jnp.max(jnp.where(give_way, port, 0.0)),
+        "colreg_stand_on": -jnp.max(jnp.where(standing_on, drift, 0.0)),
         "colreg_cpa": -jnp.sum(jnp.where(risk, jnp.exp(-g["dcpa"] / cpa_distance), 0.0)),
     }
-    return terms, latched
+    return terms, new, entry_heading
 
 
 def episode_report(kinds, ranges, psi_os, speed_os, params: ColregParams) -> list:
