@@ -233,8 +233,8 @@ def test_colreg_reward_terms_penalise_port_turns_in_head_on_and_a_small_predicte
 
 def test_colreg_stand_on_term_penalises_any_turn_and_exempts_the_cpa_term_before_extremis():
     """A target crossing from port on a collision course (own ship stands on, Rule 17):
-    turning either way, beyond the 5 deg tolerance of the heading at entry, costs
-    ``colreg_stand_on``; holding course costs nothing, and the
+    turning either way away from the heading at entry costs ``colreg_stand_on`` (the full
+    weight from the 5 deg tolerance on); holding course costs nothing, and the
     predicted-CPA term stays 0 while the target is beyond the extremis range."""
     import dataclasses
 

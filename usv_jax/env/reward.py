@@ -16,8 +16,8 @@ R = sum_k w_k R_k with, per step:
   starboard alteration and no swing to port);
 - ``colreg_stand_on`` (same): while some target is a stand-on or overtaken encounter
   still beyond the extremis range, minus how far own ship's heading has left its value at
-  entry beyond the 5 deg tolerance, in units of 5 deg and clipped at 1 (Rule 17(a): keep
-  course until the give-way vessel's inaction forces own ship to act);
+  entry, in units of the 5 deg tolerance and clipped at 1 (Rule 17(a): keep course until
+  the give-way vessel's inaction forces own ship to act);
 - ``colreg_cpa`` (same): minus the sum over targets at risk (0 < TCPA <= 60 s, range
   < 120 m) of exp(-DCPA / ``cpa_distance``), a safe-distance term on the predicted closest
   approach (a target own ship stands on for counts only within the extremis range).

@@ -240,10 +240,10 @@ def reward_terms(p_os, psi_os, v_os, obstacles, latched, entry_heading, params: 
       worst target latched head-on or give-way: 0 while own ship is on or to starboard of
       her heading at entry, -1 once she is ``min_alteration`` (15 deg) to port of it
       (Rules 14-16: a starboard alteration, never a swing to port);
-    - ``colreg_stand_on`` = -clip(|wrap(psi - psi_entry)| / ``stand_on_tolerance`` - 1,
-      0, 1) for the worst target latched stand-on or overtaken and still beyond
-      ``extremis_range``: 0 within the tolerance (5 deg), -1 at twice it (Rule 17(a): keep
-      course);
+    - ``colreg_stand_on`` = -clip(|wrap(psi - psi_entry)| / ``stand_on_tolerance``, 0, 1)
+      for the worst target latched stand-on or overtaken and still beyond
+      ``extremis_range``: 0 on the entry heading, -1 from the tolerance (5 deg) on (Rule
+      17(a): keep course);
     - ``colreg_cpa`` = -sum over targets at risk of exp(-dcpa / cpa_distance), where a
       target own ship stands on for counts only once it is within ``extremis_range``
       (before that the rules leave the avoiding to the other vessel, so an early
@@ -255,7 +255,9 @@ def reward_terms(p_os, psi_os, v_os, obstacles, latched, entry_heading, params: 
     give_way = mask & ((new == HEAD_ON) | (new == GIVE_WAY))
     standing_on = mask & ((new == STAND_ON) | (new == OVERTAKEN)) & (ranges >= params.extremis_range)
     port = jnp.clip(-off_course / params.min_alteration, 0.0, 1.0)
-    drift = jnp.clip(jnp.abs(off_course) / params.stand_on_tolerance - 1.0, 0.0, 1.0)
+    # From 0, not from the tolerance: a term that is flat inside the band leaves a policy
+    # hovering just beyond it (measured on the validation suites, 2026-12-15).
+    drift = jnp.clip(jnp.abs(off_course) / params.stand_on_tolerance, 0.0, 1.0)
     risk = mask & _approaching(g, params) & ~standing_on
     terms = {
         "colreg_port": -jnp.max(jnp.where(give_way, port, 0.0)),
