@@ -8,16 +8,13 @@ added; every run evaluated on the held-out suites ``colreg_headon``, ``colreg_cr
 never trained on).  Every run observes each lidar ray's obstacle velocity
 (``env.ray_velocity=true``), since the targets move.
 
-The COLREG weights (``COLREG_REWARD``) were set from the reward's scale and not tuned on
-any suite: ``colreg_port`` 1.0 (a port turn at the small USV's yaw rate of about 0.1 rad/s
-costs about 0.2 per step, as much as about 0.2 m of progress), ``colreg_stand_on`` 1.0
-(any turn while standing on, beyond the extremis range, costs the same) and
-``colreg_cpa`` 0.5 (a target on a collision course, DCPA 0, costs 0.5 per step while it
-is at risk, so the cheapest way out is an early change of course).  The stand-on term was
-added after the first piece (PPO, paper reward) had been trained and before any run with
-COLREG terms: on the *validation* suites ``colreg_crossing_val`` and
-``colreg_mixed_val`` that policy's stand-on compliance was 0.0, and the reward had no
-term for Rule 17 (the other rules' checks each had one).
+The COLREG weights (``COLREG_REWARD``) are the pick of ``colreg_tune.py``, which chose
+them on the validation suite ``colreg_mixed_val`` with 2 other seeds (its docstring has
+the search and the history of the terms; ``results/colreg/tuning.json`` the numbers).
+The stand-on term exists because the first piece (PPO, paper reward) had stand-on
+compliance 0.0 on the validation suites and the reward had no term for Rule 17; the
+terms' first form (on the yaw rate) left it at 0.0, and its pieces are kept under
+``results/colreg/colreg_yaw_rate/`` for the record, outside the table.
 
 Restartable in pieces: each (reward, algorithm) is one sweep directory under ``--out``
 (``OUT/REWARD/ALGO``); a
@@ -51,7 +48,16 @@ from usv_jax.training.runs import read_json, write_json  # noqa: E402
 
 SCENARIO = "colreg_mixed"
 SEEDS = 5
-COLREG_REWARD = ("env.reward.colreg_port=1.0", "env.reward.colreg_stand_on=1.0", "env.reward.colreg_cpa=0.5")
+TUNING = os.path.join(os.path.dirname(__file__), "results", "colreg", "tuning.json")
+
+
+def colreg_reward() -> tuple:
+    """The overrides of the COLREG weights ``colreg_tune.py`` picked."""
+    weights = read_json(TUNING)["pick"]["weights"]
+    return tuple(f"env.reward.{k}={v}" for k, v in weights.items())
+
+
+COLREG_REWARD = colreg_reward() if os.path.exists(TUNING) else ()
 REWARDS = {"paper": (), "colreg": COLREG_REWARD}
 # Target vessels move, so every study run also sees each ray's obstacle velocity.
 TRAFFIC_ENV = ("env.ray_velocity=true",)
@@ -68,6 +74,8 @@ def piece_dir(root: str, reward: str, algo: str) -> str:
 def train_piece(args, reward: str, algo: str) -> str:
     # One sweep directory per piece: a sweep directory keeps one set of overrides, and the
     # pieces' overrides differ by algorithm.
+    if reward == "colreg" and not COLREG_REWARD:
+        raise SystemExit(f"no COLREG weights: {TUNING} is missing (run experiments/colreg_tune.py first)")
     out = os.path.join(args.out, reward, algo)
     cfg = protocol.sweep_config(
         algos=(algo,),

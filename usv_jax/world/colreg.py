@@ -223,11 +223,19 @@ def step_encounters(p_os, psi_os, v_os, obstacles, params: ColregParams, with_ge
     return (*out, g, mask) if with_geometry else out
 
 
-def latch(previous, kinds, tcpa):
-    """Encounter types held from entry until the CPA has passed (tcpa <= 0), so that own
-    ship's own avoiding turn, which moves the target out of the head-on or crossing sector,
+def passed(g: dict):
+    """The target is past: its CPA lies behind (tcpa <= 0) and it is abaft own ship's beam.
+    TCPA alone is not enough: an early turn away from a crossing target can make the CPA
+    "now" while the target is still ahead, and a policy rewarded per encounter learned to
+    end its stand-on encounters that way (measured on the validation suite, 2026-12-15)."""
+    return (g["tcpa"] <= 0.0) & (jnp.abs(g["beta"]) > 0.5 * jnp.pi)
+
+
+def latch(previous, kinds, is_past):
+    """Encounter types held from entry until the target is past (:func:`passed`), so that
+    own ship's avoiding turn, which moves the target out of the head-on or crossing sector,
     does not end the encounter (the label flicker of per-step classifiers)."""
-    return jnp.where((previous != NONE) & (tcpa > 0.0), previous, kinds).astype(jnp.int32)
+    return jnp.where((previous != NONE) & ~is_past, previous, kinds).astype(jnp.int32)
 
 
 def reward_terms(p_os, psi_os, v_os, obstacles, latched, entry_heading, params: ColregParams, cpa_distance):
@@ -249,7 +257,7 @@ def reward_terms(p_os, psi_os, v_os, obstacles, latched, entry_heading, params: 
       (before that the rules leave the avoiding to the other vessel, so an early
       stand-on manoeuvre must not pay)."""
     ranges, kinds, g, mask = step_encounters(p_os, psi_os, v_os, obstacles, params, with_geometry=True)
-    new = jnp.where(mask, latch(latched, kinds, g["tcpa"]), NONE)
+    new = jnp.where(mask, latch(latched, kinds, passed(g)), NONE)
     entry_heading = jnp.where((new != NONE) & (latched == NONE), psi_os, entry_heading)
     off_course = wrap(psi_os - entry_heading)  # + = to starboard of the entry heading
     give_way = mask & ((new == HEAD_ON) | (new == GIVE_WAY))
