@@ -57,11 +57,14 @@ def test_the_type_is_latched_at_entry():
     assert C.encounter_type([C.NONE, C.NONE, C.HEAD_ON, C.NONE, C.GIVE_WAY]) == C.HEAD_ON
     assert C.encounter_type([C.NONE] * 4) == C.NONE
     # In the env the latch holds a type until the target is past: CPA behind and abaft the beam.
-    prev = jnp.array([C.HEAD_ON, C.NONE, C.GIVE_WAY, C.STAND_ON])
-    now = jnp.array([C.NONE, C.STAND_ON, C.NONE, C.NONE])
-    g = {"tcpa": jnp.array([5.0, 5.0, -1.0, -1.0]), "beta": jnp.array([0.1, -0.5, 2.0, -0.8])}
-    # The last: CPA "now" but the target still forward of the beam (own ship turned away early).
-    np.testing.assert_array_equal(C.latch(prev, now, C.passed(g)), [C.HEAD_ON, C.STAND_ON, C.NONE, C.STAND_ON])
+    prev = jnp.array([C.HEAD_ON, C.NONE, C.GIVE_WAY, C.STAND_ON, C.OVERTAKEN])
+    now = jnp.array([C.NONE, C.STAND_ON, C.NONE, C.NONE, C.NONE])
+    g = {"tcpa": jnp.array([5.0, 5.0, -1.0, -1.0, -1.0]), "beta": jnp.array([0.1, -0.5, 2.0, -0.8, 0.3])}
+    # The fourth: CPA "now" but the target still forward of the beam (own ship turned away
+    # early); the fifth: a ship that overtook own ship is past once ahead and opening.
+    np.testing.assert_array_equal(
+        C.latch(prev, now, C.passed(g, prev)), [C.HEAD_ON, C.STAND_ON, C.NONE, C.STAND_ON, C.NONE]
+    )
 
 
 def _track(turn_deg_at, steps=40, speed=2.0, speed_change_at=None):

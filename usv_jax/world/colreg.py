@@ -223,12 +223,14 @@ def step_encounters(p_os, psi_os, v_os, obstacles, params: ColregParams, with_ge
     return (*out, g, mask) if with_geometry else out
 
 
-def passed(g: dict):
-    """The target is past: its CPA lies behind (tcpa <= 0) and it is abaft own ship's beam.
-    TCPA alone is not enough: an early turn away from a crossing target can make the CPA
-    "now" while the target is still ahead, and a policy rewarded per encounter learned to
-    end its stand-on encounters that way (measured on the validation suite, 2026-12-15)."""
-    return (g["tcpa"] <= 0.0) & (jnp.abs(g["beta"]) > 0.5 * jnp.pi)
+def passed(g: dict, kinds):
+    """The target of each encounter (latched types ``kinds``) is past: its CPA lies behind
+    (tcpa <= 0) and it is abaft own ship's beam, or, for a ship overtaking own ship (which
+    ends up ahead), its CPA lies behind.  TCPA alone is not enough: an early turn away from
+    a crossing target can make the CPA "now" while the target is still ahead, which would
+    end a stand-on encounter, and its penalty, at will."""
+    abaft = jnp.abs(g["beta"]) > 0.5 * jnp.pi
+    return (g["tcpa"] <= 0.0) & (abaft | (kinds == OVERTAKEN))
 
 
 def latch(previous, kinds, is_past):
@@ -257,7 +259,7 @@ def reward_terms(p_os, psi_os, v_os, obstacles, latched, entry_heading, params: 
       (before that the rules leave the avoiding to the other vessel, so an early
       stand-on manoeuvre must not pay)."""
     ranges, kinds, g, mask = step_encounters(p_os, psi_os, v_os, obstacles, params, with_geometry=True)
-    new = jnp.where(mask, latch(latched, kinds, passed(g)), NONE)
+    new = jnp.where(mask, latch(latched, kinds, passed(g, latched)), NONE)
     entry_heading = jnp.where((new != NONE) & (latched == NONE), psi_os, entry_heading)
     off_course = wrap(psi_os - entry_heading)  # + = to starboard of the entry heading
     give_way = mask & ((new == HEAD_ON) | (new == GIVE_WAY))
