@@ -118,9 +118,14 @@ def write_table(pieces, args):
         [
             "# Traffic: COLREG encounters and the Imazu problems",
             "",
-            "Written by `python experiments/colreg_study.py` (its docstring has the protocol): each",
-            f"algorithm trained on `{SCENARIO}`, {args.seeds} seeds x {int(args.total_steps):,} env steps, with the",
-            "paper's reward and with the COLREG terms added (`" + "`, `".join(COLREG_REWARD) + "`).",
+            f"Written by `python experiments/colreg_study.py --algos {args.algos} --rewards {args.rewards}`",
+            f"(its docstring has the protocol): each piece trained on `{SCENARIO}`, {args.seeds} seeds x",
+            f"{int(args.total_steps):,} env steps, with the paper's reward"
+            + (
+                " or with the COLREG terms added (`" + "`, `".join(COLREG_REWARD) + "`)."
+                if any(r == "colreg" for r, _, _ in pieces)
+                else " (no COLREG-reward piece in this table)."
+            ),
             "Held-out suites of 50 scenarios each (Imazu: the 22 cases once). IQM over seeds",
             "[95% stratified-bootstrap interval]. Near miss: an episode closer than the safe",
             "distance to some target. Compliance: the share of encounters in which own ship's",
