@@ -53,8 +53,8 @@ TUNING = os.path.join(os.path.dirname(__file__), "results", "colreg", "tuning.js
 
 def colreg_reward() -> tuple:
     """The overrides of the COLREG weights ``colreg_tune.py`` picked."""
-    weights = read_json(TUNING)["pick"]["weights"]
-    return tuple(f"env.reward.{k}={v}" for k, v in weights.items())
+    pick = read_json(TUNING)["pick"]
+    return () if pick is None else tuple(f"env.reward.{k}={v}" for k, v in pick["weights"].items())
 
 
 COLREG_REWARD = colreg_reward() if os.path.exists(TUNING) else ()
@@ -75,7 +75,7 @@ def train_piece(args, reward: str, algo: str) -> str:
     # One sweep directory per piece: a sweep directory keeps one set of overrides, and the
     # pieces' overrides differ by algorithm.
     if reward == "colreg" and not COLREG_REWARD:
-        raise SystemExit(f"no COLREG weights: {TUNING} is missing (run experiments/colreg_tune.py first)")
+        raise SystemExit(f"no COLREG weights: {TUNING} is missing or has no pick (see experiments/colreg_tune.py)")
     out = os.path.join(args.out, reward, algo)
     cfg = protocol.sweep_config(
         algos=(algo,),

@@ -9,15 +9,35 @@ never on ``imazu``).  The pick: the highest mean compliance rate among the confi
 whose validation success is at least ``MIN_SUCCESS``.  Results go to
 ``experiments/results/colreg/tuning.json``, which ``colreg_study.py`` reads.
 
-History (the terms changed while this search ran; kept so that the pick can be judged):
-the first COLREG reward penalised the yaw *rate* (port yaw rate in give-way, any yaw rate
-standing on, weights 1.0 / 1.0 / 0.5); PPO and LSTM-PPO trained with it kept stand-on
-compliance at 0.0 on the validation suite (every stand-on encounter: course not held),
-so the terms were redefined on own heading against its value at each encounter's entry,
-as the compliance checks judge it.  A stand-on term flat inside the 5 deg tolerance
-(weights 0.5 / 0.5 / 0.5, then 1.0 / 2.0 / 0.5) still gave 0.0: PPO's drift sat at 6-10
-deg, just beyond the band, so the term now grows from 0 deg.  Those runs are not
-reproducible with the current code and are not in the table; the configurations below are.
+The paper reward (all COLREG weights 0) is one of the configurations, and a pick must
+beat its validation compliance; if none does, ``tuning.json`` holds no pick and
+``colreg_study.py`` refuses to train COLREG-reward pieces.
+
+History (2026-12-15; PPO, seeds 100 and 101, ``colreg_mixed_val``; the terms changed
+while the search ran, and the earlier forms are not reproducible with the current code).
+The two study rows are the study's paper-reward and yaw-rate pieces evaluated on the
+validation suite; the others were each ``usv-jax train --algo ppo --scenario colreg_mixed
+--seeds 2 --seed 100 --total-steps 2e6 --num-boats 256 --eval-every 0 --eval-suite
+colreg_mixed_val --set agent.anneal_lr=false env.ray_velocity=true
+env.reward.colreg_port=P env.reward.colreg_stand_on=S env.reward.colreg_cpa=C``, the
+configuration this script builds:
+
+| form of the terms | weights port / stand-on / cpa | success | compliance | head-on | give-way | stand-on |
+|---|---|---|---|---|---|---|
+| paper reward (the study's 5 seeds) | 0 / 0 / 0 | 0.94 | 0.448 | 0.678 | 0.689 | 0.000 |
+| on the yaw rate (the study's 5 seeds) | 1 / 1 / 0.5 | - | 0.459 | 0.771 | 0.758 | 0.000 |
+| on the heading, stand-on flat inside 5 deg | 0.5 / 0.5 / 0.5 | 0.95 | 0.307 | 0.357 | 0.563 | 0.000 |
+| the same | 1 / 2 / 0.5 | 0.89 | 0.505 | 0.724 | 0.646 | 0.000 |
+| stand-on growing from 0 deg | 1 / 2 / 0.5 | 0.91 | 0.436 | 0.400 | 0.498 | 0.000 |
+| latch until abaft the beam (held overtaken encounters for ever) | 1 / 2 / 0.5 | 0.73 | 0.125 | - | - | - |
+| latch fixed (the current code) | 1 / 2 / 0.5 | 0.89 | 0.288 | 0.000 | 0.080 | 0.000 |
+
+No form or weighting taught PPO to stand on (every stand-on encounter: "course not
+held"), and the stronger ones made it turn to port first in give-way and head-on
+encounters.  What to try next: the single-encounter families first (``colreg_crossing``
+with one target, where the rules never conflict) as a curriculum, the latched encounter
+type in the observation, and LSTM-PPO, whose paper-reward policies were the most
+compliant on ``imazu``.
 
     python experiments/colreg_tune.py --out runs/colreg_tune [--algos ppo,lstm_ppo]
 """
@@ -29,8 +49,6 @@ import json
 import os
 import shutil
 import sys
-
-import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 import protocol  # noqa: E402
@@ -44,6 +62,7 @@ MIN_SUCCESS = 0.85
 TRAFFIC_ENV = ("env.ray_velocity=true",)
 # name -> (colreg_port, colreg_stand_on, colreg_cpa)
 WEIGHTS = {
+    "paper": (0.0, 0.0, 0.0),
     "p1_s2_c0.5": (1.0, 2.0, 0.5),
 }
 RESULTS = os.path.join(os.path.dirname(__file__), "results", "colreg")
@@ -101,12 +120,22 @@ def main():
                 }
             )
             print(json.dumps(rows[-1]))
-    ok = [r for r in rows if r["success_rate"] >= MIN_SUCCESS] or rows
-    pick = max(ok, key=lambda r: (np.nan_to_num(r["compliance_rate"]), r["success_rate"]))
+    pick = None
+    for algo in {r["algo"] for r in rows}:
+        mine = [r for r in rows if r["algo"] == algo]
+        paper = next((r["compliance_rate"] for r in mine if r["name"] == "paper"), 0.0)
+        ok = [
+            r
+            for r in mine
+            if r["success_rate"] >= MIN_SUCCESS and r["compliance_rate"] > paper and r["name"] != "paper"
+        ]
+        best = max(ok, key=lambda r: (r["compliance_rate"], r["success_rate"]), default=None)
+        if best is not None and (pick is None or best["compliance_rate"] > pick["compliance_rate"]):
+            pick = best
     write_json(
         os.path.join(RESULTS, "tuning.json"), {"suite": SUITE, "min_success": MIN_SUCCESS, "rows": rows, "pick": pick}
     )
-    print("pick:", pick["name"], pick["weights"])
+    print("pick:", "none (no weighting beat the paper reward's compliance)" if pick is None else pick["weights"])
 
 
 if __name__ == "__main__":
