@@ -17,8 +17,7 @@ terms' first form (on the yaw rate) left it at 0.0, and its pieces are kept unde
 ``results/colreg/colreg_yaw_rate/`` for the record, outside the table.
 
 Restartable in pieces: each (reward, algorithm) is one sweep directory under ``--out``
-(``OUT/REWARD/ALGO``); a
-finished one has its summaries and evaluations copied into ``experiments/results/colreg/``
+(``OUT/REWARD/ALGO``); a finished one has its summaries and evaluations copied into ``experiments/results/colreg/``
 (in the repo), and a piece found there is not trained again.  Then the table
 (``colreg.md``, ``colreg.json``: IQM over seeds with 95% stratified-bootstrap intervals,
 and every per-seed value) and the Imazu figure (``imazu_tracks.png``: the tracks of the
@@ -51,10 +50,15 @@ SEEDS = 5
 TUNING = os.path.join(os.path.dirname(__file__), "results", "colreg", "tuning.json")
 
 
+def reward_overrides(weights: dict) -> tuple:
+    """``env.reward.<term>=<weight>`` overrides of COLREG weights (term -> weight)."""
+    return tuple(f"env.reward.{k}={v}" for k, v in weights.items())
+
+
 def colreg_reward() -> tuple:
     """The overrides of the COLREG weights ``colreg_tune.py`` picked."""
     pick = read_json(TUNING)["pick"]
-    return () if pick is None else tuple(f"env.reward.{k}={v}" for k, v in pick["weights"].items())
+    return () if pick is None else reward_overrides(pick["weights"])
 
 
 COLREG_REWARD = colreg_reward() if os.path.exists(TUNING) else ()

@@ -20,7 +20,8 @@ validation suite; the others were each ``usv-jax train --algo ppo --scenario col
 --seeds 2 --seed 100 --total-steps 2e6 --num-boats 256 --eval-every 0 --eval-suite
 colreg_mixed_val --set agent.anneal_lr=false env.ray_velocity=true
 env.reward.colreg_port=P env.reward.colreg_stand_on=S env.reward.colreg_cpa=C``, the
-configuration this script builds:
+learning configuration this script builds (it also evaluates and checkpoints every 2
+chunks on the way, which ``--eval-every 0`` did not):
 
 | form of the terms | weights port / stand-on / cpa | success | compliance | head-on | give-way | stand-on |
 |---|---|---|---|---|---|---|
@@ -52,30 +53,22 @@ import sys
 
 sys.path.insert(0, os.path.dirname(__file__))
 import protocol  # noqa: E402
+from colreg_study import SCENARIO, TRAFFIC_ENV, reward_overrides  # noqa: E402
 
 from usv_jax.sweep import run_dir, sweep  # noqa: E402
 from usv_jax.training.runs import read_json, write_json  # noqa: E402
 
-SCENARIO, SUITE = "colreg_mixed", "colreg_mixed_val"
+SUITE = f"{SCENARIO}_val"
 SEEDS, SEED, TOTAL_STEPS = 2, 100, 2_000_000
 MIN_SUCCESS = 0.85
-TRAFFIC_ENV = ("env.ray_velocity=true",)
-# name -> (colreg_port, colreg_stand_on, colreg_cpa)
+TERMS = ("colreg_port", "colreg_stand_on", "colreg_cpa")
+# name -> weights of TERMS
 WEIGHTS = {
     "paper": (0.0, 0.0, 0.0),
     "p1_s2_c0.5": (1.0, 2.0, 0.5),
 }
 RESULTS = os.path.join(os.path.dirname(__file__), "results", "colreg")
 KEPT = ("config.json", "summary.json", "eval.json")
-
-
-def overrides(weights) -> tuple:
-    port, stand_on, cpa = weights
-    return (
-        f"env.reward.colreg_port={port}",
-        f"env.reward.colreg_stand_on={stand_on}",
-        f"env.reward.colreg_cpa={cpa}",
-    )
 
 
 def train(args, algo: str, name: str) -> str:
@@ -86,8 +79,10 @@ def train(args, algo: str, name: str) -> str:
         seeds=SEEDS,
         total_steps=TOTAL_STEPS,
         seed=SEED,
-        eval_every=0,
-        overrides=protocol.study_overrides((algo,)) + TRAFFIC_ENV + overrides(WEIGHTS[name]) + (f"eval_suite={SUITE}",),
+        overrides=protocol.study_overrides((algo,))
+        + TRAFFIC_ENV
+        + reward_overrides(dict(zip(TERMS, WEIGHTS[name])))
+        + (f"eval_suite={SUITE}",),
     )
     sweep(cfg, out, verbose=not args.quiet, report=False)
     return run_dir(out, SCENARIO, algo)
@@ -113,7 +108,7 @@ def main():
                 {
                     "algo": algo,
                     "name": name,
-                    "weights": dict(zip(("colreg_port", "colreg_stand_on", "colreg_cpa"), weights)),
+                    "weights": dict(zip(TERMS, weights)),
                     **{k: ev[k] for k in ("success_rate", "compliance_rate", "near_miss_rate", "collision_rate")},
                     **{k: ev[k] for k in ev if k.startswith("compliance_")},
                     "violations": ev.get("violations"),

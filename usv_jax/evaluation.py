@@ -262,12 +262,11 @@ def report(per_seed, env, suite: str, out_dir: str | None = None, suffix: str = 
     with warnings.catch_warnings():  # a metric of successful episodes is NaN for seeds with none
         warnings.simplefilter("ignore", RuntimeWarning)
         agg = {k: float(np.nanmean([s[k] for s in seeds])) for k in seeds[0] if k not in ("per_episode", "violations")}
-    if "violations" in seeds[0]:  # counts: summed over seeds
+    if "violations" in seeds[0]:  # counts: summed over seeds, zeros left out as per seed
         agg["violations"] = {
-            kind: {r: sum(s["violations"][kind].get(r, 0) for s in seeds) for r in colreg.VIOLATIONS}
+            kind: {r: n for r in colreg.VIOLATIONS if (n := sum(s["violations"][kind].get(r, 0) for s in seeds))}
             for kind in seeds[0]["violations"]
         }
-        agg["violations"] = {kind: {r: n for r, n in c.items() if n} for kind, c in agg["violations"].items()}
     result = {"suite": suite, "episodes": episodes, "seeds": len(seeds), **agg, "per_seed": seeds}
     if out_dir is not None:
         result["files"] = [f"eval{suffix}.json", f"eval{suffix}_episodes.csv"] + (

@@ -228,9 +228,7 @@ class USVEnv(BatchAPI):
         self.scenarios = scn.scenario_pool(scenario, scenario_seeds, float(self.vessel.B) / 2)
         self.pool = stack_obstacles([scn.scenario_obstacles(s) for s in self.scenarios])
         # Host arrays placed as they are (no per-shape conversion programs to compile).
-        stacked = lambda field, dtype=np.float32: jax.device_put(
-            np.asarray(np.stack([getattr(s, field) for s in self.scenarios]), dtype)
-        )
+        stacked = lambda field: jax.device_put(np.stack([getattr(s, field) for s in self.scenarios]).astype(np.float32))
         self.pool_start, self.pool_goal, self.pool_area = stacked("start"), stacked("goal"), stacked("area")
         self.pool_seed = jax.device_put(np.asarray(scenario_seeds, np.int32))
         scan_all = jax.jit(jax.vmap(lambda pose, o: lidar.scan(pose, o, self.lidar)))

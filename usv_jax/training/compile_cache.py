@@ -14,9 +14,14 @@ import os
 import jax
 
 
+def switched_off(variable: str) -> bool:
+    """Whether the environment variable ``variable`` turns something off (0, off, false, no)."""
+    return os.environ.get(variable, "1").strip().lower() in ("0", "off", "false", "no")
+
+
 def cache_dir() -> str | None:
     """The directory this process's compilations are cached in (None: off)."""
-    if os.environ.get("USV_JAX_CACHE", "1").strip().lower() in ("0", "off", "false", "no"):
+    if switched_off("USV_JAX_CACHE"):
         return None
     if os.environ.get("USV_JAX_CACHE_DIR"):
         return os.environ["USV_JAX_CACHE_DIR"]

@@ -28,6 +28,8 @@ import warnings
 import jax
 from jax import export
 
+from usv_jax.training.compile_cache import switched_off
+
 _PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _LIBRARIES = ("jax", "jaxlib", "flax", "optax", "distrax", "chex", "numpy")
 _source_digest = None
@@ -73,18 +75,15 @@ def program_key(identity, leaves, treedef) -> str:
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:40]
 
 
-def enabled() -> bool:
-    return os.environ.get("USV_JAX_PROGRAM_CACHE", "1").strip().lower() not in ("0", "off", "false", "no")
-
-
 def compile_state_step(fn, state, identity, directory: str | None):
     """``jax.jit(fn).lower(state).compile()`` for ``fn(state) -> (state, outputs)``, where the
     returned state has ``state``'s structure and ``outputs`` is a dict of arrays; through
     the exported-program cache in ``directory`` when one is given.  Returns
     ``(callable, how)`` with ``how`` one of "traced" (no cache), "exported" (traced and
     stored) or "loaded" (deserialised, not traced)."""
-    if directory is None or not enabled() or jax.process_count() > 1 or jax.device_count() > 1:
-        return jax.jit(fn).lower(state).compile(), "traced"
+    plain = lambda: (jax.jit(fn).lower(state).compile(), "traced")  # noqa: E731
+    if directory is None or switched_off("USV_JAX_PROGRAM_CACHE") or jax.process_count() > 1 or jax.device_count() > 1:
+        return plain()
     leaves, treedef = jax.tree.flatten(state)
     path = os.path.join(directory, f"chunk-{program_key(identity, leaves, treedef)}.jaxexport")
     exported, how = None, "loaded"
@@ -104,7 +103,7 @@ def compile_state_step(fn, state, identity, directory: str | None):
             exported = export.export(jax.jit(flat))(*leaves)
         except Exception as e:  # something export does not support: the plain path
             warnings.warn(f"program cache: export failed ({e}); compiling without it", stacklevel=2)
-            return jax.jit(fn).lower(state).compile(), "traced"
+            return plain()
         how = "exported"
         try:
             os.makedirs(directory, exist_ok=True)

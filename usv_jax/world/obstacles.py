@@ -180,22 +180,11 @@ def make_obstacles(
     pmov[: len(polys)] = pm
     pcru = np.zeros((np_, 2))
     pcru[: len(polys)] = pc
-    # Converted on the host and then placed: ``jnp.asarray(a, float32)`` would compile one
-    # small conversion program per shape, dozens of them while an env builds its pools.
-    f32 = lambda a: jax.device_put(np.asarray(a, np.float32))
-    return Obstacles(
-        f32(cc),
-        f32(cr),
-        f32(cvel),
-        jax.device_put(cmask),
-        jax.device_put(cmov),
-        f32(pvx),
-        jax.device_put(pvm),
-        f32(pvel),
-        jax.device_put(pmask),
-        jax.device_put(pmov),
-        f32(pcru),
-    )
+    # Converted on the host and placed as one tree: ``jnp.asarray(a, float32)`` would compile
+    # one small conversion program per shape, dozens of them while an env builds its pools.
+    f32 = lambda a: np.asarray(a, np.float32)  # noqa: E731
+    host = Obstacles(f32(cc), f32(cr), f32(cvel), cmask, cmov, f32(pvx), pvm, f32(pvel), pmask, pmov, f32(pcru))
+    return jax.device_put(host)
 
 
 def stack_obstacles(items: Sequence[Obstacles], trim_edges: bool = True) -> Obstacles:
@@ -208,7 +197,7 @@ def stack_obstacles(items: Sequence[Obstacles], trim_edges: bool = True) -> Obst
     # Stacked on the host and placed once: a device-side stack of a pool of thousands of
     # sets is one program with thousands of arguments, compiled anew for every pool size.
     host = jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *items)
-    stacked = jax.tree.map(jax.device_put, host)
+    stacked = jax.device_put(host)
     if not trim_edges:
         return stacked
     used = np.any(host.poly_vertex_mask & host.poly_mask[..., None], axis=0).reshape(-1)
