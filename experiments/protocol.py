@@ -2,8 +2,9 @@
 
 - Budget: ``TOTAL_STEPS`` = 2,000,000 environment steps per seed for every algorithm,
   10 seeds per algorithm and scenario, each algorithm with its own preset's boats per
-  seed (LSTM-PPO and PPO 1024, SAC 128, A2C 32: the regime each method is built for)
-  unless tuning picked another count (it picked 256 for PPO and LSTM-PPO).
+  seed (SAC 128, A2C 32: the regime each method is built for; PPO and LSTM-PPO 1024
+  when the study ran, with tuning's pick of 256 applied on top, which has since become
+  their presets' default).
 - Schedules: constant learning rates for every algorithm (``COMMON``: PPO's linear decay
   to 0 is switched off), so no run is annealed to zero at an arbitrary cut and a curve
   read at any budget is the curve of a run that could have gone on.

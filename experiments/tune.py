@@ -98,8 +98,14 @@ def keep(out: str, algo: str, name: str):
         shutil.copy2(os.path.join(src, f), os.path.join(dst, f))
 
 
+# The presets this search started from: PPO and LSTM-PPO had 1024 boats per seed then.
+# The search picked 256, which has since become their presets' default; the grid keeps
+# its starting point so that it reruns the configurations it ran.
+SEARCHED_FROM = {"ppo": ("agent.num_boats=1024",), "lstm_ppo": ("agent.num_boats=1024",)}
+
+
 def sweep_config(algo: str, overrides) -> SweepConfig:
-    own = (*protocol.common_overrides(algo), *overrides)
+    own = (*protocol.common_overrides(algo), *SEARCHED_FROM.get(algo, ()), *overrides)
     return SweepConfig(
         algos=(algo,),
         scenarios=(SCENARIO,),

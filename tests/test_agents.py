@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from usv_jax.agents import a2c, ppo, sac
-from usv_jax.agents.common import make_train
+from usv_jax.agents import common
+from usv_jax.agents.common import make_train, run_updates
 from usv_jax.agents.distributions import SquashedGaussian
 from usv_jax.agents.networks import ActorCritic, FrameStackActorCritic, LSTMActorCritic, policy_of
 from usv_jax.agents.rollout import collect, gae, init_rollout
@@ -164,6 +165,30 @@ def test_vmapped_seeds_equal_lone_runs(open_water):
     lone, _ = jax.jit(make_train(algo))(keys[1])
     for a, b in zip(jax.tree.leaves(batched.params), jax.tree.leaves(lone.params)):
         np.testing.assert_allclose(a[1], b, rtol=2e-5, atol=2e-6)
+
+
+@pytest.mark.parametrize("network", ["mlp", "lstm"])
+def test_the_raveled_optimiser_learns_what_the_per_leaf_one_does(open_water, network, monkeypatch):
+    """Adam and the global-norm clip on all parameters raveled into one vector (the
+    default, for speed) give the parameters of the per-leaf optimiser after two updates,
+    with the clip active (a tiny max_grad_norm) and inactive, RND on for the LSTM."""
+    env, params = open_water
+    base = ppo.PPOConfig(network=network, use_rnd=network == "lstm", **TINY)
+    norms = jnp.array([1e-3, 1e3])
+
+    def trained(max_grad_norm):
+        algo = ppo.make_algorithm(base.replace(max_grad_norm=max_grad_norm), env, params)
+        return algo.init(jax.random.key(4)).params, run_updates(algo, algo.init(jax.random.key(4)), 2)[0].params
+
+    runs = []
+    for tx in (common.adam, lambda *a: common.adam(*a, raveled=False)):
+        monkeypatch.setattr(ppo, "adam", tx)
+        runs.append(jax.jit(jax.vmap(trained))(norms))
+    (start, raveled), (_, per_leaf) = runs
+    moved = [float(jnp.max(jnp.abs(a - b))) for a, b in zip(jax.tree.leaves(raveled), jax.tree.leaves(start))]
+    assert max(moved) > 1e-4
+    for a, b, s in zip(jax.tree.leaves(raveled), jax.tree.leaves(per_leaf), jax.tree.leaves(start)):
+        np.testing.assert_allclose(a - s, b - s, rtol=2e-3, atol=1e-7)  # the learned change itself
 
 
 def test_learning_rate_can_be_vmapped(open_water):

@@ -90,10 +90,13 @@ def run_updates(algo: Algorithm, state, n: int):
 OPTIMIZERS = ("adam", "rmsprop")
 
 
-def clipped_optimizer(name: str, lr, max_grad_norm, total_updates: int | None = None, anneal: bool = False):
+def clipped_optimizer(
+    name: str, lr, max_grad_norm, total_updates: int | None = None, anneal: bool = False, raveled: bool = True
+):
     """``name`` (Adam, or RMSprop as in A2C and SB3: decay 0.99, eps 1e-5 outside the
     square root like PyTorch's) behind global grad-norm clipping, with an optional linear
-    decay to 0 of the learning rate over ``total_updates`` optimiser steps."""
+    decay to 0 of the learning rate over ``total_updates`` optimiser steps; on the raveled
+    parameters (:func:`flat`) unless ``raveled`` is False."""
     schedule = optax.linear_schedule(lr, 0.0, total_updates) if anneal and total_updates else lr
     if name == "adam":
         base = optax.adam(schedule, eps=1e-5)
@@ -101,12 +104,23 @@ def clipped_optimizer(name: str, lr, max_grad_norm, total_updates: int | None = 
         base = optax.rmsprop(schedule, decay=0.99, eps=1e-5, eps_in_sqrt=False)
     else:
         raise ValueError(f"optimizer={name!r} is invalid: choose one of {OPTIMIZERS}")
-    return optax.chain(optax.clip_by_global_norm(max_grad_norm), base)
+    tx = optax.chain(optax.clip_by_global_norm(max_grad_norm), base)
+    return flat(tx) if raveled else tx
 
 
-def adam(lr, max_grad_norm, total_updates: int | None = None, anneal: bool = False):
+def flat(tx: optax.GradientTransformation) -> optax.GradientTransformation:
+    """``tx`` on all parameters raveled into one vector (``optax.flatten``): the same
+    update to float rounding (the global norm sums the leaves in another order), but XLA
+    runs the norm, the clip and Adam as a few loops over one array instead of a few per
+    leaf; on a 2-core CPU those small per-leaf loops were what made our PPO's gradient step
+    slower than rejax's (``experiments/PERFORMANCE.md``).  The optimiser state holds
+    vectors, not trees like the parameters'."""
+    return optax.flatten(tx)
+
+
+def adam(lr, max_grad_norm, total_updates: int | None = None, anneal: bool = False, raveled: bool = True):
     """Adam behind global grad-norm clipping (see :func:`clipped_optimizer`)."""
-    return clipped_optimizer("adam", lr, max_grad_norm, total_updates, anneal)
+    return clipped_optimizer("adam", lr, max_grad_norm, total_updates, anneal, raveled)
 
 
 def greedy_returns(algo: Algorithm, policy_params, env, env_params, key, num_episodes: int, episode_steps: int):

@@ -50,7 +50,9 @@ class PPOConfig(UpdateBudget):
     Static fields fix shapes and code paths; the rest are leaves that can be ``vmap``ped
     (one program sweeping learning rates, say)."""
 
-    num_boats: int = static(1024, "parallel boats per seed")
+    # 256, not 1024: tuning on the validation suites picked it for PPO and LSTM-PPO (4x the
+    # updates for the same env steps; experiments/tune.py).
+    num_boats: int = static(256, "parallel boats per seed")
     rollout_len: int = static(32, "env steps per boat per update")
     epochs: int = static(2, "passes over each rollout")
     minibatches: int = static(4, "minibatches per epoch")

@@ -46,7 +46,7 @@ import optax
 from flax import struct
 
 from usv_jax import _validation as V
-from usv_jax.agents.common import Algorithm, UpdateBudget, leaf, static
+from usv_jax.agents.common import Algorithm, UpdateBudget, flat, leaf, static
 from usv_jax.agents.networks import SACActor, TwinCritic
 from usv_jax.agents.rollout import episode_means, step_stats
 
@@ -198,7 +198,7 @@ def make_algorithm(cfg: SACConfig, env, env_params) -> Algorithm:
 
     # One transformation for the actor and the critics (each keeps its own state); the
     # temperature has its own, faster one.
-    tx = optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(cfg.lr))
+    tx = flat(optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(cfg.lr)))
     alpha_tx = optax.adam(cfg.alpha_lr)
 
     def init(key) -> SACState:
