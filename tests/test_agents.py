@@ -6,8 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from usv_jax.agents import a2c, ppo, sac
-from usv_jax.agents import common
+from usv_jax.agents import a2c, common, ppo, sac
 from usv_jax.agents.common import make_train, run_updates
 from usv_jax.agents.distributions import SquashedGaussian
 from usv_jax.agents.networks import ActorCritic, FrameStackActorCritic, LSTMActorCritic, policy_of
