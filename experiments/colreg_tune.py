@@ -40,6 +40,12 @@ with one target, where the rules never conflict) as a curriculum, the latched en
 type in the observation, and LSTM-PPO, whose paper-reward policies were the most
 compliant on ``imazu``.
 
+Found since (2026-12-17, ``experiments/colreg_standon.py``, README "Why stand-on encounters
+are lost"): stand-on encounters begin about 19 steps into an episode, while own ship is
+still accelerating from rest, and her first drift past 5 deg comes with the target beyond
+the lidar's range in 64% of them; so the next change is to the scenarios (own ship under
+way at the start) and the observation (targets out to the encounter range), not the weights.
+
     python experiments/colreg_tune.py --out runs/colreg_tune [--algos ppo,lstm_ppo]
 """
 
