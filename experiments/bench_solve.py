@@ -21,8 +21,10 @@ SB3 (``stable_baselines3.PPO``, 8 envs, its defaults, 3 x 128 networks, our env 
 clipped to the action box) is copied into a JAX function and evaluated on the same
 held-out suite with the same evaluator as ours; its time is training seconds, evaluation
 excluded (ours include it).  ``--to-end`` instead runs each preset of this checkout to the
-end of its budget and also reports its final held-out success.  Needs the ``[bench]``
-extra for SB3.
+end of its budget and also reports its final held-out success.  ``--seeds 0,1,2`` runs
+every column once per seed (SB3 too, with its own seed) and reports the median over the
+seeds (a seed that never got there counts as never); one seed's steps to 90% can differ by
+several times from another's.  Needs the ``[bench]`` extra for SB3.
 
     python experiments/bench_solve.py --json experiments/results/bench_solve_cpu.json
 """
@@ -132,8 +134,10 @@ def sb3_worker(args):
             print(json.dumps({"env_steps": self.num_timesteps, "train_s": train_s, "success": success}), flush=True)
             return success < args.threshold
 
-    vec = sb3_vec_env(env, params, 8)
-    model = PPO("MlpPolicy", vec, policy_kwargs=dict(net_arch=dict(pi=[128] * 3, vf=[128] * 3)), device="cpu")
+    vec = sb3_vec_env(env, params, 8, seed=args.seed)
+    model = PPO(
+        "MlpPolicy", vec, policy_kwargs=dict(net_arch=dict(pi=[128] * 3, vf=[128] * 3)), device="cpu", seed=args.seed
+    )
     # The copy must act exactly like SB3's own deterministic policy.
     obs = vec.reset()
     mine = act(jax.tree.map(lambda x: x[0], weights(model.policy)), None, jnp.asarray(obs), None)[1]
@@ -141,12 +145,14 @@ def sb3_worker(args):
     model.learn(total_timesteps=args.sb3_steps, callback=Eval())
 
 
-def run_sb3(args):
+def run_sb3(args, seed: int = 0):
     p = subprocess.run(
         [
             sys.executable,
             __file__,
             "--sb3-worker",
+            "--seed",
+            str(seed),
             "--scenario",
             args.scenario,
             "--threshold",
@@ -173,6 +179,24 @@ def run_sb3(args):
     }
 
 
+def brief(run: dict) -> dict:
+    return {k: v for k, v in run.items() if k != "evals"} if isinstance(run, dict) else run
+
+
+def median_run(runs: list, key: str) -> dict:
+    """The median over seeds of ``key`` and of the env steps with it (a seed that never got
+    there counts as never: infinite), plus the lowest final evaluation."""
+    times = [np.inf if r.get(key) is None else r[key] for r in runs]
+    steps = [np.inf if r.get("solved_env_steps") is None else r["solved_env_steps"] for r in runs]
+    t, n = float(np.median(times)), float(np.median(steps))
+    lasts = [r["last_eval"] for r in runs if r.get("last_eval") is not None]
+    return {
+        key: round(t, 2) if np.isfinite(t) else None,
+        "solved_env_steps": int(n) if np.isfinite(n) else None,
+        "last_eval": min(lasts) if lasts else None,
+    }
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--algos", default="ppo,lstm_ppo,a2c,sac")
@@ -186,6 +210,8 @@ def main():
     ap.add_argument("--sb3", action="store_true", help="also SB3 PPO")
     ap.add_argument("--sb3-steps", type=int, default=1_000_000)
     ap.add_argument("--sb3-eval-every", type=int, default=16_384)
+    ap.add_argument("--seeds", default="0", help="comma-separated seeds; the tables give the median over them")
+    ap.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)  # the SB3 worker's
     ap.add_argument("--sb3-worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
@@ -201,43 +227,48 @@ def main():
     )
     rows = []
     base = worktree(args.baseline) if args.baseline else None
+    seeds = [int(x) for x in args.seeds.split(",")]
     for algo in args.algos.split(","):
-        row = {"algo": algo}
-        with tempfile.TemporaryDirectory() as tmp:
-            common = ["--algo", algo, "--scenario", args.scenario, "--eval-episodes", str(args.episodes)]
-            if base is not None:
-                row["baseline"] = run_train(
-                    [*common, "--eval-every", "1", "--out", os.path.join(tmp, "base")],
-                    base,
-                    base,
-                    args.threshold,
-                    args.timeout,
-                    {"USV_JAX_CACHE": "0"},
-                )
-            cache = {"USV_JAX_CACHE_DIR": os.path.join(tmp, "cache")}
-            ours = [*common, "--eval-every", str(args.eval_every)]
-            for name in ("cold", "warm"):  # the second run finds the cache the first one filled
-                out = [*ours, "--out", os.path.join(tmp, name)]
-                row[name] = run_train(out, REPO, REPO, args.threshold, args.timeout, cache, args.to_end)
+        per_seed = []
+        for seed in seeds:
+            run = {"seed": seed}
+            with tempfile.TemporaryDirectory() as tmp:
+                common = ["--algo", algo, "--scenario", args.scenario, "--eval-episodes", str(args.episodes)]
+                common += ["--seed", str(seed)]
+                if base is not None:
+                    run["baseline"] = run_train(
+                        [*common, "--eval-every", "1", "--out", os.path.join(tmp, "base")],
+                        base,
+                        base,
+                        args.threshold,
+                        args.timeout,
+                        {"USV_JAX_CACHE": "0"},
+                    )
+                cache = {"USV_JAX_CACHE_DIR": os.path.join(tmp, "cache")}
+                ours = [*common, "--eval-every", str(args.eval_every)]
+                for name in ("cold", "warm"):  # the second run finds the cache the first one filled
+                    out = [*ours, "--out", os.path.join(tmp, name)]
+                    run[name] = run_train(out, REPO, REPO, args.threshold, args.timeout, cache, args.to_end)
+            per_seed.append(run)
+            print(json.dumps({"algo": algo, **{k: brief(v) for k, v in run.items()}}), flush=True)
+        row = {"algo": algo, "seeds": seeds, "per_seed": per_seed}
+        for name in ("baseline", "cold", "warm"):
+            if name in per_seed[0]:
+                row[name] = median_run([r[name] for r in per_seed], "solved_s")
         rows.append(row)
-        print(
-            json.dumps(
-                {
-                    k: {kk: vv for kk, vv in v.items() if kk != "evals"} if isinstance(v, dict) else v
-                    for k, v in row.items()
-                }
-            ),
-            flush=True,
-        )
-    sb3 = run_sb3(args) if args.sb3 else None
-    if sb3:
-        print(json.dumps({"sb3_ppo": {k: v for k, v in sb3.items() if k != "evals"}}), flush=True)
+    sb3 = None
+    if args.sb3:
+        sb3_runs = [run_sb3(args, seed) for seed in seeds]
+        for seed, r in zip(seeds, sb3_runs):
+            print(json.dumps({"sb3_ppo": {"seed": seed, **brief(r)}}), flush=True)
+        sb3 = {**median_run(sb3_runs, "solved_train_s"), "seeds": seeds, "per_seed": sb3_runs}
 
     def s(r, key="solved_s"):
         return "never" if r is None or r.get(key) is None else f"{r[key]:.1f} s ({r['solved_env_steps']:,} steps)"
 
     print(
-        f"\n{'preset':>9} | {'baseline ' + args.baseline:>28} | {'cold cache':>26} | {'warm cache':>26}"
+        f"\nmedian over seeds {args.seeds}\n"
+        f"{'preset':>9} | {'baseline ' + args.baseline:>28} | {'cold cache':>26} | {'warm cache':>26}"
         + (" | final success" if args.to_end else "")
     )
     for r in rows:
