@@ -177,7 +177,8 @@ def test_the_raveled_optimiser_learns_what_the_per_leaf_one_does(open_water, net
 
     def trained(max_grad_norm):
         algo = ppo.make_algorithm(base.replace(max_grad_norm=max_grad_norm), env, params)
-        return algo.init(jax.random.key(4)).params, run_updates(algo, algo.init(jax.random.key(4)), 2)[0].params
+        state = algo.init(jax.random.key(4))
+        return state.params, run_updates(algo, state, 2)[0].params
 
     runs = []
     for tx in (common.adam, lambda *a: common.adam(*a, raveled=False)):
