@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import time
 
 import jax
@@ -239,6 +240,9 @@ def main():
         (a, a_info), (b, b_info) = ours_side, peer_side
         r = timed_windows({"ours": a, "peer": b}, args.seconds, args.repeats)
         ratio = r["ours"]["median"] / r["peer"]["median"]
+        # Window i of ours and window i of the peer ran back to back, so their ratio cancels
+        # the machine's slow drifts (another tenant, clock changes) that move both alike.
+        paired = [a / b for a, b in zip(r["ours"]["rates"], r["peer"]["rates"])]
         rows.append(
             {
                 "comparison": what,
@@ -248,12 +252,14 @@ def main():
                 "peer": peer_name,
                 "peer_result": {**r["peer"], **b_info},
                 "ratio": ratio,
+                "paired_ratios": paired,
+                "paired_ratio_median": statistics.median(paired),
             }
         )
         print(
             f"{what:<9} {boats:>5} boats | ours {fmt_rate(r['ours']['median'], r['ours']['min'], r['ours']['max'])}"
             f" | {peer_name} {fmt_rate(r['peer']['median'], r['peer']['min'], r['peer']['max'])}"
-            f" | ratio {ratio:5.2f}x",
+            f" | ratio {ratio:5.2f}x, paired {statistics.median(paired):5.2f}x [{min(paired):.2f}-{max(paired):.2f}]",
             flush=True,
         )
 

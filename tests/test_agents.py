@@ -10,7 +10,7 @@ from usv_jax.agents import a2c, common, ppo, sac
 from usv_jax.agents.common import make_train, run_updates
 from usv_jax.agents.distributions import SquashedGaussian
 from usv_jax.agents.networks import ActorCritic, FrameStackActorCritic, LSTMActorCritic, policy_of
-from usv_jax.agents.rollout import collect, gae, init_rollout
+from usv_jax.agents.rollout import collect, gae, init_rollout, truncation_values
 from usv_jax.env.cue_memory import CueMemoryEnv
 from usv_jax.evaluation import evaluate_params, summarise
 from usv_jax.training.config import EnvConfig
@@ -151,6 +151,24 @@ def test_truncated_steps_bootstrap_from_the_value_of_final_obs(open_water):
         if t == 2:
             assert np.all(np.asarray(trunc)) and np.all(np.abs(np.asarray(v_final)) > 0)
         np.testing.assert_array_equal(batch.done[t], np.asarray(info["done"]))
+
+
+@pytest.mark.parametrize("truncated_boats", [(), (5,), (0, 3, 31), tuple(range(0, 32, 2))])
+def test_the_time_out_values_are_those_of_the_truncated_boats_whichever_branch_computes_them(truncated_boats):
+    """None, few (gathered into 4 slots) or many truncated boats (all 32 rows): the values
+    of exactly the truncated boats, from their own carry, and 0 elsewhere."""
+    k_obs, k_c, k_w = jax.random.split(jax.random.key(0), 3)
+    obs = jax.random.normal(k_obs, (32, 6))
+    carry = (jax.random.normal(k_c, (32, 3)), None)
+    w = jax.random.normal(k_w, (6,))
+
+    def value_of(carry, obs):  # depends on each row's carry and observation
+        return jnp.tanh(obs @ w) + carry[0].sum(-1)
+
+    truncated = jnp.zeros(32, bool).at[jnp.asarray(truncated_boats, jnp.int32)].set(True)
+    got = jax.jit(lambda t: truncation_values(value_of, t, obs, carry, slots=4))(truncated)
+    want = jnp.where(truncated, value_of(carry, obs), 0.0)
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6)
 
 
 TINY = dict(num_boats=16, rollout_len=8, epochs=2, minibatches=2, hidden=(16,), total_steps=16 * 8 * 3)

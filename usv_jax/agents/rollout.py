@@ -5,7 +5,8 @@ observation it ended in (``info["final_obs"]``, evaluated with the recurrent car
 reached) is folded into that step's reward, ``r + gamma V(s_final)``, and the return chain
 is then cut as for any episode end.  That gives exactly the target r + gamma V(s_final)
 of the time-out step without a second value buffer.  The extra critic pass runs only in
-steps where some boat is truncated (``lax.cond``).
+steps where some boat is truncated, and only on those boats when they are few
+(:func:`truncation_values`).
 
 Episode statistics are reduced over boats inside the scan (sums and counts per step), so
 nothing per boat per step leaves the device but the training batch itself.
@@ -60,10 +61,10 @@ def collect(env, env_params, policy: Policy, params, rs: RolloutState, length: i
         raw, log_prob = pi.sample_raw(k_act)
         obs, env_state, reward, _, truncated, info = env.step_batch(k_env, rs.env_state, squash(raw), env_params)
 
-        def final_value():
-            return policy.step(params, carry, info["final_obs"], jnp.zeros_like(rs.reset))[2][:, 0]
+        def value_of(carry, obs):
+            return policy.step(params, carry, obs, jnp.zeros(obs.shape[:1], bool))[2][:, 0]
 
-        v_final = jax.lax.cond(jnp.any(truncated), final_value, lambda: jnp.zeros_like(reward))
+        v_final = truncation_values(value_of, truncated, info["final_obs"], carry)
         done = info["done"]
         bonus = bonus_fn(info["final_obs"]) if bonus_fn is not None else jnp.zeros_like(reward)
         tr = Batch(
@@ -82,6 +83,30 @@ def collect(env, env_params, policy: Policy, params, rs: RolloutState, length: i
     rs, (batch, stats) = jax.lax.scan(step, rs, None, length)
     _, _, last_values = policy.step(params, rs.carry, rs.obs, rs.reset)
     return rs, batch, last_values, start_carry, jax.tree.map(jnp.sum, stats)
+
+
+def truncation_values(value_of, truncated, final_obs, carry, slots: int | None = None):
+    """``value_of(carry, final_obs)`` [B] where ``truncated`` [B], 0 elsewhere, computing
+    as little of it as the step needs: nothing when no boat is truncated (most steps);
+    when at most ``slots`` are (default B // 16), the value of only those boats, gathered
+    into ``slots`` rows and scattered back; otherwise (boats that started together and
+    time out together) all ``B`` rows.  Every branch gives the truncated boats the same
+    values (per-row network passes), so the choice changes speed, not learning."""
+    B = truncated.shape[0]
+    slots = max(1, B // 16) if slots is None else slots
+    count = jnp.sum(truncated)
+
+    def few():
+        idx = jnp.nonzero(truncated, size=slots, fill_value=0)[0]
+        v = value_of(jax.tree.map(lambda c: c[idx], carry), final_obs[idx])
+        # Unused slots repeat boat 0 and add 0 to it.
+        return jnp.zeros((B,), v.dtype).at[idx].add(jnp.where(jnp.arange(slots) < count, v, 0.0))
+
+    def every():
+        return jnp.where(truncated, value_of(carry, final_obs), 0.0)
+
+    branch = jnp.where(count == 0, 0, jnp.where(count <= slots, 1, 2))
+    return jax.lax.switch(branch, [lambda: jnp.zeros((B,), jnp.float32), few, every])
 
 
 def step_stats(info) -> dict:
