@@ -47,3 +47,19 @@ def test_timed_windows_alternate_sides_and_thread_the_state():
     assert order == ["a", "a", "b", "b", "a", "b", "a", "b", "a", "b"]
     assert r["a"]["calls_per_window"] == 1 and len(r["a"]["rates"]) == 3
     assert r["a"]["min"] <= r["a"]["median"] <= r["a"]["max"]
+
+
+def test_timed_windows_last_at_least_the_asked_seconds_when_later_calls_run_faster():
+    import time
+
+    calls = []
+
+    def step(n):  # the warm-up and calibration calls are slow, every later one fast
+        calls.append(n)
+        time.sleep(0.2 if len(calls) <= 2 else 0.01)
+        return n + 1
+
+    r = timed_windows({"a": Side(step, 0, units=1.0)}, seconds=0.1, repeats=2)["a"]
+    assert all(w >= 0.1 for w in r["window_s"]), r["window_s"]
+    # The rate counts the calls the window really made (about 1 per 10 ms).
+    assert 50 < r["median"] < 110

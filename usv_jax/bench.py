@@ -48,8 +48,9 @@ def timed_windows(sides: dict, seconds: float = 5.0, repeats: int = 3) -> dict:
     ...) so that a slow phase of a shared machine hits every side alike.
 
     Each side first runs one warm-up call (compilation, first allocations: not timed) and
-    one calibration call, from which the number of calls per window is chosen so that a
-    window lasts at least ``seconds``.  Returns name -> {"rates": units/s per window,
+    one calibration call, from which the number of calls per window is chosen; a window
+    that ends sooner than ``seconds`` is topped up call by call, so every window lasts at
+    least ``seconds``.  Returns name -> {"rates": units/s per window,
     "median", "min", "max", "calls_per_window", "window_s"}."""
     calls, states = {}, {}
     for name, side in sides.items():
@@ -67,10 +68,15 @@ def timed_windows(sides: dict, seconds: float = 5.0, repeats: int = 3) -> dict:
             for _ in range(calls[name]):
                 state = side.step(state)
             jax.block_until_ready(state)
+            done = calls[name]
+            # Calls after the calibration one often run faster; top the window up to length.
+            while time.perf_counter() - t < seconds:
+                state = jax.block_until_ready(side.step(state))
+                done += 1
             dt = time.perf_counter() - t
             states[name] = state
             window_s[name].append(dt)
-            rates[name].append(calls[name] * side.units / dt)
+            rates[name].append(done * side.units / dt)
     return {
         name: {
             "rates": rates[name],
