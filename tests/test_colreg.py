@@ -309,3 +309,35 @@ def test_imazu_suite_is_evaluation_only_and_reported_per_case():
     assert cases[0]["types"] == ["head_on"] and not cases[0]["passed"]  # case 1 runs into the target
     assert s["passed_and_compliant"] < 22
     assert len(S.EVAL_SUITES["imazu"][1]) == 22
+
+
+def test_traffic_episodes_start_under_way_and_see_out_to_the_encounter_range():
+    """Encounters are timed for own ship at its design speed, so traffic episodes start at
+    that speed with the propeller that holds it (a steady command keeps it there), and the
+    lidar reaches the classifier's encounter range; the obstacle families keep the paper's
+    start at rest and 50 m lidar."""
+    from usv_jax import USVEnv
+    from usv_jax.dynamics.maneuvers import self_propulsion_rps
+
+    env = USVEnv("colreg_headon", pool_size=2, n_rays=16)
+    assert env.lidar.max_range == P.range_max and env.start_speed == env.vessel.design_speed
+    _, state = env.reset_to(0)
+    assert float(state.vessel.u) == pytest.approx(2.0) and float(state.vessel.v) == 0.0
+    n = float(state.vessel.n)
+    assert n == pytest.approx(float(self_propulsion_rps(env.vessel)), rel=1e-6) and n > 0
+    hold = jnp.array([n / float(env.vessel.n_max), 0.0])
+    step = jax.jit(env.step)
+    s = state
+    for t in range(20):  # 10 s of a steady command: speed and heading stay where they were
+        _, s, *_ = step(jax.random.key(t), s, hold, env.default_params)
+    assert float(s.vessel.u) == pytest.approx(2.0, rel=0.01)
+    assert float(s.vessel.psi) == pytest.approx(float(state.vessel.psi), abs=1e-3)
+
+    paper = USVEnv("paper_simple", pool_size=2, n_rays=16)
+    _, rest = paper.reset_to(0)
+    assert paper.lidar.max_range == 50.0 and float(rest.vessel.u) == 0.0 and float(rest.vessel.n) == 0.0
+    slow = USVEnv("colreg_headon", pool_size=2, n_rays=16, start_speed=0.0, max_range=50.0)
+    _, s0 = slow.reset_to(0)
+    assert float(s0.vessel.u) == 0.0 and float(s0.vessel.n) == 0.0 and slow.lidar.max_range == 50.0
+    with pytest.raises(ValueError, match=r"start_speed=-1.0 is invalid"):
+        USVEnv("colreg_headon", pool_size=2, start_speed=-1.0)

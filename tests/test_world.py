@@ -148,7 +148,8 @@ def test_target_vessels_move_are_seen_with_their_velocity_and_count_for_contact(
 
     from usv_jax import USVEnv
 
-    env = USVEnv("colreg_headon", pool_size=2, ray_velocity=True, n_rays=90)
+    # At rest, so that the rays see the target closing at its own speed.
+    env = USVEnv("colreg_headon", pool_size=2, ray_velocity=True, n_rays=90, start_speed=0.0)
     _, state = env.reset_to(0)
     cruise = np.asarray(state.obstacles.poly_cruise[0])
     assert np.linalg.norm(cruise) > 0.9

@@ -1,6 +1,7 @@
 """Deterministic evaluation of trained policies on held-out scenario suites.
 
-Each episode starts on suite scenario ``i % len(suite)`` at rest and runs the policy's
+Each episode starts on suite scenario ``i % len(suite)`` (at rest, or under way with traffic:
+:class:`~usv_jax.env.USVEnv` ``start_speed``) and runs the policy's
 mode (tanh of the mean, no sampling, curiosity off) until it ends or ``max_steps``.
 Per episode: success, collision, out of area, timeout, steps, time to goal [s], path
 length [m], straight-line distance [m], smoothness = mean |yaw rate| [deg/s] and total

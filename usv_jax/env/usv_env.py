@@ -28,7 +28,11 @@ Design choices:
 - Everything else numeric is an ``EnvParams`` leaf: vessel coefficients, disturbances
   (so each boat can get its own current and wind by ``vmap`` over params), reward weights,
   time step, time limit, success radius and obstacle drift.
-- Episodes start at rest (propeller stopped, rudder amidships) at the pool's start pose.
+- Episodes of the obstacle families start at rest (propeller stopped, rudder amidships) at
+  the pool's start pose, as in the paper.  Episodes with target vessels start under way
+  (``start_speed``): the encounters are timed for own ship at its design speed, and a ship
+  that first has to accelerate from rest meets every target later than planned, and
+  cannot "keep course and speed" (Rule 17) while it is still gathering way.
 """
 
 from __future__ import annotations
@@ -44,6 +48,7 @@ from usv_jax import _validation as V
 from usv_jax.dynamics import presets
 from usv_jax.dynamics.disturbances import Disturbance
 from usv_jax.dynamics.integrate import VesselState, vessel_step
+from usv_jax.dynamics.maneuvers import self_propulsion_rps
 from usv_jax.dynamics.mmg import MMGParams
 from usv_jax.env import observation as obs_lib
 from usv_jax.env.batch import BatchAPI
@@ -52,6 +57,8 @@ from usv_jax.sensors import lidar
 from usv_jax.world import colreg
 from usv_jax.world import scenarios as scn
 from usv_jax.world.obstacles import Obstacles, hull_clearance, move_obstacles, stack_obstacles
+
+DEFAULT_MAX_RANGE = 50.0  # lidar range of the obstacle families [m] (the paper's)
 
 _OWNER = "EnvParams"
 
@@ -120,7 +127,15 @@ class USVEnv(BatchAPI):
         scenario_seeds: explicit seeds instead (e.g. ``EVAL_SUITES[...]``).
         obs_mode: ``"ego"`` (default) or ``"paper"``; see :mod:`usv_jax.env.observation`.
         ray_velocity: add each ray's closing speed to the ego observation.
-        n_rays, fov_deg, max_range: lidar (180 rays over 180 deg, 50 m by default).
+        n_rays, fov_deg, max_range: lidar (180 rays over 180 deg).  ``max_range`` [m]
+            None (default): 50 m for the obstacle families; for the traffic families the
+            COLREG classifier's encounter range (``ColregParams.range_max``, 120 m), so
+            that a target is seen when the rules start to apply (at 50 m, most stand-on
+            encounters began with the target still out of sight).
+        start_speed: own ship's surge speed at the start of an episode [m/s], with the
+            propeller at the speed that holds it (``self_propulsion_rps`` of ``vessel``).
+            None (default): 0 (at rest) for the obstacle families, the vessel's design
+            speed for the traffic families.
         distance_mode: ``"progress"`` or ``"inverse"`` reward distance term.
         substeps: RK4 sub-steps per control period.
         allow_eval_seeds: permit seeds of the held-out ranges (validation and test suites).
@@ -159,7 +174,8 @@ class USVEnv(BatchAPI):
         ray_velocity: bool = False,
         n_rays: int = 180,
         fov_deg: float = 180.0,
-        max_range: float = 50.0,
+        max_range: float | None = None,
+        start_speed: float | None = None,
         distance_mode: str = "progress",
         substeps: int = 2,
         allow_eval_seeds: bool = False,
@@ -221,7 +237,20 @@ class USVEnv(BatchAPI):
         self.scenario_seeds = scenario_seeds
         self.obs_mode = obs_mode
         self.ray_velocity = bool(ray_velocity)
+        if max_range is None:
+            max_range = self.colreg_params.range_max if self.has_traffic else DEFAULT_MAX_RANGE
         self.lidar = lidar.LidarParams(n_rays=n_rays, fov_deg=float(fov_deg), max_range=float(max_range))
+        if start_speed is None:
+            start_speed = float(self.vessel.design_speed) if self.has_traffic else 0.0
+        if not (isinstance(start_speed, (int, float)) and 0.0 <= start_speed <= 2.0 * float(self.vessel.design_speed)):
+            raise ValueError(
+                f"USVEnv.start_speed={start_speed!r} is invalid: a surge speed [m/s] in "
+                f"[0, {2.0 * float(self.vessel.design_speed):g}] (twice the vessel's design speed)"
+            )
+        self.start_speed = float(start_speed)
+        # Fixed with the constructor's vessel (an EnvParams vessel that differs settles to
+        # its own speed within a few seconds): a bisection per reset would cost every step.
+        self.start_rps = float(self_propulsion_rps(self.vessel, self.start_speed)) if self.start_speed > 0 else 0.0
         self._reward_defaults = RewardParams(distance_mode=distance_mode)
         self._substeps = substeps
         EnvParams(substeps=substeps)  # validates substeps early
@@ -313,7 +342,7 @@ class USVEnv(BatchAPI):
         start = self.pool_start[idx]
         goal = self.pool_goal[idx]
         obstacles = jax.tree.map(lambda a: a[idx], self.pool)
-        vs = VesselState.create(x=start[0], y=start[1], psi=start[2])
+        vs = VesselState.create(x=start[0], y=start[1], psi=start[2], u=self.start_speed, n=self.start_rps)
         reading = jax.tree.map(lambda a: a[idx], self.pool_reading)
         zeros = jnp.zeros_like(obstacles.circle_center)
         d0 = jnp.linalg.norm(goal - start[:2])
