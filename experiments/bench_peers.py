@@ -11,7 +11,9 @@ study's recipe on both sides (one batched env step, then one gradient step of 10
 transitions: the same replay ratio and batch; tau 0.02).  Each side runs whole training
 iterations (collect + learn), compile (ours, rejax) or set-up (SB3) apart: after a warm-up
 call, :func:`usv_jax.bench.timed_windows` times windows of at least ``--seconds`` each,
-``--repeats`` times, alternating ours and the peer, and reports the median and range.
+``--repeats`` times, alternating ours and the peer, and reports the median and range,
+and the median of the paired ratios (window i of ours over window i of the peer, which
+ran back to back: a slow phase of a shared machine moves both alike).
 Needs the ``[bench]`` extra::
 
     pip install -e ".[bench]"
@@ -215,8 +217,9 @@ def rejax_algo(name, scenario, boats):
     return Side(run, ts, steps), {"compile_s": time.perf_counter() - t0}
 
 
-def ours(algo, scenario, boats):
+def ours(algo, scenario, boats, extra=()):
     sets = ["agent.use_rnd=false"] if algo == "lstm_ppo" else []  # RecurrentPPO has no curiosity
+    sets += list(extra)
     if algo == "sac":
         sets += ["agent.grad_steps=1", "agent.batch_size=1024", "agent.rollout_len=1"]
     updates = SAC_ITERATIONS if algo == "sac" else 1
@@ -230,7 +233,7 @@ def main():
     ap.add_argument("--boats", default="256,1024", help="comma-separated boat counts")
     ap.add_argument("--seconds", type=float, default=5.0, help="wall seconds per timed window (at least)")
     ap.add_argument("--repeats", type=int, default=3, help="timed windows per side")
-    ap.add_argument("--only", default="lstm,ppo,sac", help="comparisons to run")
+    ap.add_argument("--only", default="lstm,ppo,sac", help="comparisons to run (lstm, ppo, ppo_rule, sac)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     only = set(args.only.split(","))
@@ -266,19 +269,29 @@ def main():
     m = machine.info()
     print(f"side-by-side training throughput on {args.scenario}; {machine.describe(m)}")
     print(f"env-steps/s, median [min-max] of {args.repeats} alternating windows of >= {args.seconds:g} s per side")
+    # ppo_rule: our PPO with rejax's learning rule for time-outs (no V(final_obs) bootstrap),
+    # i.e. the same work as rejax's PPO; "ppo" is the preset as users run it.
     comparisons = [
-        ("lstm", "LSTM-PPO", "lstm_ppo", "sb3-contrib RecurrentPPO", sb3_recurrent_ppo),
-        ("ppo", "PPO", "ppo", "rejax PPO", lambda sc, b: rejax_algo("ppo", sc, b)),
-        ("sac", "SAC", "sac", "rejax SAC", lambda sc, b: rejax_algo("sac", sc, b)),
+        ("lstm", "LSTM-PPO", "lstm_ppo", (), "sb3-contrib RecurrentPPO", sb3_recurrent_ppo),
+        ("ppo", "PPO", "ppo", (), "rejax PPO", lambda sc, b: rejax_algo("ppo", sc, b)),
+        (
+            "ppo_rule",
+            "PPO-nobs",
+            "ppo",
+            ("agent.bootstrap_timeouts=false",),
+            "rejax PPO",
+            lambda sc, b: rejax_algo("ppo", sc, b),
+        ),
+        ("sac", "SAC", "sac", (), "rejax SAC", lambda sc, b: rejax_algo("sac", sc, b)),
     ]
     for boats in [int(b) for b in args.boats.split(",")]:
-        for key, what, algo, peer_name, peer in comparisons:
+        for key, what, algo, extra, peer_name, peer in comparisons:
             if key in only:
                 compare(
                     what,
                     boats,
-                    f"usv_jax {algo}",
-                    ours(algo, args.scenario, boats),
+                    f"usv_jax {algo}" + "".join(f" {e}" for e in extra),
+                    ours(algo, args.scenario, boats, extra),
                     peer_name,
                     peer(args.scenario, boats),
                 )

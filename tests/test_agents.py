@@ -151,6 +151,9 @@ def test_truncated_steps_bootstrap_from_the_value_of_final_obs(open_water):
         if t == 2:
             assert np.all(np.asarray(trunc)) and np.all(np.abs(np.asarray(v_final)) > 0)
         np.testing.assert_array_equal(batch.done[t], np.asarray(info["done"]))
+    # rejax's rule, for comparisons with it: a time-out is a termination, nothing bootstrapped.
+    _, plain, _, _, _ = collect(env, params, policy, net_params, rs0, 5, 1.0, gamma, bootstrap_timeouts=False)
+    assert np.all(np.asarray(plain.reward) == 0.0) and np.any(np.asarray(batch.reward) != 0.0)
 
 
 @pytest.mark.parametrize("truncated_boats", [(), (5,), (0, 3, 31), tuple(range(0, 32, 2))])

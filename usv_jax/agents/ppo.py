@@ -66,6 +66,9 @@ class PPOConfig(UpdateBudget):
     clip_value: bool = static(True, "clip the value update like the policy ratio")
     normalize_advantage: bool = static(True, "normalise advantages per minibatch")
     use_rnd: bool = static(False, "add RND curiosity (second value head)")
+    bootstrap_timeouts: bool = static(
+        True, "bootstrap time-outs from V(final_obs); false: treat them as terminations (rejax's rule)"
+    )
     lr: float = leaf(5e-4, "Adam learning rate")
     gamma: float = leaf(0.99, "discount")
     gae_lambda: float = leaf(0.95, "GAE lambda")
@@ -229,7 +232,16 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
 
         # 1. Collect T steps of every boat with the current policy.
         rollout, batch, last_values, start_carry, stats = collect(
-            env, env_params, policy, params["policy"], state.rollout, T, cfg.reward_scale, cfg.gamma, bonus_fn
+            env,
+            env_params,
+            policy,
+            params["policy"],
+            state.rollout,
+            T,
+            cfg.reward_scale,
+            cfg.gamma,
+            bonus_fn,
+            cfg.bootstrap_timeouts,
         )
 
         # 2. Advantages: extrinsic GAE, plus the weighted non-episodic intrinsic one with RND.

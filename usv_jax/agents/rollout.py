@@ -50,9 +50,22 @@ def init_rollout(env, env_params, policy: Policy, key, num_boats: int) -> Rollou
     return RolloutState(env_state, obs, jnp.ones((num_boats,), bool), policy.initial_carry(num_boats), k_next)
 
 
-def collect(env, env_params, policy: Policy, params, rs: RolloutState, length: int, reward_scale, gamma, bonus_fn=None):
+def collect(
+    env,
+    env_params,
+    policy: Policy,
+    params,
+    rs: RolloutState,
+    length: int,
+    reward_scale,
+    gamma,
+    bonus_fn=None,
+    bootstrap_timeouts: bool = True,
+):
     """Run ``length`` steps of all boats.  Returns (rollout state, Batch, last values [B, V],
-    carry at the start of the rollout, episode stats summed over the rollout)."""
+    carry at the start of the rollout, episode stats summed over the rollout).
+    ``bootstrap_timeouts=False`` treats a time-out as a termination (no ``V(final_obs)``),
+    the rule of rejax and PureJaxRL, for comparisons with them."""
     start_carry = rs.carry
 
     def step(rs, _):
@@ -64,7 +77,10 @@ def collect(env, env_params, policy: Policy, params, rs: RolloutState, length: i
         def value_of(carry, obs):
             return policy.step(params, carry, obs, jnp.zeros(obs.shape[:1], bool))[2][:, 0]
 
-        v_final = truncation_values(value_of, truncated, info["final_obs"], carry)
+        if bootstrap_timeouts:
+            v_final = truncation_values(value_of, truncated, info["final_obs"], carry)
+        else:
+            v_final = jnp.zeros_like(reward)
         done = info["done"]
         bonus = bonus_fn(info["final_obs"]) if bonus_fn is not None else jnp.zeros_like(reward)
         tr = Batch(
