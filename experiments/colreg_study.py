@@ -14,7 +14,8 @@ the search and the history of the terms; ``results/colreg/tuning.json`` the numb
 The stand-on term exists because the first piece (PPO, paper reward) had stand-on
 compliance 0.0 on the validation suites and the reward had no term for Rule 17; the
 terms' first form (on the yaw rate) left it at 0.0, and its pieces are kept under
-``results/colreg/colreg_yaw_rate/`` for the record, outside the table.
+``results/colreg/started_at_rest/colreg_yaw_rate/`` for the record, outside the table
+(with every piece trained before traffic episodes started under way).
 
 Restartable in pieces: each (reward, algorithm) is one sweep directory under ``--out``
 (``OUT/REWARD/ALGO``); a finished one has its summaries and evaluations copied into ``experiments/results/colreg/``

@@ -3,11 +3,13 @@
 project's rules and vessel model?  A bound for the traffic study's target (all 22 passed,
 at least 20 compliant), measured by search rather than by learning.
 
-Every case is sailed with each plan of a family of simple scripted manoeuvres, at full
-throttle: steer for the goal (rudder proportional to the goal bearing, yaw damped) until
-``t_turn``, then hold a starboard rudder ``rudder`` for ``turn_s`` seconds, then damp the
-yaw (no goal seeking) for ``hold_s`` seconds, then steer for the goal again; plus the plan
-that never manoeuvres.  Starboard only, since a port turn breaks Rules 14-17 in every
+Every case is sailed with each plan of a family of simple scripted manoeuvres, with the
+propeller held at the speed own ship starts with (her design speed, at which the
+encounters are timed; a stand-on vessel must keep her speed): steer for the goal (rudder
+proportional to the goal bearing, yaw damped) until ``t_turn``, then hold a starboard
+rudder ``rudder`` for ``turn_s`` seconds, then damp the yaw (no goal seeking) for
+``hold_s`` seconds, then steer for the goal again; plus the plan that never manoeuvres.
+Starboard only, since a port turn breaks Rules 14-17 in every
 Imazu case but the overtaking ones.  Each (case, plan) episode is judged by the same
 evaluator and compliance checks as a trained policy (``usv_jax.evaluation``); a case is
 feasible in this family if some plan passes it (goal reached, never within 10 m) with
@@ -51,8 +53,8 @@ class PlanPolicy:
     """An ``algo`` for the evaluator: episode j sails plan ``j // CASES`` of ``table``
     (case ``j % CASES``); the carry counts steps."""
 
-    def __init__(self, table, dt):
-        self.table, self.dt = jnp.asarray(table, jnp.float32), float(dt)
+    def __init__(self, table, dt, throttle):
+        self.table, self.dt, self.throttle = jnp.asarray(table, jnp.float32), float(dt), float(throttle)
 
     def init_carry(self, n):
         return jnp.zeros((n,), jnp.int32)
@@ -68,7 +70,7 @@ class PlanPolicy:
         turning = (t >= t_turn) & (t < t_turn + turn_s)
         holding = (t >= t_turn + turn_s) & (t < t_turn + turn_s + hold_s)
         action = jnp.where(turning, rudder, jnp.where(holding, damp, seek))
-        return carry + 1, jnp.stack([jnp.ones_like(action), action], -1)
+        return carry + 1, jnp.stack([jnp.full_like(action, self.throttle), action], -1)
 
 
 def main():
@@ -77,7 +79,7 @@ def main():
     args = ap.parse_args()
     env, params = EnvConfig(scenario="imazu", ray_velocity=True).make_eval("imazu")
     table = plans()
-    policy = PlanPolicy(table, params.dt)
+    policy = PlanPolicy(table, params.dt, env.start_rps / float(params.vessel.n_max))
     (episodes,) = evaluate_params(policy, {"x": jnp.zeros((1,))}, env, params, CASES * len(table))
     per_episode = summarise(episodes)["per_episode"]
     cases = []
