@@ -75,13 +75,16 @@ def main():
         "drift_range_p10_p50_p90_m": np.percentile([r["drift_range"] for r in drifted], [10, 50, 90]).tolist()
         if drifted
         else None,
-        "drift_beyond_lidar_share": float(np.mean([r["drift_range"] > cfg.env.max_range for r in drifted]))
+        "drift_beyond_lidar_share": float(np.mean([r["drift_range"] > env.lidar.max_range for r in drifted]))
         if drifted
         else None,
         "steps_entry_to_drift_median": float(np.median([r["drift_step"] - r["entry_step"] for r in drifted]))
         if drifted
         else None,
     }
+    # How own ship's speed develops in these episodes (steps 0, 10, 20, 40, 80; NaN after an end).
+    speed = np.asarray(episodes["traffic_speed"], np.float64)  # [T, episodes], NaN after the end
+    summary["speed_median_at_steps_0_10_20_40_80"] = [float(np.nanmedian(speed[t])) for t in (0, 10, 20, 40, 80)]
     print(json.dumps(summary, indent=1))
 
 

@@ -46,6 +46,26 @@ still accelerating from rest, and her first drift past 5 deg comes with the targ
 the lidar's range in 64% of them; so the next change is to the scenarios (own ship under
 way at the start) and the observation (targets out to the encounter range), not the weights.
 
+On the scenarios as they are now (2026-12-18: own ship under way at 2 m/s from the start,
+lidar out to 120 m), ``python experiments/colreg_tune.py --out runs/colreg_tune --algos
+ppo`` (2-core Intel Xeon, 47 min beside another job) gave on ``colreg_mixed_val``:
+
+| weights port / stand-on / cpa | success | compliance | head-on | give-way | stand-on | overtaking | overtaken |
+|---|---|---|---|---|---|---|---|
+| 0 / 0 / 0 (paper reward) | 0.98 | 0.456 | 0.611 | 0.431 | 0.000 | 0.971 | 0.000 |
+| 1 / 2 / 0.5 | 0.80 | 0.378 | 0.000 | 0.504 | 0.000 | 0.843 | 0.000 |
+
+and so no pick (``tuning.json``).  Stand-on compliance stayed 0.0 with the target in sight
+from the start: ``python experiments/colreg_standon.py RUN --suite colreg_crossing_val`` on
+the paper-reward run found every encounter entered at step 1 (range 103 m) and the heading
+past 5 deg 2 steps later (at 101 m, none beyond the lidar), own ship speeding up from 2.0 to
+2.7 m/s; on the COLREG-reward run, the same 2 steps, and own ship slowing to 0.18 m/s by
+step 40 (it learned to wait: the CPA term costs every close pass).  So the start and the
+sight were not what stopped it.  What is left untried: the target's own course and speed
+in the observation (the lidar gives one closing speed per ray, from which a feed-forward
+policy cannot tell a target crossing ahead from one it will pass), or the latched
+encounter type; and LSTM-PPO, which can integrate the rays over time.
+
     python experiments/colreg_tune.py --out runs/colreg_tune [--algos ppo,lstm_ppo]
 """
 
