@@ -4,9 +4,9 @@ Time-outs are not terminations.  When a boat's episode is truncated, the value o
 observation it ended in (``info["final_obs"]``, evaluated with the recurrent carry it had
 reached) is folded into that step's reward, ``r + gamma V(s_final)``, and the return chain
 is then cut as for any episode end.  That gives exactly the target r + gamma V(s_final)
-of the time-out step without a second value buffer.  The extra critic pass runs only on
-the truncated boats (:func:`truncation_values`): for a feed-forward critic once per
-rollout over all its truncated steps, for a recurrent one in the step.
+of the time-out step without a second value buffer.  The extra critic pass runs only in
+steps where some boat is truncated, and only on those boats when they are few
+(:func:`truncation_values`).
 
 Episode statistics are reduced over boats inside the scan (sums and counts per step), so
 nothing per boat per step leaves the device but the training batch itself.
@@ -67,34 +67,36 @@ def collect(
     ``bootstrap_timeouts=False`` treats a time-out as a termination (no ``V(final_obs)``),
     the rule of rejax and PureJaxRL, for comparisons with them."""
     start_carry = rs.carry
-    # A feed-forward critic's time-out values wait for the end of the rollout: one pass
-    # over the truncated steps of all T x B, and no branch inside the step loop.  A
-    # recurrent one needs the carry each boat had reached, so it is computed in the step.
-    deferred = bootstrap_timeouts and rs.carry is None
-
-    def value_of(carry, obs):
-        return policy.step(params, carry, obs, jnp.zeros(obs.shape[:1], bool))[2][:, 0]
 
     def step(rs, _):
         key, k_act, k_env = jax.random.split(rs.key, 3)
         carry, pi, values = policy.step(params, rs.carry, rs.obs, rs.reset)
         raw, log_prob = pi.sample_raw(k_act)
         obs, env_state, reward, _, truncated, info = env.step_batch(k_env, rs.env_state, squash(raw), env_params)
-        reward = reward * reward_scale
-        if bootstrap_timeouts and not deferred:
-            reward = reward + gamma * truncation_values(value_of, truncated, info["final_obs"], carry)
+
+        def value_of(carry, obs):
+            return policy.step(params, carry, obs, jnp.zeros(obs.shape[:1], bool))[2][:, 0]
+
+        if bootstrap_timeouts:
+            v_final = truncation_values(value_of, truncated, info["final_obs"], carry)
+        else:
+            v_final = jnp.zeros_like(reward)
         done = info["done"]
         bonus = bonus_fn(info["final_obs"]) if bonus_fn is not None else jnp.zeros_like(reward)
-        tr = Batch(rs.obs, raw, log_prob, values, reward, done, rs.reset, bonus)
-        later = (truncated, info["final_obs"]) if deferred else None
-        return RolloutState(env_state, obs, done, carry, key), (tr, step_stats(info), later)
+        tr = Batch(
+            rs.obs,
+            raw,
+            log_prob,
+            values,
+            reward * reward_scale + gamma * jnp.where(truncated, v_final, 0.0),
+            done,
+            rs.reset,
+            bonus,
+        )
+        stats = step_stats(info)
+        return RolloutState(env_state, obs, done, carry, key), (tr, stats)
 
-    rs, (batch, stats, later) = jax.lax.scan(step, rs, None, length)
-    if deferred:
-        truncated, final_obs = later
-        T, B = truncated.shape
-        v_final = truncation_values(value_of, truncated.reshape(T * B), final_obs.reshape(T * B, -1), None)
-        batch = batch.replace(reward=batch.reward + gamma * v_final.reshape(T, B))
+    rs, (batch, stats) = jax.lax.scan(step, rs, None, length)
     _, _, last_values = policy.step(params, rs.carry, rs.obs, rs.reset)
     return rs, batch, last_values, start_carry, jax.tree.map(jnp.sum, stats)
 
