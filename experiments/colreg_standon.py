@@ -82,7 +82,7 @@ def main():
         if drifted
         else None,
     }
-    # How own ship's speed develops in these episodes (steps 0, 10, 20, 40, 80; NaN after an end).
+    # How own ship's speed develops in these episodes (steps 0, 10, 20, 40, 80).
     speed = np.asarray(episodes["traffic_speed"], np.float64)  # [T, episodes], NaN after the end
     summary["speed_median_at_steps_0_10_20_40_80"] = [float(np.nanmedian(speed[t])) for t in (0, 10, 20, 40, 80)]
     print(json.dumps(summary, indent=1))

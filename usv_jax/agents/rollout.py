@@ -88,7 +88,7 @@ def collect(
             raw,
             log_prob,
             values,
-            reward * reward_scale + gamma * jnp.where(truncated, v_final, 0.0),
+            reward * reward_scale + gamma * v_final,  # v_final is 0 where not truncated
             done,
             rs.reset,
             bonus,
