@@ -79,7 +79,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(__file__))
 import protocol  # noqa: E402
-from colreg_study import SCENARIO, TRAFFIC_ENV, reward_overrides  # noqa: E402
+from colreg_study import RAY_VELOCITY, SCENARIO, reward_overrides  # noqa: E402
 
 from usv_jax.sweep import run_dir, sweep  # noqa: E402
 from usv_jax.training.runs import read_json, write_json  # noqa: E402
@@ -88,16 +88,20 @@ SUITE = f"{SCENARIO}_val"
 SEEDS, SEED, TOTAL_STEPS = 2, 100, 2_000_000
 MIN_SUCCESS = 0.85
 TERMS = ("colreg_port", "colreg_stand_on", "colreg_cpa")
-# name -> weights of TERMS
-WEIGHTS = {
-    "paper": (0.0, 0.0, 0.0),
-    "p1_s2_c0.5": (1.0, 2.0, 0.5),
+# name -> (env.target_obs, weights of TERMS).  The first is the baseline a pick must beat.
+CONFIGS = {
+    "paper": ("none", (0.0, 0.0, 0.0)),
+    "p1_s2_c0.5": ("none", (1.0, 2.0, 0.5)),
+    "ais_encounter_paper": ("ais_encounter", (0.0, 0.0, 0.0)),
+    "ais_encounter_p1_s2_c0.5": ("ais_encounter", (1.0, 2.0, 0.5)),
 }
+BASELINE = "paper"
 RESULTS = os.path.join(os.path.dirname(__file__), "results", "colreg")
 KEPT = ("config.json", "summary.json", "eval.json")
 
 
 def train(args, algo: str, name: str) -> str:
+    target_obs, weights = CONFIGS[name]
     out = os.path.join(args.out, algo, name)
     cfg = protocol.sweep_config(
         algos=(algo,),
@@ -106,8 +110,9 @@ def train(args, algo: str, name: str) -> str:
         total_steps=TOTAL_STEPS,
         seed=SEED,
         overrides=protocol.study_overrides((algo,))
-        + TRAFFIC_ENV
-        + reward_overrides(dict(zip(TERMS, WEIGHTS[name])))
+        + RAY_VELOCITY
+        + (f"env.target_obs={target_obs}",)
+        + reward_overrides(dict(zip(TERMS, weights)))
         + (f"eval_suite={SUITE}",),
     )
     sweep(cfg, out, verbose=not args.quiet, report=False)
@@ -118,13 +123,19 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/colreg_tune")
     ap.add_argument("--algos", default="ppo,lstm_ppo")
+    ap.add_argument("--configs", default=",".join(CONFIGS), help="names of CONFIGS to train (others: if found)")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args()
+    unknown = sorted(set(args.configs.split(",")) - set(CONFIGS))
+    if unknown:
+        ap.error(f"--configs {','.join(unknown)} unknown: choose from {','.join(CONFIGS)}")
     rows = []
     for algo in args.algos.split(","):
-        for name, weights in WEIGHTS.items():
+        for name, (target_obs, weights) in CONFIGS.items():
             dest = os.path.join(RESULTS, "tuning", algo, name)
             if not os.path.exists(os.path.join(dest, "eval.json")):
+                if name not in args.configs.split(","):
+                    continue
                 src = train(args, algo, name)
                 os.makedirs(dest, exist_ok=True)
                 for f in KEPT:
@@ -134,6 +145,7 @@ def main():
                 {
                     "algo": algo,
                     "name": name,
+                    "target_obs": target_obs,
                     "weights": dict(zip(TERMS, weights)),
                     **{k: ev[k] for k in ("success_rate", "compliance_rate", "near_miss_rate", "collision_rate")},
                     **{k: ev[k] for k in ev if k.startswith("compliance_")},
@@ -141,22 +153,47 @@ def main():
                 }
             )
             print(json.dumps(rows[-1]))
-    pick = None
-    for algo in {r["algo"] for r in rows}:
-        mine = [r for r in rows if r["algo"] == algo]
-        paper = next((r["compliance_rate"] for r in mine if r["name"] == "paper"), 0.0)
-        ok = [
-            r
-            for r in mine
-            if r["success_rate"] >= MIN_SUCCESS and r["compliance_rate"] > paper and r["name"] != "paper"
-        ]
-        best = max(ok, key=lambda r: (r["compliance_rate"], r["success_rate"]), default=None)
-        if best is not None and (pick is None or best["compliance_rate"] > pick["compliance_rate"]):
-            pick = best
+    pick = choose(rows)
     write_json(
         os.path.join(RESULTS, "tuning.json"), {"suite": SUITE, "min_success": MIN_SUCCESS, "rows": rows, "pick": pick}
     )
-    print("pick:", "none (no weighting beat the paper reward's compliance)" if pick is None else pick["weights"])
+    print("pick:", "none (nothing beat the baseline's compliance)" if pick is None else pick)
+
+
+def choose(rows: list):
+    """The study's traffic settings from the tuning rows: the observation (``target_obs``)
+    and COLREG weights of the most compliant configuration with validation success at least
+    ``MIN_SUCCESS`` whose compliance beats its algorithm's :data:`BASELINE` (the paper
+    reward without a target list).  If that configuration is the paper reward, the weights
+    are those of the most compliant weighted one with the same observation that reaches
+    ``MIN_SUCCESS`` (None if none does).  None if nothing beats the baseline."""
+    good = lambda r: r["success_rate"] >= MIN_SUCCESS
+    weighted = lambda r: any(r["weights"].values())
+    best = None
+    for algo in sorted({r["algo"] for r in rows}):
+        mine = [r for r in rows if r["algo"] == algo]
+        base = next((r["compliance_rate"] for r in mine if r["name"] == BASELINE), 0.0)
+        ok = [r for r in mine if good(r) and r["compliance_rate"] > base]
+        top = max(ok, key=lambda r: (r["compliance_rate"], r["success_rate"]), default=None)
+        if top is not None and (best is None or top["compliance_rate"] > best["compliance_rate"]):
+            best = top
+    if best is None:
+        return None
+    same_obs = [r for r in rows if r["algo"] == best["algo"] and r["target_obs"] == best["target_obs"]]
+    weights = (
+        best
+        if weighted(best)
+        else max(filter(good, filter(weighted, same_obs)), key=lambda r: r["compliance_rate"], default=None)
+    )
+    return {
+        "algo": best["algo"],
+        "name": best["name"],
+        "target_obs": best["target_obs"],
+        "weights": None if weights is None else weights["weights"],
+        "weights_from": None if weights is None else weights["name"],
+        "compliance_rate": best["compliance_rate"],
+        "success_rate": best["success_rate"],
+    }
 
 
 if __name__ == "__main__":

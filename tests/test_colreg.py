@@ -341,3 +341,82 @@ def test_traffic_episodes_start_under_way_and_see_out_to_the_encounter_range():
     assert float(s0.vessel.u) == 0.0 and float(s0.vessel.n) == 0.0 and slow.lidar.max_range == 50.0
     with pytest.raises(ValueError, match=r"start_speed=-1.0 is invalid"):
         USVEnv("colreg_headon", pool_size=2, start_speed=-1.0)
+
+
+def _square(cx, cy, half=2.0):
+    return [(cx - half, cy - half), (cx + half, cy - half), (cx + half, cy + half), (cx - half, cy + half)]
+
+
+def test_target_observation_lists_seen_targets_nearest_first_in_the_body_frame():
+    """Hand-built: own ship at the origin heading +y (psi 90 deg) at 2 m/s, so her starboard
+    side is world -x; a target 40 m ahead crossing from port to starboard (heading -x), one
+    20 m astern on her course and faster, one beyond the encounter range, and a drifting
+    float (not a target).  The encounter types are the env's latched ones, passed in."""
+    from usv_jax.dynamics.integrate import VesselState
+    from usv_jax.env import observation as O
+    from usv_jax.world.obstacles import make_obstacles
+
+    cruise = [(-1.5, 0.0), (0.0, 2.5), (0.0, -1.0), (0.0, 0.0)]
+    obstacles = make_obstacles(
+        polygons=[_square(0.0, 40.0), _square(0.0, -20.0), _square(0.0, 130.0), _square(10.0, 0.0)],
+        polygon_moving=[True, True, True, True],
+        polygon_cruise=cruise,
+        polygon_velocities=cruise,
+        n_polygons=5,
+    )
+    own = VesselState.create(x=0.0, y=0.0, psi=np.pi / 2, u=2.0)
+    encounter = jnp.array([C.STAND_ON, C.OVERTAKEN, C.NONE, C.NONE, C.NONE], jnp.int32)
+    args = (own, jnp.array([0.0, 2.0]), obstacles, encounter, P.range_max, 2.0)
+    blocks = np.asarray(O.encode_targets("ais_encounter", *args)).reshape(5, 12)
+    ais = np.asarray(O.encode_targets("ais", *args)).reshape(5, 7)
+    assert O.target_block_size("ais") == 7 and O.target_block_size("ais_encounter") == 12
+    np.testing.assert_array_equal(blocks[:, :7], ais)
+    # Nearest first: the ship astern (20 m), then the crossing one (40 m).  Entries: seen,
+    # position (ahead, starboard) / 120 m, velocity relative to own ship (ahead, starboard)
+    # / 2 m/s, cos and sin of the target's course minus own heading (sin +1: heading 90 deg
+    # to starboard of own ship).
+    astern, crossing = blocks[0], blocks[1]
+    np.testing.assert_allclose(astern[:7], [1, -20 / 120, 0, 0.25, 0, 1, 0], atol=1e-6)
+    np.testing.assert_allclose(crossing[:7], [1, 40 / 120, 0, -1.0, 0.75, 0, 1], atol=1e-6)
+    np.testing.assert_array_equal(crossing[7:], [0, 0, 1, 0, 0])  # stand-on
+    np.testing.assert_array_equal(astern[7:], [0, 0, 0, 0, 1])  # overtaken
+    # Beyond 120 m, the float (no cruise) and the empty slot read as nothing.
+    np.testing.assert_array_equal(blocks[2:], 0.0)
+
+
+def test_the_env_appends_the_target_list_with_the_encounter_types_it_latched():
+    """``target_obs="ais_encounter"``: the observation grows by one block per target slot,
+    and after a few steps the nearest target's one-hot type is the env's latched one;
+    the option is refused where there are no target vessels or the layout is the paper's."""
+    from usv_jax import USVEnv
+    from usv_jax.env import observation as O
+    from usv_jax.training.config import TrainConfig, apply_overrides
+
+    plain = USVEnv("colreg_crossing", pool_size=2, n_rays=16)
+    env = USVEnv("colreg_crossing", pool_size=2, n_rays=16, target_obs="ais_encounter")
+    slots = env.pool.n_polygons
+    assert env.observation_size == plain.observation_size + slots * O.target_block_size("ais_encounter")
+    obs, state = env.reset_to(0)
+    assert obs.shape == (env.observation_size,)
+    step, plain_step = jax.jit(env.step), jax.jit(plain.step)
+    plain_obs, plain_state = plain.reset_to(0)
+    action = jnp.array([float(env.start_rps / env.vessel.n_max), 0.0])  # hold course and speed
+    for t in range(60):  # until the target's encounter is latched (it enters within 120 m)
+        obs, state, *_ = step(jax.random.key(t), state, action, env.default_params)
+        plain_obs, plain_state, *_ = plain_step(jax.random.key(t), plain_state, action, plain.default_params)
+        if int(state.encounter[0]) != C.NONE:
+            break
+    np.testing.assert_array_equal(obs[: plain.observation_size], plain_obs)  # the list is appended, nothing else
+    blocks = np.asarray(obs[plain.observation_size :]).reshape(slots, -1)
+    latched = int(state.encounter[0])  # colreg_crossing has one target, in slot 0
+    assert int(state.step) == t + 1  # still the first episode
+    assert latched in (C.GIVE_WAY, C.STAND_ON)
+    assert blocks[0, 0] == 1.0 and blocks[0, 7 + latched - 1] == 1.0 and blocks[0, 7:].sum() == 1.0
+    np.testing.assert_array_equal(blocks[1:], 0.0)
+    for bad in (dict(scenario="paper_simple"), dict(scenario="colreg_crossing", obs_mode="paper")):
+        with pytest.raises(ValueError, match="target_obs='ais' is invalid"):
+            USVEnv(**bad, pool_size=2, n_rays=16, target_obs="ais")
+    with pytest.raises(ValueError, match="target_obs='radar' is invalid"):
+        USVEnv("colreg_crossing", pool_size=2, target_obs="radar")
+    cfg = apply_overrides(TrainConfig(), ["env.scenario=colreg_crossing", "env.target_obs=ais"])
+    assert cfg.env.target_obs == "ais"

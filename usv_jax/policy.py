@@ -108,8 +108,10 @@ def export(run_dir: str, out: str, seed: int = 0) -> dict:
         raise ValueError(f"seed={seed!r} is invalid: the run has seeds 0..{cfg.seeds - 1}")
     params = jax.tree.map(lambda x: x[seed], algo.params_of(state))
     from usv_jax.env.observation import observation_size
+    from usv_jax.world import scenarios as scn
 
-    obs_size = observation_size(cfg.env.obs_mode, cfg.env.n_rays, cfg.env.ray_velocity)  # USVEnv's, no pool
+    n_targets = scn.FAMILIES[scn.family_of(cfg.env.scenario)[0]].n_polygons  # USVEnv's, without its pool
+    obs_size = observation_size(cfg.env.obs_mode, cfg.env.n_rays, cfg.env.ray_velocity, cfg.env.target_obs, n_targets)
     header = {
         "algo": cfg.algo,
         "scenario": cfg.env.scenario,
@@ -117,6 +119,7 @@ def export(run_dir: str, out: str, seed: int = 0) -> dict:
         "run_dir": run_dir,
         "obs_mode": cfg.env.obs_mode,
         "n_rays": cfg.env.n_rays,
+        "target_obs": cfg.env.target_obs,
     }
     data = export_params(algo, params, obs_size, header)
     with open(out, "wb") as f:

@@ -9,6 +9,18 @@
   velocity over ground (vx, vy) / U0, the point hit by the shortest ray (x, y) / 100 m and
   that obstacle's velocity / U0 (zeros when nothing is within range), then each ray's
   distance / max_range with -1 where nothing is hit.
+
+Target vessels (traffic families, ego only; ``target_obs``), appended after the above:
+one block per target slot, nearest first, zeros for slots with no target within
+``range_max`` (an AIS-like list: other ships broadcast position, course and speed):
+  ``"ais"``: [seen (1/0), relative position in own body frame (x ahead, y to starboard) /
+  range_max, relative velocity over ground in the body frame / U0, cos and sin of the
+  target's course minus own heading]; ``"ais_encounter"`` adds the latched COLREG
+  encounter type of that target as 5 one-hot entries (head-on, give-way, stand-on,
+  overtaking, overtaken; all 0 for none).  From lidar closing speeds alone a feed-forward
+  policy cannot tell a target that will cross ahead from one it will pass, nor which
+  rule holds; the encounter type is the one the env judges compliance by
+  (:mod:`usv_jax.world.colreg`), as a COLREG-aware navigation system would show it.
 """
 
 from __future__ import annotations
@@ -16,16 +28,47 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from usv_jax.dynamics.disturbances import world_to_body
+from usv_jax.world import colreg
 
 GOAL_SCALE = 200.0
 POSITION_SCALE = 100.0
 MODES = ("ego", "paper")
+TARGET_OBS = ("none", "ais", "ais_encounter")
+_AIS_FEATURES = 7  # seen, position (2), velocity (2), relative course (2)
 
 
-def observation_size(mode: str, n_rays: int, ray_velocity: bool) -> int:
+def target_block_size(target_obs: str) -> int:
+    """Entries per target slot of ``target_obs``."""
+    return {"none": 0, "ais": _AIS_FEATURES, "ais_encounter": _AIS_FEATURES + len(colreg.ENCOUNTERS) - 1}[target_obs]
+
+
+def observation_size(mode: str, n_rays: int, ray_velocity: bool, target_obs: str = "none", n_targets: int = 0) -> int:
+    """Length of the observation vector; ``n_targets`` is the number of target slots."""
     if mode == "ego":
-        return 8 + n_rays * (2 if ray_velocity else 1)
+        return 8 + n_rays * (2 if ray_velocity else 1) + n_targets * target_block_size(target_obs)
     return 10 + n_rays
+
+
+def encode_targets(target_obs: str, vessel_state, ground_velocity, obstacles, encounter, range_max, design_speed):
+    """The target blocks of one boat (float32 [n_targets * block]); see the module docstring.
+    ``encounter`` [P] is the env's latched encounter type per polygon slot."""
+    s = vessel_state
+    centres, heading, velocity, mask = colreg.targets_of(obstacles)
+    px, py = centres[:, 0] - s.x, centres[:, 1] - s.y
+    distance = jnp.sqrt(px * px + py * py)
+    seen = mask & (distance < range_max)
+    bx, by = world_to_body(s.psi, px, py)
+    vx, vy = world_to_body(s.psi, velocity[:, 0] - ground_velocity[0], velocity[:, 1] - ground_velocity[1])
+    course = heading - s.psi
+    cols = [seen.astype(jnp.float32), bx / range_max, by / range_max, vx / design_speed, vy / design_speed]
+    block = jnp.stack([*cols, jnp.cos(course), jnp.sin(course)], axis=-1)
+    if target_obs == "ais_encounter":
+        kinds = jnp.arange(1, len(colreg.ENCOUNTERS))
+        block = jnp.concatenate([block, (encounter[:, None] == kinds).astype(jnp.float32)], axis=-1)
+    block = jnp.where(seen[:, None], block, 0.0)
+    # Nearest first, so that a slot's meaning does not depend on the scenario's order.
+    order = jnp.argsort(jnp.where(seen, distance, jnp.inf))
+    return block[order].reshape(-1).astype(jnp.float32)
 
 
 def encode(mode: str, ray_velocity: bool, vessel_state, ground_velocity, goal, reading, vessel, lidar_params):

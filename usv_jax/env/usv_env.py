@@ -127,6 +127,10 @@ class USVEnv(BatchAPI):
         scenario_seeds: explicit seeds instead (e.g. ``EVAL_SUITES[...]``).
         obs_mode: ``"ego"`` (default) or ``"paper"``; see :mod:`usv_jax.env.observation`.
         ray_velocity: add each ray's closing speed to the ego observation.
+        target_obs: ``"none"`` (default), ``"ais"`` or ``"ais_encounter"``: the traffic
+            families' target vessels as a list in the ego observation (relative position,
+            velocity and course; with the latched COLREG encounter type), see
+            :mod:`usv_jax.env.observation`.
         n_rays, fov_deg, max_range: lidar (180 rays over 180 deg).  ``max_range`` [m]
             None (default): 50 m for the obstacle families; for the traffic families the
             COLREG classifier's encounter range (``ColregParams.range_max``, 120 m), so
@@ -172,6 +176,7 @@ class USVEnv(BatchAPI):
         scenario_seeds=None,
         obs_mode: str = "ego",
         ray_velocity: bool = False,
+        target_obs: str = "none",
         n_rays: int = 180,
         fov_deg: float = 180.0,
         max_range: float | None = None,
@@ -237,6 +242,15 @@ class USVEnv(BatchAPI):
         self.scenario_seeds = scenario_seeds
         self.obs_mode = obs_mode
         self.ray_velocity = bool(ray_velocity)
+        if target_obs not in obs_lib.TARGET_OBS or (
+            target_obs != "none" and (not self.has_traffic or obs_mode != "ego")
+        ):
+            raise ValueError(
+                f"USVEnv.target_obs={target_obs!r} is invalid: one of {obs_lib.TARGET_OBS}, other than 'none' "
+                f"only with obs_mode='ego' and a family with target vessels {scn.TRAFFIC_FAMILIES} "
+                f"(here obs_mode={obs_mode!r}, scenario={scenario!r})"
+            )
+        self.target_obs = target_obs
         if max_range is None:
             max_range = self.colreg_params.range_max if self.has_traffic else DEFAULT_MAX_RANGE
         self.lidar = lidar.LidarParams(n_rays=n_rays, fov_deg=float(fov_deg), max_range=float(max_range))
@@ -270,7 +284,9 @@ class USVEnv(BatchAPI):
 
     @property
     def observation_size(self) -> int:
-        return obs_lib.observation_size(self.obs_mode, self.lidar.n_rays, self.ray_velocity)
+        return obs_lib.observation_size(
+            self.obs_mode, self.lidar.n_rays, self.ray_velocity, self.target_obs, self.pool.n_polygons
+        )
 
     def observation_space(self, params=None) -> Box:
         return Box(-jnp.inf, jnp.inf, (self.observation_size,))
@@ -283,11 +299,23 @@ class USVEnv(BatchAPI):
         return EnvParams(vessel=self.vessel, reward=self._reward_defaults, substeps=self._substeps)
 
     # -- core ----------------------------------------------------------------------------
-    def _observe(self, vessel_state, goal, reading, params):
+    def _observe(self, vessel_state, goal, reading, params, obstacles, encounter):
         ground = vessel_state.ground_velocity(params.disturbance)
-        return obs_lib.encode(
+        obs = obs_lib.encode(
             self.obs_mode, self.ray_velocity, vessel_state, ground, goal, reading, params.vessel, self.lidar
         )
+        if self.target_obs == "none":  # static
+            return obs
+        targets = obs_lib.encode_targets(
+            self.target_obs,
+            vessel_state,
+            jnp.stack(ground),
+            obstacles,
+            encounter,
+            self.colreg_params.range_max,
+            params.vessel.design_speed,
+        )
+        return jnp.concatenate([obs, targets])
 
     def _corrupt(self, reading, key):
         k_noise, k_drop = jax.random.split(key)
@@ -366,7 +394,7 @@ class USVEnv(BatchAPI):
         )
         if self.random_current is not None:
             state = state.replace(current=self._draw_current(jax.random.key(self.pool_seed[idx])))
-        return self._observe(vs, goal, reading, params), state
+        return self._observe(vs, goal, reading, params, obstacles, state.encounter), state
 
     def step(self, key, state: EnvState, action, params: EnvParams | None = None):
         """One control period.  Returns (obs, state, reward, terminated, truncated, info)."""
@@ -445,7 +473,7 @@ class USVEnv(BatchAPI):
         else:
             encounter, encounter_heading = state.encounter, state.encounter_heading
         reward = total_reward(terms, params.reward)
-        obs = self._observe(vs, state.goal, reading, params)
+        obs = self._observe(vs, state.goal, reading, params, obstacles, encounter)
         if self.goal_cue_steps is not None:
             obs = jnp.where((t >= self.goal_cue_steps) & (jnp.arange(obs.shape[0]) < 8), 0.0, obs)
         path_length = state.path_length + jnp.hypot(vs.x - state.vessel.x, vs.y - state.vessel.y)
