@@ -66,6 +66,27 @@ in the observation (the lidar gives one closing speed per ray, from which a feed
 policy cannot tell a target crossing ahead from one it will pass), or the latched
 encounter type; and LSTM-PPO, which can integrate the rays over time.
 
+With the target list in the observation (``env.target_obs=ais_encounter``: each target's
+relative position, velocity and course, and its latched encounter type; 2026-12-18, same
+command with ``--configs ais_encounter_paper,ais_encounter_p1_s2_c0.5``, 2-core Intel
+Xeon, 41 min beside the test suite):
+
+| observation | weights port / stand-on / cpa | success | compliance | head-on | give-way | stand-on | overtaking | overtaken |
+|---|---|---|---|---|---|---|---|---|
+| ais_encounter | 0 / 0 / 0 (paper reward) | 0.95 | 0.482 | 0.591 | 0.532 | 0.000 | 0.957 | 0.000 |
+| ais_encounter | 1 / 2 / 0.5 | 0.71 | 0.401 | 0.243 | 0.692 | 0.000 | 0.771 | 0.000 |
+
+The pick (:func:`choose`) is the target list with the paper reward (0.482 against 0.456,
+a difference of the size that 2 seeds do not resolve) and no COLREG weights (the weighted
+configuration fell below ``MIN_SUCCESS``), so ``colreg_study.py`` would train its
+paper-reward pieces with the target list and refuse COLREG-reward pieces.  Stand-on
+compliance stayed 0.0 even with the encounter type observed: ``colreg_standon.py`` on the
+weighted run found all 22 ``colreg_crossing_val`` stand-on encounters "course not held",
+entered at step 1 (99 m) and left 2 steps later, own ship slowing from 2.0 to 0.14 m/s by
+step 40.  The next measurement: whether the policy's heading holds within 5 deg for 2
+steps in any episode (a weave of the rudder would break Rule 17 before any target is
+near), and a term on speed, which the stand-on checks judge and no term rewards.
+
     python experiments/colreg_tune.py --out runs/colreg_tune [--algos ppo,lstm_ppo]
 """
 
