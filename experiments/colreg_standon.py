@@ -85,6 +85,12 @@ def main():
     # How own ship's speed develops in these episodes (steps 0, 10, 20, 40, 80).
     speed = np.asarray(episodes["traffic_speed"], np.float64)  # [T, episodes], NaN after the end
     summary["speed_median_at_steps_0_10_20_40_80"] = [float(np.nanmedian(speed[t])) for t in (0, 10, 20, 40, 80)]
+    # Whether own ship holds any heading at all: her heading change from step 0 in every
+    # episode, whatever its encounters (a weave of the rudder breaks Rule 17's 5 deg at once).
+    psi = np.asarray(episodes["traffic_psi"], np.float64)  # [T, episodes]
+    turn = np.degrees(np.abs(np.asarray(colreg.wrap(psi - psi[:1]))))
+    summary["heading_change_deg_median_at_steps_1_2_3_5_10"] = [float(np.nanmedian(turn[t])) for t in (1, 2, 3, 5, 10)]
+    summary["episodes_past_5deg_by_step_3_share"] = float(np.mean(np.nanmax(turn[:4], axis=0) > 5.0))
     print(json.dumps(summary, indent=1))
 
 

@@ -83,9 +83,11 @@ paper-reward pieces with the target list and refuse COLREG-reward pieces.  Stand
 compliance stayed 0.0 even with the encounter type observed: ``colreg_standon.py`` on the
 weighted run found all 22 ``colreg_crossing_val`` stand-on encounters "course not held",
 entered at step 1 (99 m) and left 2 steps later, own ship slowing from 2.0 to 0.14 m/s by
-step 40.  The next measurement: whether the policy's heading holds within 5 deg for 2
-steps in any episode (a weave of the rudder would break Rule 17 before any target is
-near), and a term on speed, which the stand-on checks judge and no term rewards.
+step 40; over all 50 episodes of that suite its median heading change from the start was
+0.6, 3.5, 8.7, 22 and 62 deg at steps 1, 2, 3, 5, 10 (the paper-reward run with the list:
+0.8, 2.7, 3.9, 5.9, 10.5): it turns away at once in every crossing, not a weave.  Next: a
+term on speed (the stand-on checks judge it; no term rewards it), single-encounter
+``colreg_crossing`` first as a curriculum, and LSTM-PPO.
 
     python experiments/colreg_tune.py --out runs/colreg_tune [--algos ppo,lstm_ppo]
 """
