@@ -71,10 +71,10 @@ relative position, velocity and course, and its latched encounter type; 2026-12-
 command with ``--configs ais_encounter_paper,ais_encounter_p1_s2_c0.5``, 2-core Intel
 Xeon, 41 min beside the test suite):
 
-| observation | weights port / stand-on / cpa | success | compliance | head-on | give-way | stand-on | overtaking | overtaken |
-|---|---|---|---|---|---|---|---|---|
-| ais_encounter | 0 / 0 / 0 (paper reward) | 0.95 | 0.482 | 0.591 | 0.532 | 0.000 | 0.957 | 0.000 |
-| ais_encounter | 1 / 2 / 0.5 | 0.71 | 0.401 | 0.243 | 0.692 | 0.000 | 0.771 | 0.000 |
+| weights port / stand-on / cpa | success | compliance | head-on | give-way | stand-on | overtaking | overtaken |
+|---|---|---|---|---|---|---|---|
+| 0 / 0 / 0 (paper reward) | 0.95 | 0.482 | 0.591 | 0.532 | 0.000 | 0.957 | 0.000 |
+| 1 / 2 / 0.5 | 0.71 | 0.401 | 0.243 | 0.692 | 0.000 | 0.771 | 0.000 |
 
 The pick (:func:`choose`) is the target list with the paper reward (0.482 against 0.456,
 a difference of the size that 2 seeds do not resolve) and no COLREG weights (the weighted
