@@ -146,10 +146,16 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/colreg_tune")
     ap.add_argument("--algos", default="ppo,lstm_ppo")
-    ap.add_argument("--configs", default=",".join(CONFIGS), help="names of CONFIGS to train (others: if found)")
+    ap.add_argument(
+        "--configs",
+        default=",".join(CONFIGS),
+        help=f"names of CONFIGS to train ({BASELINE!r} always: a pick must beat it; others are read if found)",
+    )
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args()
-    unknown = sorted(set(args.configs.split(",")) - set(CONFIGS))
+    wanted = set(args.configs.split(","))
+    unknown = sorted(wanted - set(CONFIGS))
+    wanted.add(BASELINE)  # without its row every configuration would "beat" a compliance of 0
     if unknown:
         ap.error(f"--configs {','.join(unknown)} unknown: choose from {','.join(CONFIGS)}")
     rows = []
@@ -157,7 +163,7 @@ def main():
         for name, (target_obs, weights) in CONFIGS.items():
             dest = os.path.join(RESULTS, "tuning", algo, name)
             if not os.path.exists(os.path.join(dest, "eval.json")):
-                if name not in args.configs.split(","):
+                if name not in wanted:
                     continue
                 src = train(args, algo, name)
                 os.makedirs(dest, exist_ok=True)
