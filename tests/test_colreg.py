@@ -239,9 +239,10 @@ def test_colreg_reward_terms_penalise_port_turns_in_head_on_and_a_small_predicte
 
 def test_colreg_stand_on_term_penalises_any_turn_and_exempts_the_cpa_term_before_extremis():
     """A target crossing from port on a collision course (own ship stands on, Rule 17):
-    turning either way away from the heading at entry costs ``colreg_stand_on`` (the full
-    weight from the 5 deg tolerance on); holding course costs nothing, and the
-    predicted-CPA term stays 0 while the target is beyond the extremis range."""
+    turning either way away from the heading at entry, or slowing down, costs
+    ``colreg_stand_on`` (the full weight from the 5 deg or 20% tolerance on); holding
+    course and speed costs nothing, and the predicted-CPA term stays 0 while the target is
+    beyond the extremis range."""
     import dataclasses
 
     from usv_jax import USVEnv
@@ -271,24 +272,43 @@ def test_colreg_stand_on_term_penalises_any_turn_and_exempts_the_cpa_term_before
     state = state.replace(obstacles=obstacles, vessel=state.vessel.replace(u=jnp.float32(2.0)))
     step = jax.jit(env.step)
 
-    def terms_after(rudder, steps=4):
+    hold = float(state.vessel.n) / float(env.vessel.n_max)  # the propeller that keeps 2 m/s
+
+    def terms_after(rudder, propeller=hold, steps=4, params=weighted):
         s = state
         for t in range(steps):
-            _, s, _, _, _, info = step(jax.random.key(t), s, jnp.array([1.0, rudder]), weighted)
+            _, s, _, _, _, info = step(jax.random.key(t), s, jnp.array([propeller, rudder]), params)
         return (
             {k: float(v) for k, v in info["reward_terms"].items()},
             int(s.encounter[0]),
             float(s.encounter_heading[0]),
+            float(s.encounter_speed[0]),
+            float(jnp.hypot(s.vessel.u, s.vessel.v)),
+            float(s.vessel.psi),
         )
 
-    port, kind, entry = terms_after(-1.0)
+    port, kind, entry, entry_speed, *_ = terms_after(-1.0)
     starboard, *_ = terms_after(1.0)
     straight, *_ = terms_after(0.0)
+    slowing, *_, speed, _ = terms_after(0.0, propeller=-1.0, steps=8)
     # Latched at the first step (the target is at risk from the start), with the heading
-    # the turn is then measured from.
+    # and speed the manoeuvre is then measured from.
     assert kind == C.STAND_ON and entry == pytest.approx(psi, abs=0.02)
+    assert entry_speed == pytest.approx(2.0, rel=0.01)
     assert port["colreg_stand_on"] < -0.05 and starboard["colreg_stand_on"] < -0.05
-    assert straight["colreg_stand_on"] == pytest.approx(0.0, abs=1e-3)
+    # 0.01 of the term: 0.05 deg of heading or 0.2% of speed (the steady propeller holds
+    # 2 m/s to within a few hundredths of a percent).
+    assert straight["colreg_stand_on"] == pytest.approx(0.0, abs=1e-2)
+    # Full astern on the entry heading: only the speed term can make it negative.
+    assert speed < 1.9 and slowing["colreg_stand_on"] == pytest.approx(-min(1.0, (1.0 - speed / 2.0) / 0.2), abs=0.05)
+    # The default cap saturates at 1 (the 5 deg tolerance); a larger one keeps counting,
+    # here the heading's drift from entry in units of 5 deg (the larger of the two parts).
+    capped = weighted.replace(reward=dataclasses.replace(weighted.reward, stand_on_cap=8.0))
+    far, *_ = terms_after(-1.0, steps=8)
+    far_capped, _, entry, entry_speed, speed, psi_end = terms_after(-1.0, steps=8, params=capped)
+    drift = max(abs(float(C.wrap(psi_end - entry))) / np.radians(5.0), abs(speed / entry_speed - 1.0) / 0.2)
+    assert far["colreg_stand_on"] == -1.0 and drift > 1.5
+    assert far_capped["colreg_stand_on"] == pytest.approx(-min(8.0, drift), rel=1e-3)
     assert straight["colreg_cpa"] == 0.0 and straight["colreg_port"] == 0.0
 
 

@@ -185,6 +185,8 @@ def test_bad_env_construction_raises():
         USVEnv("open_water", pool_size=1, n_rays=0)
     with pytest.raises(ValueError, match="distance_mode"):
         RewardParams(distance_mode="euclid")
+    with pytest.raises(ValueError, match=r"RewardParams.stand_on_cap=0.0 is invalid"):
+        RewardParams(stand_on_cap=0.0)
 
 
 def test_lidar_noise_and_dropout_corrupt_the_step_readings():

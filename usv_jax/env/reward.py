@@ -15,9 +15,12 @@ R = sum_k w_k R_k with, per step:
   the encounter's entry, in units of 15 deg and clipped at 1 (Rules 14-16 ask for a
   starboard alteration and no swing to port);
 - ``colreg_stand_on`` (same): while some target is a stand-on or overtaken encounter
-  still beyond the extremis range, minus how far own ship's heading has left its value at
-  entry, in units of the 5 deg tolerance and clipped at 1 (Rule 17(a): keep course until
-  the give-way vessel's inaction forces own ship to act);
+  still beyond the extremis range, minus how far own ship's heading or speed has left its
+  value at entry, in units of the tolerances (5 deg, 20%), the larger of the two, clipped
+  at ``stand_on_cap`` (Rule 17(a): keep course and speed until the give-way vessel's
+  inaction forces own ship to act).  With the default cap of 1 every drift past 5 deg
+  costs the same, so the only saving left is a shorter encounter, which a hard turn away
+  buys; a larger cap keeps a larger drift dearer than a small one;
 - ``colreg_cpa`` (same): minus the sum over targets at risk (0 < TCPA <= 60 s, range
   < 120 m) of exp(-DCPA / ``cpa_distance``), a safe-distance term on the predicted closest
   approach (a target own ship stands on for counts only within the extremis range).
@@ -64,6 +67,7 @@ class RewardParams:
     colreg_cpa: float = 0.0
     proximity_range: float = 35.0  # [m]
     cpa_distance: float = 10.0  # DCPA scale of the colreg_cpa term [m]
+    stand_on_cap: float = 1.0  # where colreg_stand_on saturates, in units of its tolerances
     distance_mode: str = struct.field(pytree_node=False, default="progress")
 
     def __post_init__(self):
@@ -71,6 +75,7 @@ class RewardParams:
             V.finite(_OWNER, name, getattr(self, name))
         V.positive(_OWNER, "proximity_range", self.proximity_range)
         V.positive(_OWNER, "cpa_distance", self.cpa_distance)
+        V.positive(_OWNER, "stand_on_cap", self.stand_on_cap)
         if self.distance_mode not in ("progress", "inverse"):
             raise ValueError(
                 f"{_OWNER}.distance_mode={self.distance_mode!r} is invalid: choose 'progress' or 'inverse'"

@@ -106,6 +106,7 @@ class EnvState:
     blackout_left: jax.Array  # [] int32 steps of lidar blackout still to come
     encounter: jax.Array  # [P] int32 latched COLREG encounter type per polygon slot (traffic only)
     encounter_heading: jax.Array  # [P] own heading at each latched encounter's entry [rad]
+    encounter_speed: jax.Array  # [P] own speed through the water at each latched encounter's entry [m/s]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -391,6 +392,7 @@ class USVEnv(BatchAPI):
             blackout_left=jnp.int32(0),
             encounter=jnp.zeros(obstacles.poly_mask.shape, jnp.int32),
             encounter_heading=jnp.zeros(obstacles.poly_mask.shape, jnp.float32),
+            encounter_speed=jnp.zeros(obstacles.poly_mask.shape, jnp.float32),
         )
         if self.random_current is not None:
             state = state.replace(current=self._draw_current(jax.random.key(self.pool_seed[idx])))
@@ -459,19 +461,26 @@ class USVEnv(BatchAPI):
         )
         if self.has_traffic:  # static: scenarios without target vessels compute nothing more
             v_ground = jnp.stack(vs.ground_velocity(dist))
-            colreg_terms, encounter, encounter_heading = colreg.reward_terms(
+            colreg_terms, encounter, encounter_heading, encounter_speed = colreg.reward_terms(
                 jnp.stack([vs.x, vs.y]),
                 vs.psi,
+                jnp.hypot(vs.u, vs.v),  # the speed the compliance checks judge
                 v_ground,
                 obstacles,
                 state.encounter,
                 state.encounter_heading,
+                state.encounter_speed,
                 self.colreg_params,
                 params.reward.cpa_distance,
+                params.reward.stand_on_cap,
             )
             terms.update(colreg_terms)
         else:
-            encounter, encounter_heading = state.encounter, state.encounter_heading
+            encounter, encounter_heading, encounter_speed = (
+                state.encounter,
+                state.encounter_heading,
+                state.encounter_speed,
+            )
         reward = total_reward(terms, params.reward)
         obs = self._observe(vs, state.goal, reading, params, obstacles, encounter)
         if self.goal_cue_steps is not None:
@@ -490,6 +499,7 @@ class USVEnv(BatchAPI):
             blackout_left=blackout_left,
             encounter=encounter,
             encounter_heading=encounter_heading,
+            encounter_speed=encounter_speed,
         )
         done = terminated | truncated
         reset_obs, reset_state = self.reset(k_reset, params)

@@ -240,41 +240,63 @@ def latch(previous, kinds, is_past):
     return jnp.where((previous != NONE) & ~is_past, previous, kinds).astype(jnp.int32)
 
 
-def reward_terms(p_os, psi_os, v_os, obstacles, latched, entry_heading, params: ColregParams, cpa_distance):
+def reward_terms(
+    p_os,
+    psi_os,
+    speed_os,
+    v_os,
+    obstacles,
+    latched,
+    entry_heading,
+    entry_speed,
+    params: ColregParams,
+    cpa_distance,
+    stand_on_cap=1.0,
+):
     """The optional COLREG reward terms of one step (see :mod:`usv_jax.env.reward`), the
-    updated latched types [K] and own ship's heading at each latched encounter's entry
-    [K] (rad).  Both terms on own ship's heading are judged against that entry heading,
-    as the compliance checks are (:func:`compliance`):
+    updated latched types [K], and own ship's heading [rad] and speed through the water
+    ``speed_os`` [m/s] at each latched encounter's entry [K].  The terms on own ship's
+    manoeuvre are judged against those entry values, as the compliance checks are
+    (:func:`compliance`):
 
     - ``colreg_port`` = -clip(-wrap(psi - psi_entry) / ``min_alteration``, 0, 1) for the
       worst target latched head-on or give-way: 0 while own ship is on or to starboard of
       her heading at entry, -1 once she is ``min_alteration`` (15 deg) to port of it
       (Rules 14-16: a starboard alteration, never a swing to port);
-    - ``colreg_stand_on`` = -clip(|wrap(psi - psi_entry)| / ``stand_on_tolerance``, 0, 1)
-      for the worst target latched stand-on or overtaken and still beyond
-      ``extremis_range``: 0 on the entry heading, -1 from the tolerance (5 deg) on (Rule
-      17(a): keep course);
+    - ``colreg_stand_on`` = -clip(max(|wrap(psi - psi_entry)| / ``stand_on_tolerance``,
+      |speed / speed_entry - 1| / ``speed_tolerance``), 0, ``stand_on_cap``) for the worst target latched
+      stand-on or overtaken and still beyond ``extremis_range``: 0 on the entry heading
+      and speed, -1 at either tolerance (5 deg, 20%), and on to -``stand_on_cap`` (Rule
+      17(a): keep course *and speed*; a term on the heading alone taught policies to stop
+      instead of turning);
     - ``colreg_cpa`` = -sum over targets at risk of exp(-dcpa / cpa_distance), where a
       target own ship stands on for counts only once it is within ``extremis_range``
       (before that the rules leave the avoiding to the other vessel, so an early
       stand-on manoeuvre must not pay)."""
     ranges, kinds, g, mask = step_encounters(p_os, psi_os, v_os, obstacles, params, with_geometry=True)
     new = jnp.where(mask, latch(latched, kinds, passed(g, latched)), NONE)
-    entry_heading = jnp.where((new != NONE) & (latched == NONE), psi_os, entry_heading)
+    entered = (new != NONE) & (latched == NONE)
+    entry_heading = jnp.where(entered, psi_os, entry_heading)
+    entry_speed = jnp.where(entered, speed_os, entry_speed)
     off_course = wrap(psi_os - entry_heading)  # + = to starboard of the entry heading
     give_way = mask & ((new == HEAD_ON) | (new == GIVE_WAY))
     standing_on = mask & ((new == STAND_ON) | (new == OVERTAKEN)) & (ranges >= params.extremis_range)
     port = jnp.clip(-off_course / params.min_alteration, 0.0, 1.0)
     # From 0, not from the tolerance: a term that is flat inside the band leaves a policy
     # hovering just beyond it (measured on the validation suites, 2026-12-15).
-    drift = jnp.clip(jnp.abs(off_course) / params.stand_on_tolerance, 0.0, 1.0)
+    off_speed = jnp.abs(speed_os / jnp.maximum(entry_speed, 1e-3) - 1.0)
+    drift = jnp.clip(
+        jnp.maximum(jnp.abs(off_course) / params.stand_on_tolerance, off_speed / params.speed_tolerance),
+        0.0,
+        stand_on_cap,
+    )
     risk = mask & _approaching(g, params) & ~standing_on
     terms = {
         "colreg_port": -jnp.max(jnp.where(give_way, port, 0.0)),
         "colreg_stand_on": -jnp.max(jnp.where(standing_on, drift, 0.0)),
         "colreg_cpa": -jnp.sum(jnp.where(risk, jnp.exp(-g["dcpa"] / cpa_distance), 0.0)),
     }
-    return terms, new, entry_heading
+    return terms, new, entry_heading, entry_speed
 
 
 def episode_report(kinds, ranges, psi_os, speed_os, params: ColregParams) -> list:
