@@ -111,12 +111,22 @@ SUITE = f"{SCENARIO}_val"
 SEEDS, SEED, TOTAL_STEPS = 2, 100, 2_000_000
 MIN_SUCCESS = 0.85
 TERMS = ("colreg_port", "colreg_stand_on", "colreg_cpa")
-# name -> (env.target_obs, weights of TERMS).  The first is the baseline a pick must beat.
+NONE = dict.fromkeys(TERMS, 0.0)
+
+
+def _weights(port, stand_on, cpa, **shape):
+    """The ``env.reward`` overrides of one configuration: the three COLREG weights and any
+    shape of the terms (``stand_on_cap``)."""
+    return {"colreg_port": port, "colreg_stand_on": stand_on, "colreg_cpa": cpa, **shape}
+
+
+# name -> (env.target_obs, env.reward overrides).  The first is the baseline a pick must beat.
 CONFIGS = {
-    "paper": ("none", (0.0, 0.0, 0.0)),
-    "p1_s2_c0.5": ("none", (1.0, 2.0, 0.5)),
-    "ais_encounter_paper": ("ais_encounter", (0.0, 0.0, 0.0)),
-    "ais_encounter_p1_s2_c0.5": ("ais_encounter", (1.0, 2.0, 0.5)),
+    "paper": ("none", NONE),
+    "p1_s2_c0.5": ("none", _weights(1.0, 2.0, 0.5)),
+    "ais_encounter_paper": ("ais_encounter", NONE),
+    "ais_encounter_p1_s2_c0.5": ("ais_encounter", _weights(1.0, 2.0, 0.5)),
+    "ais_encounter_p1_s0.25cap12_c0": ("ais_encounter", _weights(1.0, 0.25, 0.0, stand_on_cap=12.0)),
 }
 BASELINE = "paper"
 RESULTS = os.path.join(os.path.dirname(__file__), "results", "colreg")
@@ -135,7 +145,7 @@ def train(args, algo: str, name: str) -> str:
         overrides=protocol.study_overrides((algo,))
         + RAY_VELOCITY
         + (f"env.target_obs={target_obs}",)
-        + reward_overrides(dict(zip(TERMS, weights)))
+        + reward_overrides(weights)
         + (f"eval_suite={SUITE}",),
     )
     sweep(cfg, out, verbose=not args.quiet, report=False)
@@ -175,7 +185,7 @@ def main():
                     "algo": algo,
                     "name": name,
                     "target_obs": target_obs,
-                    "weights": dict(zip(TERMS, weights)),
+                    "weights": weights,
                     **{k: ev[k] for k in ("success_rate", "compliance_rate", "near_miss_rate", "collision_rate")},
                     **{k: ev[k] for k in ev if k.startswith("compliance_")},
                     "violations": ev.get("violations"),
@@ -197,7 +207,7 @@ def choose(rows: list):
     are those of the most compliant weighted one with the same observation that reaches
     ``MIN_SUCCESS`` (None if none does).  None if nothing beats the baseline."""
     good = lambda r: r["success_rate"] >= MIN_SUCCESS
-    weighted = lambda r: any(r["weights"].values())
+    weighted = lambda r: any(r["weights"].get(k) for k in TERMS)
     best = None
     for algo in sorted({r["algo"] for r in rows}):
         mine = [r for r in rows if r["algo"] == algo]

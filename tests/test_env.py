@@ -228,9 +228,11 @@ def test_random_current_is_unobserved_drawn_per_episode_and_fixed_per_scenario_i
     calm = USVEnv("open_water", pool_size=4, n_rays=16)
     o_calm, s_calm = calm.reset_to(2)
     o, s = env.reset_to(2)
+    # Jitted: op by op, 20 steps of the env cost more than compiling it.
+    calm_step, step = jax.jit(calm.step), jax.jit(env.step)
     for t in range(20):
-        o_calm, s_calm, *_ = calm.step(jax.random.key(t), s_calm, jnp.zeros(2))
-        o, s, *_ = env.step(jax.random.key(t), s, jnp.zeros(2))
+        o_calm, s_calm, *_ = calm_step(jax.random.key(t), s_calm, jnp.zeros(2))
+        o, s, *_ = step(jax.random.key(t), s, jnp.zeros(2))
     moved = np.hypot(float(s.vessel.x - s_calm.vessel.x), float(s.vessel.y - s_calm.vessel.y))
     assert moved == pytest.approx(20 * 0.5 * float(np.linalg.norm(a.current)), rel=0.05)
     # u, v, r, n, delta / their scales: the relative-velocity MMG terms leave a trace < 0.003
