@@ -89,6 +89,20 @@ step 40; over all 50 episodes of that suite its median heading change from the s
 term on speed (the stand-on checks judge it; no term rewards it), single-encounter
 ``colreg_crossing`` first as a curriculum, and LSTM-PPO.
 
+Since then (2026-12-18, later) ``colreg_stand_on`` also judges speed and saturates at
+``env.reward.stand_on_cap`` tolerances (default 1, the earlier form); the weighted rows
+above ran before the speed part existed.  On ``colreg_crossing`` alone (README, "A term on
+speed"), a cap of 12 held PPO's heading 22 steps after entry instead of 2, which the
+configuration ``ais_encounter_p1_s0.25cap12_c0`` tries on ``colreg_mixed``.  ``--configs
+ais_encounter_p1_s0.25cap12_c0`` (2-core Intel Xeon, 16 min beside another run):
+
+| weights port / stand-on (cap) / cpa | success | compliance | head-on | give-way | stand-on | overtaking | overtaken |
+|---|---|---|---|---|---|---|---|
+| 1 / 0.25 (12) / 0, target list | 0.97 | 0.587 | 0.950 | 0.893 | 0.000 | 0.914 | 0.000 |
+
+the pick (weights included); stand-on and overtaken encounters are still all "course not
+held" (51 and 34).
+
     python experiments/colreg_tune.py --out runs/colreg_tune [--algos ppo,lstm_ppo]
 """
 
