@@ -440,3 +440,84 @@ def test_the_env_appends_the_target_list_with_the_encounter_types_it_latched():
         USVEnv("colreg_crossing", pool_size=2, target_obs="radar")
     cfg = apply_overrides(TrainConfig(), ["env.scenario=colreg_crossing", "env.target_obs=ais"])
     assert cfg.env.target_obs == "ais"
+
+
+def test_a_target_turns_rigidly_by_its_course_change_after_its_delay():
+    """A square target heading +x at 2 m/s, to turn 30 deg to starboard after 1 s: nothing
+    turns during the delay, then hull and cruise velocity turn together at the target turn
+    rate until the change is made; a target without a change never turns."""
+    from usv_jax.world.obstacles import TARGET_TURN_RATE, make_obstacles, move_obstacles
+
+    obstacles = make_obstacles(
+        polygons=[_square(20.0, 0.0), _square(-20.0, 0.0)],
+        polygon_moving=[True, True],
+        polygon_cruise=[(2.0, 0.0), (2.0, 0.0)],
+        polygon_turn=[(1.0, np.radians(30.0)), (0.0, 0.0)],
+    )
+    dt = 0.5
+    move = jax.jit(
+        lambda o: move_obstacles(
+            o, jnp.zeros((1, 2)), jnp.zeros((1, 2)), jax.random.key(0), dt, jnp.zeros(2), 0.0, 0.0, 1.0, turning=True
+        )[0]
+    )
+    sides = lambda o: np.linalg.norm(
+        np.diff(np.asarray(o.poly_vertices[0, :4]), axis=0, append=np.asarray(o.poly_vertices[0, :1])), axis=1
+    )
+    heading = lambda o, k=0: np.degrees(np.arctan2(*np.asarray(o.poly_cruise[k])[::-1]))
+    o = obstacles
+    for _ in range(2):  # the 1 s delay
+        o = move(o)
+    assert heading(o) == pytest.approx(0.0, abs=1e-6)
+    o = move(o)
+    assert heading(o) == pytest.approx(np.degrees(TARGET_TURN_RATE * dt), rel=1e-4)
+    for _ in range(40):
+        o = move(o)
+    assert heading(o) == pytest.approx(30.0, abs=1e-3) and float(o.poly_turn[0, 1]) == pytest.approx(0.0, abs=1e-6)
+    assert np.linalg.norm(np.asarray(o.poly_cruise[0])) == pytest.approx(2.0, rel=1e-5)
+    np.testing.assert_allclose(sides(o), sides(obstacles), rtol=1e-4)  # a rigid turn
+    assert heading(o, 1) == 0.0
+    with pytest.raises(ValueError, match="polygon_turn"):
+        make_obstacles(polygons=[_square(0.0, 0.0)], polygon_turn=[(-1.0, 0.1)])
+
+
+def test_targets_that_yield_make_standing_on_safe_and_leave_the_held_out_suites_as_they_are():
+    """With ``target_yield=1`` the give-way target of a crossing in which own ship stands on
+    turns to starboard (the others that the rules ask to manoeuvre turn too; a stand-on
+    target never does); the geometry at the start is the same as without; the held-out
+    suites never yield.  Holding course and speed, own ship then passes such a target
+    clear (by 10 m) in most stand-on scenarios, and in none without."""
+    from usv_jax import USVEnv
+    from usv_jax.training.config import EnvConfig
+
+    kw = dict(pool_size=32, n_rays=16)
+    plain, yielding = USVEnv("colreg_crossing", **kw), USVEnv("colreg_crossing", target_yield=1.0, **kw)
+    np.testing.assert_array_equal(np.asarray(plain.pool.poly_vertices), np.asarray(yielding.pool.poly_vertices))
+    assert not np.any(np.asarray(plain.pool.poly_turn))
+    change = np.asarray(yielding.pool.poly_turn[:, 0, 1])
+    params = plain.default_params
+    hold = jnp.tile(jnp.array([plain.start_rps / float(plain.vessel.n_max), 0.0]), (32, 1))
+
+    def closest(env):
+        _, s = jax.vmap(env.reset_to, in_axes=(0, None))(jnp.arange(32), params)
+        step = jax.jit(lambda k, s: env.step_batch(k, s, hold, params))
+        best, kinds, alive = np.full(32, np.inf), np.zeros(32, int), np.ones(32, bool)
+        for t in range(120):
+            centre = np.asarray(jax.vmap(lambda o: C.targets_of(o)[0][0])(s.obstacles))
+            r = np.hypot(centre[:, 0] - np.asarray(s.vessel.x), centre[:, 1] - np.asarray(s.vessel.y))
+            best = np.where(alive, np.minimum(best, r), best)
+            kinds = np.where(kinds == C.NONE, np.asarray(s.encounter[:, 0]), kinds)
+            _, s, _, _, _, info = step(jax.random.key(t), s)
+            alive &= ~np.asarray(info["done"])
+        return best, kinds
+
+    (best_plain, kinds), (best_yield, _) = closest(plain), closest(yielding)
+    stand_on, give_way = kinds == C.STAND_ON, kinds == C.GIVE_WAY
+    assert stand_on.sum() >= 8 and give_way.sum() >= 8
+    assert np.all(change[stand_on] >= np.radians(40.0)) and np.all(change[give_way] == 0.0)
+    assert np.mean(best_plain[stand_on] >= 10.0) == 0.0 and np.mean(best_yield[stand_on] >= 10.0) > 0.5
+    eval_env, _ = EnvConfig(scenario="colreg_crossing", n_rays=16, target_yield=1.0).make_eval("colreg_crossing_val")
+    assert eval_env.target_yield == 0.0 and not np.any(np.asarray(eval_env.pool.poly_turn))
+    with pytest.raises(ValueError, match=r"USVEnv.target_yield=0.5 is invalid"):
+        USVEnv("paper_simple", pool_size=2, target_yield=0.5)
+    with pytest.raises(ValueError, match=r"USVEnv.target_yield=1.5 is invalid"):
+        USVEnv("colreg_crossing", pool_size=2, target_yield=1.5)

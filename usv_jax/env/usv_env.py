@@ -132,6 +132,13 @@ class USVEnv(BatchAPI):
             families' target vessels as a list in the ego observation (relative position,
             velocity and course; with the latched COLREG encounter type), see
             :mod:`usv_jax.env.observation`.
+        target_yield: probability that a target vessel the rules ask to manoeuvre makes
+            her own avoiding manoeuvre (a head-on target and one overtaking own ship
+            alter course, a give-way target passes astern; see
+            :func:`usv_jax.world.scenarios.scenario_obstacles`), drawn per target and
+            scenario; 0 (default): every target keeps course and speed.  Traffic families
+            only; the held-out suites of ``EnvConfig.make_eval`` always use 0 (the case
+            that Rule 17 leaves to own ship).
         n_rays, fov_deg, max_range: lidar (180 rays over 180 deg).  ``max_range`` [m]
             None (default): 50 m for the obstacle families; for the traffic families the
             COLREG classifier's encounter range (``ColregParams.range_max``, 120 m), so
@@ -178,6 +185,7 @@ class USVEnv(BatchAPI):
         obs_mode: str = "ego",
         ray_velocity: bool = False,
         target_obs: str = "none",
+        target_yield: float = 0.0,
         n_rays: int = 180,
         fov_deg: float = 180.0,
         max_range: float | None = None,
@@ -252,6 +260,14 @@ class USVEnv(BatchAPI):
                 f"(here obs_mode={obs_mode!r}, scenario={scenario!r})"
             )
         self.target_obs = target_obs
+        if not (isinstance(target_yield, (int, float)) and 0.0 <= target_yield <= 1.0) or (
+            target_yield > 0.0 and not self.has_traffic
+        ):
+            raise ValueError(
+                f"USVEnv.target_yield={target_yield!r} is invalid: a probability in [0, 1], above 0 only "
+                f"for a family with target vessels {scn.TRAFFIC_FAMILIES} (here scenario={scenario!r})"
+            )
+        self.target_yield = float(target_yield)
         if max_range is None:
             max_range = self.colreg_params.range_max if self.has_traffic else DEFAULT_MAX_RANGE
         self.lidar = lidar.LidarParams(n_rays=n_rays, fov_deg=float(fov_deg), max_range=float(max_range))
@@ -270,7 +286,7 @@ class USVEnv(BatchAPI):
         self._substeps = substeps
         EnvParams(substeps=substeps)  # validates substeps early
         self.scenarios = scn.scenario_pool(scenario, scenario_seeds, float(self.vessel.B) / 2)
-        self.pool = stack_obstacles([scn.scenario_obstacles(s) for s in self.scenarios])
+        self.pool = stack_obstacles([scn.scenario_obstacles(s, self.target_yield) for s in self.scenarios])
         # Host arrays placed as they are (no per-shape conversion programs to compile).
         stacked = lambda field: jax.device_put(np.stack([getattr(s, field) for s in self.scenarios]).astype(np.float32))
         self.pool_start, self.pool_goal, self.pool_area = stacked("start"), stacked("goal"), stacked("area")
@@ -425,6 +441,7 @@ class USVEnv(BatchAPI):
             params.drift_sigma,
             params.drift_max_speed,
             params.drift_radius,
+            turning=self.has_traffic,  # static: only target vessels change course
         )
         pose = jnp.stack([vs.x, vs.y, vs.psi])
         reading = lidar.scan(pose, obstacles, self.lidar)

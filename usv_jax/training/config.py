@@ -53,9 +53,10 @@ class _EnvConfigMethods:
         """The USVEnv keyword arguments of this config."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "params"}
 
-    def make(self, scenario_seeds=None, allow_eval_seeds: bool = False, scenario: str | None = None):
-        """(USVEnv, EnvParams).  With ``scenario_seeds``, a pool of exactly those seeds."""
-        options = dict(self.options(), scenario=scenario or self.scenario)
+    def make(self, scenario_seeds=None, allow_eval_seeds: bool = False, scenario: str | None = None, **changes):
+        """(USVEnv, EnvParams).  With ``scenario_seeds``, a pool of exactly those seeds;
+        ``changes`` replace options of this config (as ``make_eval`` does)."""
+        options = dict(self.options(), scenario=scenario or self.scenario, **changes)
         env = USVEnv(**options, scenario_seeds=scenario_seeds, allow_eval_seeds=allow_eval_seeds)
         params = env.default_params
         for path, value in self.params.items():
@@ -63,11 +64,12 @@ class _EnvConfigMethods:
         return env, params
 
     def make_eval(self, suite: str):
-        """The held-out suite ``suite`` of :data:`~usv_jax.world.scenarios.EVAL_SUITES`."""
+        """The held-out suite ``suite`` of :data:`~usv_jax.world.scenarios.EVAL_SUITES`; its
+        target vessels keep course and speed (``target_yield`` 0), whatever training used."""
         if suite not in scn.EVAL_SUITES:
             raise ValueError(f"suite={suite!r} is unknown: choose one of {sorted(scn.EVAL_SUITES)}")
         family, seeds = scn.EVAL_SUITES[suite]
-        return self.make(scenario_seeds=seeds, allow_eval_seeds=True, scenario=family)
+        return self.make(scenario_seeds=seeds, allow_eval_seeds=True, scenario=family, target_yield=0.0)
 
 
 def _env_fields():

@@ -25,7 +25,9 @@ class Obstacles:
     poly_vertices [P, V, 2], poly_vertex_mask [P, V] bool, poly_velocity [P, 2],
     poly_mask [P] bool, poly_moving [P] bool (drifts with the current), poly_cruise [P, 2]
     (a moving polygon's own velocity through the water: a target vessel's course and
-    speed; 0 for the drifting ones).
+    speed; 0 for the drifting ones), poly_turn [P, 2] (a target vessel's one course
+    change: seconds until it begins, and the change still to make [rad], + = to starboard;
+    0 for a polygon that never turns).
     """
 
     circle_center: jax.Array
@@ -39,6 +41,7 @@ class Obstacles:
     poly_mask: jax.Array
     poly_moving: jax.Array
     poly_cruise: jax.Array
+    poly_turn: jax.Array
     # Static: flat indices (polygon * max_vertices + vertex) of the edge slots that any
     # member of a batch uses; None means all.  Scenario pools set it so that padding
     # vertex slots cost nothing in the lidar and contact loops.
@@ -101,6 +104,7 @@ def make_obstacles(
     polygon_velocities=None,
     polygon_moving=None,
     polygon_cruise=None,
+    polygon_turn=None,
     n_circles: int | None = None,
     n_polygons: int | None = None,
     max_vertices: int | None = None,
@@ -153,6 +157,9 @@ def make_obstacles(
     pv = per_item(polygon_velocities, len(polys), 2, "polygon_velocities")
     pm = per_item(polygon_moving, len(polys), 0, "polygon_moving")
     pc = per_item(polygon_cruise, len(polys), 2, "polygon_cruise")
+    pt = per_item(polygon_turn, len(polys), 2, "polygon_turn")
+    if np.any(pt[:, 0] < 0):
+        _err("polygon_turn", polygon_turn, "the delay before each turn (first column) must be >= 0 s")
 
     cc = np.zeros((nc, 2))
     cr = np.ones(nc)
@@ -180,10 +187,14 @@ def make_obstacles(
     pmov[: len(polys)] = pm
     pcru = np.zeros((np_, 2))
     pcru[: len(polys)] = pc
+    pturn = np.zeros((np_, 2))
+    pturn[: len(polys)] = pt
     # Converted on the host and placed as one tree: ``jnp.asarray(a, float32)`` would compile
     # one small conversion program per shape, dozens of them while an env builds its pools.
     f32 = lambda a: np.asarray(a, np.float32)  # noqa: E731
-    host = Obstacles(f32(cc), f32(cr), f32(cvel), cmask, cmov, f32(pvx), pvm, f32(pvel), pmask, pmov, f32(pcru))
+    host = Obstacles(
+        f32(cc), f32(cr), f32(cvel), cmask, cmov, f32(pvx), pvm, f32(pvel), pmask, pmov, f32(pcru), f32(pturn)
+    )
     return jax.device_put(host)
 
 
@@ -291,8 +302,43 @@ def uniform_hash(key, shape):
     return ((x >> 8).astype(jnp.float32) * (1.0 / (1 << 24))).reshape(shape)
 
 
+TARGET_TURN_RATE = 3.0 * np.pi / 180.0  # a target vessel's rate of turn in its course change [rad/s]
+
+
+def turn_targets(obstacles: Obstacles, dt):
+    """Advance each polygon's course change (``poly_turn``) by ``dt`` [s]: once its delay
+    has run out, the hull turns rigidly about its centroid, and its cruise velocity with
+    it, at :data:`TARGET_TURN_RATE` until the change is made."""
+    delay, left = obstacles.poly_turn[..., 0], obstacles.poly_turn[..., 1]
+    step = TARGET_TURN_RATE * dt
+    dtheta = jnp.where(delay <= 0.0, jnp.clip(left, -step, step), 0.0)
+    c, s = jnp.cos(dtheta), jnp.sin(dtheta)
+    vm = obstacles.poly_vertex_mask[..., None]
+    verts = obstacles.poly_vertices
+    centre = jnp.sum(jnp.where(vm, verts, 0.0), axis=-2, keepdims=True) / jnp.maximum(
+        jnp.sum(vm, axis=-2, keepdims=True), 1
+    )
+    rel = verts - centre
+    rot = lambda v, c, s: jnp.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], -1)  # noqa: E731
+    cruise = obstacles.poly_cruise
+    return obstacles.replace(
+        poly_vertices=centre + rot(rel, c[..., None], s[..., None]),
+        poly_cruise=rot(cruise, c, s),
+        poly_turn=jnp.stack([jnp.maximum(delay - dt, 0.0), left - dtheta], -1),
+    )
+
+
 def move_obstacles(
-    obstacles: Obstacles, drift_offset, drift_velocity, key, dt, current, drift_sigma, drift_max_speed, drift_radius
+    obstacles: Obstacles,
+    drift_offset,
+    drift_velocity,
+    key,
+    dt,
+    current,
+    drift_sigma,
+    drift_max_speed,
+    drift_radius,
+    turning: bool = False,
 ):
     """Advance moving obstacles by ``dt`` [s].
 
@@ -300,10 +346,14 @@ def move_obstacles(
     velocity takes uniform kicks of scale ``drift_sigma`` [m/s^1.5], is clipped to
     ``drift_max_speed`` [m/s], and its displacement from home is clipped to
     ``drift_radius`` [m].  Moving polygons drift with the current, plus their own cruise
-    velocity (a target vessel's course and speed; 0 for pontoons).
+    velocity (a target vessel's course and speed; 0 for pontoons), which the target's
+    course change turns first (:func:`turn_targets`) where ``turning`` (static: scenarios
+    without target vessels skip it).
     ``current`` is (cx, cy) [m/s].  Returns (obstacles, drift_offset, drift_velocity); the
     reported circle velocity is the actual displacement over ``dt``.
     """
+    if turning:
+        obstacles = turn_targets(obstacles, dt)
     current = jnp.asarray(current)
     kick = 2.0 * uniform_hash(key, drift_velocity.shape) - 1.0
     vel = drift_velocity + drift_sigma * jnp.sqrt(dt) * jnp.sqrt(3.0) * kick

@@ -59,6 +59,12 @@ class Scenario:
     # [n_polygons, 2] own velocity through the water of each polygon [m/s]: the target
     # vessels of the colreg_* families; None (all zeros) elsewhere.
     polygon_cruise: np.ndarray | None = None
+    # [n_polygons, 3] each target vessel's draw for its own avoiding manoeuvre, used where
+    # the env lets targets yield (:func:`scenario_obstacles`): a uniform number u (the
+    # target manoeuvres if u < the env's ``target_yield``), the delay before its course
+    # change [s] and the change [rad, + = starboard], 0 for a target the rules never ask
+    # to manoeuvre; None elsewhere.
+    polygon_turn: np.ndarray | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -187,7 +193,7 @@ def _hull(x, y, psi, length):
 ENCOUNTER_KINDS = ("head_on", "give_way", "stand_on", "overtaking", "overtaken")
 
 
-def _target(kind: str, rng, start, goal):
+def _target(kind: str, rng, start, goal, turn_rng=None):
     """One target vessel on a straight course that meets own ship's route.
 
     Own ship is assumed to hold its course to the goal at ``TARGET_SPEED_OS``; the target
@@ -201,13 +207,22 @@ def _target(kind: str, rng, start, goal):
     - ``overtaking``: own ship comes up on a slower target (same course +- 10 deg, 0.3-0.6
       of own speed); ``overtaken``: a faster one (1.5-1.9x) comes up from astern.
 
-    Returns (hull vertices at t = 0, cruise velocity (vx, vy) [m/s])."""
+    Drawn from ``turn_rng`` (a stream of its own, so the geometry is the same whether or
+    not targets yield): the target's own manoeuvre where the rules ask for one, begun
+    after U(0.1, 0.4) of the meeting time at :data:`usv_jax.world.obstacles.TARGET_TURN_RATE`:
+    in a head-on encounter a starboard turn of 20-40 deg (Rule 14), as the give-way vessel
+    of a crossing in which own ship stands on 40-70 deg to starboard, passing astern of her
+    (Rules 15-16), and overtaking own ship 15-25 deg away from her side (Rule 13).
+
+    Returns (hull vertices at t = 0, cruise velocity (vx, vy) [m/s], turn draw (u, delay
+    [s], course change [rad]))."""
     d = (goal - start[:2]) / np.linalg.norm(goal - start[:2])
     route = np.arctan2(d[1], d[0])
     n = np.array([-d[1], d[0]])  # +n is own ship's starboard side
     v_os = TARGET_SPEED_OS
     t_meet = rng.uniform(25.0, 50.0)
-    meet = start[:2] + v_os * t_meet * d + rng.uniform(-8.0, 8.0) * n
+    offset = rng.uniform(-8.0, 8.0)
+    meet = start[:2] + v_os * t_meet * d + offset * n
     if kind == "head_on":
         course, speed = route + np.pi + np.radians(rng.uniform(-10.0, 10.0)), rng.uniform(1.0, 2.5)
     elif kind in ("give_way", "stand_on"):
@@ -222,7 +237,14 @@ def _target(kind: str, rng, start, goal):
         raise ValueError(f"kind={kind!r} is invalid: choose one of {ENCOUNTER_KINDS}")
     velocity = speed * np.array([np.cos(course), np.sin(course)])
     x0, y0 = meet - velocity * t_meet
-    return _hull(x0, y0, course, rng.uniform(5.0, 12.0)), velocity
+    hull = _hull(x0, y0, course, rng.uniform(5.0, 12.0))
+    u, delay, size = turn_rng.uniform(size=3) if turn_rng is not None else (1.0, 0.0, 0.0)
+    change = {
+        "head_on": 20.0 + 20.0 * size,
+        "stand_on": 40.0 + 30.0 * size,
+        "overtaken": (15.0 + 10.0 * size) * (1.0 if offset >= 0 else -1.0),
+    }.get(kind, 0.0)
+    return hull, velocity, (u, (0.1 + 0.3 * delay) * t_meet, np.radians(change))
 
 
 _FAMILY_KINDS = {
@@ -233,7 +255,7 @@ _FAMILY_KINDS = {
 }
 
 
-def _generate(family: str, density: float, rng) -> tuple:
+def _generate(family: str, density: float, rng, turn_rng=None) -> tuple:
     circles, cmov, polys, pmov = [], [], [], []
     if family in COLREG_FAMILIES:
         length = rng.uniform(180.0, 200.0)
@@ -241,24 +263,25 @@ def _generate(family: str, density: float, rng) -> tuple:
         area = np.array([-40.0, length + 40.0, -90.0, 90.0])
         kinds = _FAMILY_KINDS[family]
         count = int(rng.integers(2, 4)) if family == "colreg_mixed" else 1
-        cruise = []
+        cruise, turns = [], []
         for kind in rng.choice(kinds, size=count):
-            hull, velocity = _target(str(kind), rng, start, goal)
+            hull, velocity, turn = _target(str(kind), rng, start, goal, turn_rng)
             polys.append(hull)
             cruise.append(velocity)
+            turns.append(turn)
         pmov += [True] * len(polys)
-        return circles, cmov, polys, pmov, start, goal, area, np.asarray(cruise)
+        return circles, cmov, polys, pmov, start, goal, area, np.asarray(cruise), np.asarray(turns)
     if family == "open_water":
         dist = rng.uniform(60.0, 100.0)
         bearing = rng.uniform(-np.pi, np.pi)
         goal = dist * np.array([np.cos(bearing), np.sin(bearing)])
         start = np.array([0.0, 0.0, bearing + rng.uniform(-np.pi / 2, np.pi / 2)])
         area = np.array([-130.0, 130.0, -130.0, 130.0])
-        return circles, cmov, polys, pmov, start, goal, area, None
+        return circles, cmov, polys, pmov, start, goal, area, None, None
     if family == "two_goals":
         side = 1.0 if rng.uniform() < 0.5 else -1.0
         goal = 40.0 * np.array([np.cos(np.radians(70.0)), side * np.sin(np.radians(70.0))])
-        return circles, cmov, polys, pmov, np.zeros(3), goal, np.array([-60.0, 120.0, -90.0, 90.0]), None
+        return circles, cmov, polys, pmov, np.zeros(3), goal, np.array([-60.0, 120.0, -90.0, 90.0]), None, None
     start, goal, area = _route(rng)
     if family in ("paper_simple", "paper_complex"):
         polys += _islands(rng, start, goal)
@@ -297,7 +320,7 @@ def _generate(family: str, density: float, rng) -> tuple:
             c = _along(rng, start, goal, 0.15, 0.85, 45.0)
             polys.append(_blob(rng, c[0], c[1], rng.uniform(4.0, 10.0), fam.max_vertices, 0.3))
             pmov.append(False)
-    return circles, cmov, polys, pmov, start, goal, area, None
+    return circles, cmov, polys, pmov, start, goal, area, None, None
 
 
 def _point_in_polygon(px, py, poly):
@@ -368,8 +391,9 @@ def make_scenario(
     if family == "imazu":
         return _imazu_scenario(int(seed))
     rng = np.random.default_rng([int(seed), sum(map(ord, name))])
+    turn_rng = np.random.default_rng([int(seed), sum(map(ord, name)), 1])
     for _ in range(max_tries):
-        circles, cmov, polys, pmov, start, goal, area, cruise = _generate(family, density, rng)
+        circles, cmov, polys, pmov, start, goal, area, cruise, turn = _generate(family, density, rng, turn_rng)
         pts_x = np.array([start[0], goal[0]])
         pts_y = np.array([start[1], goal[1]])
         clear = clearance_field(circles, polys, pts_x, pts_y)
@@ -392,6 +416,7 @@ def make_scenario(
                 goal,
                 area,
                 cruise,
+                turn,
             )
     raise RuntimeError(f"no feasible layout for scenario {name!r} seed {seed} in {max_tries} tries")
 
@@ -427,17 +452,24 @@ def _imazu_scenario(seed: int) -> Scenario:
     )
 
 
-def scenario_obstacles(sc: Scenario):
-    """The scenario's obstacles padded to its family's slot counts."""
+def scenario_obstacles(sc: Scenario, target_yield: float = 0.0):
+    """The scenario's obstacles padded to its family's slot counts; each target vessel whose
+    draw falls below ``target_yield`` (a probability) makes her own avoiding manoeuvre
+    (``Scenario.polygon_turn``), the others keep course and speed."""
     from usv_jax.world.obstacles import make_obstacles
 
     fam = FAMILIES[family_of(sc.name)[0]]
+    turn = None
+    if sc.polygon_turn is not None:
+        draw = np.asarray(sc.polygon_turn, np.float64).reshape(-1, 3)
+        turn = np.where(draw[:, :1] < target_yield, draw[:, 1:], 0.0)
     return make_obstacles(
         circles=sc.circles,
         polygons=sc.polygons,
         circle_moving=sc.circle_moving,
         polygon_moving=sc.polygon_moving,
         polygon_cruise=sc.polygon_cruise,
+        polygon_turn=turn,
         n_circles=fam.n_circles,
         n_polygons=fam.n_polygons,
         max_vertices=fam.max_vertices,
