@@ -441,7 +441,7 @@ class USVEnv(BatchAPI):
             params.drift_sigma,
             params.drift_max_speed,
             params.drift_radius,
-            turning=self.has_traffic,  # static: only target vessels change course
+            turning=self.target_yield > 0.0,  # static: only yielding targets change course
         )
         pose = jnp.stack([vs.x, vs.y, vs.psi])
         reading = lidar.scan(pose, obstacles, self.lidar)

@@ -39,6 +39,7 @@ import numpy as np
 from flax import struct
 
 from usv_jax import _validation as V
+from usv_jax.world.obstacles import polygon_centres
 
 NONE, HEAD_ON, GIVE_WAY, STAND_ON, OVERTAKING, OVERTAKEN = range(6)
 ENCOUNTERS = ("none", "head_on", "give_way", "stand_on", "overtaking", "overtaken")
@@ -207,8 +208,7 @@ def targets_of(obstacles):
     """(centres [K, 2], headings [K], velocities over ground [K, 2], mask [K]) of the target
     vessels of one obstacle set: the moving polygons with a cruise velocity."""
     mask = obstacles.poly_mask & obstacles.poly_moving & (jnp.sum(obstacles.poly_cruise**2, axis=-1) > 0)
-    vm = obstacles.poly_vertex_mask[..., None]
-    centres = jnp.sum(jnp.where(vm, obstacles.poly_vertices, 0.0), axis=-2) / jnp.maximum(jnp.sum(vm, axis=-2), 1)
+    centres = polygon_centres(obstacles)
     heading = jnp.arctan2(obstacles.poly_cruise[..., 1], obstacles.poly_cruise[..., 0])
     return centres, heading, obstacles.poly_velocity, mask
 

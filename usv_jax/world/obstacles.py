@@ -302,6 +302,12 @@ def uniform_hash(key, shape):
     return ((x >> 8).astype(jnp.float32) * (1.0 / (1 << 24))).reshape(shape)
 
 
+def polygon_centres(obstacles: Obstacles):
+    """The mean of each polygon's used vertices [P, 2] (m)."""
+    vm = obstacles.poly_vertex_mask[..., None]
+    return jnp.sum(jnp.where(vm, obstacles.poly_vertices, 0.0), axis=-2) / jnp.maximum(jnp.sum(vm, axis=-2), 1)
+
+
 TARGET_TURN_RATE = 3.0 * np.pi / 180.0  # a target vessel's rate of turn in its course change [rad/s]
 
 
@@ -313,11 +319,8 @@ def turn_targets(obstacles: Obstacles, dt):
     step = TARGET_TURN_RATE * dt
     dtheta = jnp.where(delay <= 0.0, jnp.clip(left, -step, step), 0.0)
     c, s = jnp.cos(dtheta), jnp.sin(dtheta)
-    vm = obstacles.poly_vertex_mask[..., None]
     verts = obstacles.poly_vertices
-    centre = jnp.sum(jnp.where(vm, verts, 0.0), axis=-2, keepdims=True) / jnp.maximum(
-        jnp.sum(vm, axis=-2, keepdims=True), 1
-    )
+    centre = polygon_centres(obstacles)[..., None, :]
     rel = verts - centre
     rot = lambda v, c, s: jnp.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], -1)  # noqa: E731
     cruise = obstacles.poly_cruise
@@ -347,8 +350,8 @@ def move_obstacles(
     ``drift_max_speed`` [m/s], and its displacement from home is clipped to
     ``drift_radius`` [m].  Moving polygons drift with the current, plus their own cruise
     velocity (a target vessel's course and speed; 0 for pontoons), which the target's
-    course change turns first (:func:`turn_targets`) where ``turning`` (static: scenarios
-    without target vessels skip it).
+    course change turns first (:func:`turn_targets`) where ``turning`` (static: an env whose
+    targets never yield skips it).
     ``current`` is (cx, cy) [m/s].  Returns (obstacles, drift_offset, drift_velocity); the
     reported circle velocity is the actual displacement over ``dt``.
     """
