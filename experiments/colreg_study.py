@@ -56,6 +56,11 @@ def reward_overrides(weights: dict) -> tuple:
     return tuple(f"env.reward.{k}={v}" for k, v in weights.items())
 
 
+def env_overrides(options: dict) -> tuple:
+    """``env.<option>=<value>`` overrides of USVEnv options (name -> value)."""
+    return tuple(f"env.{k}={str(v).lower() if isinstance(v, bool) else v}" for k, v in options.items())
+
+
 PICK = read_json(TUNING)["pick"] if os.path.exists(TUNING) else None
 # The overrides of the COLREG weights ``colreg_tune.py`` picked (none: no COLREG pieces).
 COLREG_REWARD = () if PICK is None or not PICK.get("weights") else reward_overrides(PICK["weights"])
@@ -63,7 +68,12 @@ REWARDS = {"paper": (), "colreg": COLREG_REWARD}
 # Target vessels move, so every study run also sees each ray's obstacle velocity, and the
 # list of targets that the tuning picked (``env.target_obs``; "none" without a pick).
 RAY_VELOCITY = ("env.ray_velocity=true",)
-TRAFFIC_ENV = (*RAY_VELOCITY, f"env.target_obs={'none' if PICK is None else PICK['target_obs']}")
+# Other env options of the pick (``rudder_only``) apply to both rewards' pieces.
+TRAFFIC_ENV = (
+    *RAY_VELOCITY,
+    f"env.target_obs={'none' if PICK is None else PICK['target_obs']}",
+    *env_overrides({} if PICK is None else PICK.get("env", {})),
+)
 SUITES = ("colreg_headon", "colreg_crossing", "colreg_overtaking", "colreg_mixed", "imazu")
 METRICS = ("success_rate", "collision_rate", "near_miss_rate", "compliance_rate")
 RESULTS = os.path.join(os.path.dirname(__file__), "results", "colreg")

@@ -116,7 +116,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(__file__))
 import protocol  # noqa: E402
-from colreg_study import RAY_VELOCITY, SCENARIO, reward_overrides  # noqa: E402
+from colreg_study import RAY_VELOCITY, SCENARIO, env_overrides, reward_overrides  # noqa: E402
 
 from usv_jax.sweep import run_dir, sweep  # noqa: E402
 from usv_jax.training.runs import read_json, write_json  # noqa: E402
@@ -134,21 +134,35 @@ def _weights(port, stand_on, cpa, **shape):
     return {"colreg_port": port, "colreg_stand_on": stand_on, "colreg_cpa": cpa, **shape}
 
 
-# name -> (env.target_obs, env.reward overrides).  The first is the baseline a pick must beat.
+# name -> (env.target_obs, env.reward overrides[, other USVEnv options]).  The first is the
+# baseline a pick must beat.
 CONFIGS = {
     "paper": ("none", NONE),
     "p1_s2_c0.5": ("none", _weights(1.0, 2.0, 0.5)),
     "ais_encounter_paper": ("ais_encounter", NONE),
     "ais_encounter_p1_s2_c0.5": ("ais_encounter", _weights(1.0, 2.0, 0.5)),
     "ais_encounter_p1_s0.25cap12_c0": ("ais_encounter", _weights(1.0, 0.25, 0.0, stand_on_cap=12.0)),
+    # Own ship steers only, at the speed she starts with (the stand-on checks judge speed,
+    # and with the throttle PPO sped up past their tolerance within 20 steps).
+    "ais_encounter_p1_s0.25cap12_c0_rudder": (
+        "ais_encounter",
+        _weights(1.0, 0.25, 0.0, stand_on_cap=12.0),
+        {"rudder_only": True},
+    ),
 }
 BASELINE = "paper"
 RESULTS = os.path.join(os.path.dirname(__file__), "results", "colreg")
 KEPT = ("config.json", "summary.json", "eval.json")
 
 
+def config(name: str) -> tuple:
+    """(target_obs, reward overrides, other USVEnv options) of configuration ``name``."""
+    target_obs, weights, *env = CONFIGS[name]
+    return target_obs, weights, env[0] if env else {}
+
+
 def train(args, algo: str, name: str) -> str:
-    target_obs, weights = CONFIGS[name]
+    target_obs, weights, env = config(name)
     out = os.path.join(args.out, algo, name)
     cfg = protocol.sweep_config(
         algos=(algo,),
@@ -160,6 +174,7 @@ def train(args, algo: str, name: str) -> str:
         + RAY_VELOCITY
         + (f"env.target_obs={target_obs}",)
         + reward_overrides(weights)
+        + env_overrides(env)
         + (f"eval_suite={SUITE}",),
     )
     sweep(cfg, out, verbose=not args.quiet, report=False)
@@ -184,7 +199,8 @@ def main():
         ap.error(f"--configs {','.join(unknown)} unknown: choose from {','.join(CONFIGS)}")
     rows = []
     for algo in args.algos.split(","):
-        for name, (target_obs, weights) in CONFIGS.items():
+        for name in CONFIGS:
+            target_obs, weights, env = config(name)
             dest = os.path.join(RESULTS, "tuning", algo, name)
             if not os.path.exists(os.path.join(dest, "eval.json")):
                 if name not in wanted:
@@ -200,6 +216,7 @@ def main():
                     "name": name,
                     "target_obs": target_obs,
                     "weights": weights,
+                    "env": env,
                     **{k: ev[k] for k in ("success_rate", "compliance_rate", "near_miss_rate", "collision_rate")},
                     **{k: ev[k] for k in ev if k.startswith("compliance_")},
                     "violations": ev.get("violations"),
@@ -214,12 +231,13 @@ def main():
 
 
 def choose(rows: list):
-    """The study's traffic settings from the tuning rows: the observation (``target_obs``)
-    and COLREG weights of the most compliant configuration with validation success at least
-    ``MIN_SUCCESS`` whose compliance beats its algorithm's :data:`BASELINE` (the paper
-    reward without a target list).  If that configuration is the paper reward, the weights
-    are those of the most compliant weighted one with the same observation that reaches
-    ``MIN_SUCCESS`` (None if none does).  None if nothing beats the baseline."""
+    """The study's traffic settings from the tuning rows: the observation (``target_obs``),
+    the other env options (``env``) and COLREG weights of the most compliant configuration
+    with validation success at least ``MIN_SUCCESS`` whose compliance beats its
+    algorithm's :data:`BASELINE` (the paper reward without a target list).  If that
+    configuration is the paper reward, the weights are those of the most compliant
+    weighted one with the same observation and options that reaches ``MIN_SUCCESS`` (None
+    if none does).  None if nothing beats the baseline."""
     good = lambda r: r["success_rate"] >= MIN_SUCCESS
     weighted = lambda r: any(r["weights"].get(k) for k in TERMS)
     best = None
@@ -232,7 +250,13 @@ def choose(rows: list):
             best = top
     if best is None:
         return None
-    same_obs = [r for r in rows if r["algo"] == best["algo"] and r["target_obs"] == best["target_obs"]]
+    same_obs = [
+        r
+        for r in rows
+        if r["algo"] == best["algo"]
+        and r["target_obs"] == best["target_obs"]
+        and r.get("env", {}) == best.get("env", {})
+    ]
     weights = (
         best
         if weighted(best)
@@ -244,6 +268,7 @@ def choose(rows: list):
         "target_obs": best["target_obs"],
         "weights": None if weights is None else weights["weights"],
         "weights_from": None if weights is None else weights["name"],
+        "env": best.get("env", {}),
         "compliance_rate": best["compliance_rate"],
         "success_rate": best["success_rate"],
     }

@@ -35,8 +35,6 @@ import numpy as np
 from usv_jax.evaluation import evaluate_params, summarise
 from usv_jax.training.config import EnvConfig
 
-CASES = 22
-
 
 def plans():
     """(t_turn s, rudder, turn_s, hold_s) of every plan; the first never manoeuvres."""
@@ -50,18 +48,19 @@ def plans():
 
 
 class PlanPolicy:
-    """An ``algo`` for the evaluator: episode j sails plan ``j // CASES`` of ``table``
-    (case ``j % CASES``); the carry counts steps."""
+    """An ``algo`` for the evaluator: episode j sails plan ``j // cases`` of ``table``
+    (case ``j % cases``); the carry counts steps."""
 
-    def __init__(self, table, dt, throttle):
+    def __init__(self, table, dt, throttle, cases):
         self.table, self.dt, self.throttle = jnp.asarray(table, jnp.float32), float(dt), float(throttle)
+        self.cases = int(cases)
 
     def init_carry(self, n):
         return jnp.zeros((n,), jnp.int32)
 
     def act(self, params, carry, obs, reset):
         t = carry.astype(jnp.float32) * self.dt
-        plan = self.table[jnp.arange(obs.shape[0]) // CASES]
+        plan = self.table[jnp.arange(obs.shape[0]) // self.cases]
         t_turn, rudder, turn_s, hold_s = (plan[:, i] for i in range(4))
         bearing = jnp.arctan2(obs[:, 2], obs[:, 1])  # goal bearing in the body frame, + = starboard
         yaw = obs[:, 5]  # r L / U0
@@ -76,18 +75,20 @@ class PlanPolicy:
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", default=None)
+    ap.add_argument("--suite", default="imazu", help="a held-out suite of a traffic family (default imazu)")
     args = ap.parse_args()
-    env, params = EnvConfig(scenario="imazu", ray_velocity=True).make_eval("imazu")
+    env, params = EnvConfig(scenario="imazu", ray_velocity=True).make_eval(args.suite)
     table = plans()
-    policy = PlanPolicy(table, params.dt, env.start_rps / float(params.vessel.n_max))
-    (episodes,) = evaluate_params(policy, {"x": jnp.zeros((1,))}, env, params, CASES * len(table))
+    cases = env.num_scenarios
+    policy = PlanPolicy(table, params.dt, env.start_rps / float(params.vessel.n_max), cases)
+    (episodes,) = evaluate_params(policy, {"x": jnp.zeros((1,))}, env, params, cases * len(table))
     per_episode = summarise(episodes)["per_episode"]
-    cases = []
-    for k in range(CASES):
-        runs = [per_episode[p * CASES + k] for p in range(len(table))]
+    rows = []
+    for k in range(cases):
+        runs = [per_episode[p * cases + k] for p in range(len(table))]
         ok = [p for p, e in enumerate(runs) if e["passed"] and e["compliant"]]
         passed = [p for p, e in enumerate(runs) if e["passed"]]
-        cases.append(
+        rows.append(
             {
                 "case": k + 1,
                 "types": runs[0]["types"],
@@ -102,27 +103,28 @@ def main():
             f"case {k + 1:2d} {','.join(runs[0]['types']):40s} passed by {len(passed):3d} plans, "
             f"passed and compliant by {len(ok):3d}"
         )
-    # The best single plan for all 22 cases (a manoeuvre that ignores which case it is in).
+    # The best single plan for all cases (a manoeuvre that ignores which case it is in).
     score = [
-        sum(per_episode[p * CASES + k]["passed"] and per_episode[p * CASES + k]["compliant"] for k in range(CASES))
+        sum(per_episode[p * cases + k]["passed"] and per_episode[p * cases + k]["compliant"] for k in range(cases))
         for p in range(len(table))
     ]
     best = int(np.argmax(score))
-    print(f"best single plan {table[best]}: {score[best]} of {CASES} cases passed and compliant")
-    feasible = sum(c["plans_passed_and_compliant"] > 0 for c in cases)
-    passable = sum(c["plans_passed"] > 0 for c in cases)
-    print(f"{len(table)} plans: {passable} of {CASES} cases passed by some plan, {feasible} passed and compliant")
+    print(f"best single plan {table[best]}: {score[best]} of {cases} cases passed and compliant")
+    feasible = sum(c["plans_passed_and_compliant"] > 0 for c in rows)
+    passable = sum(c["plans_passed"] > 0 for c in rows)
+    print(f"{len(table)} plans: {passable} of {cases} cases passed by some plan, {feasible} passed and compliant")
     if args.json:
         os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
         with open(args.json, "w") as f:
             json.dump(
                 {
+                    "suite": args.suite,
                     "plans": len(table),
                     "cases_passed_by_some_plan": passable,
                     "cases_passed_and_compliant_by_some_plan": feasible,
                     "best_single_plan": dict(zip(("t_turn_s", "rudder", "turn_s", "hold_s"), table[best])),
                     "best_single_plan_cases": score[best],
-                    "cases": cases,
+                    "cases": rows,
                     "jax": jax.__version__,
                 },
                 f,

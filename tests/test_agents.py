@@ -187,7 +187,8 @@ def test_vmapped_seeds_equal_lone_runs(open_water):
         np.testing.assert_allclose(a[1], b, rtol=2e-5, atol=2e-6)
 
 
-@pytest.mark.parametrize("network", ["mlp", "lstm"])
+# The LSTM case is slow (75 s on 2 cores) and the raveling is the same code for both.
+@pytest.mark.parametrize("network", ["mlp", pytest.param("lstm", marks=pytest.mark.slow)])
 def test_the_raveled_optimiser_learns_what_the_per_leaf_one_does(open_water, network, monkeypatch):
     """Adam and the global-norm clip on all parameters raveled into one vector (the
     default, for speed) give the parameters of the per-leaf optimiser after two updates,
@@ -212,6 +213,7 @@ def test_the_raveled_optimiser_learns_what_the_per_leaf_one_does(open_water, net
         np.testing.assert_allclose(a - s, b - s, rtol=2e-3, atol=1e-7)  # the learned change itself
 
 
+@pytest.mark.slow  # a feature of the config pytree; vmapped seeds are in the default run
 def test_learning_rate_can_be_vmapped(open_water):
     env, params = open_water
     base = ppo.PPOConfig(network="mlp", **TINY)
@@ -238,7 +240,8 @@ def _early_mean(metrics, key, frac=0.2):
     return float(np.nanmean(v[: max(1, int(len(v) * frac))]))
 
 
-@pytest.mark.parametrize("network", ["mlp", "lstm"])
+# The LSTM policy (the main job's) stays in the default run; the MLP one is slow.
+@pytest.mark.parametrize("network", [pytest.param("mlp", marks=pytest.mark.slow), "lstm"])
 def test_ppo_reaches_the_goal_in_open_water(open_water, network):
     """Deterministic success on the 50 held-out open-water scenarios after a fixed budget
     (about 120k / 250k env steps)."""
@@ -309,6 +312,7 @@ def test_a2c_improves_the_return(open_water):
     assert _late_mean(m, "episode_return") > _early_mean(m, "episode_return") + 50.0
 
 
+@pytest.mark.slow  # SAC learning stays in the default run on the pendulum (test_standard_tasks)
 def test_sac_reaches_the_goal_in_open_water(open_water):
     """The ``sac`` preset's recipe (one batched step, one gradient step of 256 per
     iteration, n-step LayerNorm critics) with 32 boats and 64 x 64 networks: deterministic

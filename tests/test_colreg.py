@@ -335,7 +335,7 @@ def test_traffic_episodes_start_under_way_and_see_out_to_the_encounter_range():
     """Encounters are timed for own ship at its design speed, so traffic episodes start at
     that speed with the propeller that holds it (a steady command keeps it there), and the
     lidar reaches the classifier's encounter range; the obstacle families keep the paper's
-    start at rest and 50 m lidar."""
+    start at rest and 50 m lidar.  With ``rudder_only`` the propeller command is ignored."""
     from usv_jax import USVEnv
     from usv_jax.dynamics.maneuvers import self_propulsion_rps
 
@@ -361,6 +361,27 @@ def test_traffic_episodes_start_under_way_and_see_out_to_the_encounter_range():
     assert float(s0.vessel.u) == 0.0 and float(s0.vessel.n) == 0.0 and slow.lidar.max_range == 50.0
     with pytest.raises(ValueError, match=r"start_speed=-1.0 is invalid"):
         USVEnv("colreg_headon", pool_size=2, start_speed=-1.0)
+
+    # Rudder only: the propeller command is ignored (full astern, full ahead and a NaN-free
+    # zero all sail the same track) and the propeller holds the start speed's revolutions.
+    steer = USVEnv("colreg_headon", pool_size=2, n_rays=16, rudder_only=True)
+    step = jax.jit(steer.step)
+    ends = []
+    for throttle in (-1.0, 0.0, 1.0):
+        s = state
+        for t in range(20):
+            _, s, *_ = step(jax.random.key(t), s, jnp.array([throttle, 0.0]), steer.default_params)
+        ends.append(s.vessel)
+        assert float(s.vessel.n) == pytest.approx(n, rel=1e-6)
+        assert float(s.vessel.u) == pytest.approx(2.0, rel=0.01)
+    for other in ends[1:]:
+        np.testing.assert_array_equal(np.asarray(other.x), np.asarray(ends[0].x))
+    s = state
+    for t in range(20):  # a hard turn costs speed, which the propeller does not make up
+        _, s, *_ = step(jax.random.key(t), s, jnp.array([1.0, 1.0]), steer.default_params)
+    assert float(s.vessel.u) < 1.5 and float(s.vessel.n) == pytest.approx(n, rel=1e-6)
+    with pytest.raises(ValueError, match=r"rudder_only=True is invalid: .*start_speed=0"):
+        USVEnv("paper_simple", pool_size=2, rudder_only=True)
 
 
 def _square(cx, cy, half=2.0):

@@ -12,7 +12,11 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "helpers"))
 import reference_learning as R  # noqa: E402
 
 
-@pytest.mark.parametrize("algo", list(R.SETTINGS))
+# LSTM-PPO shares PPO's update and the LSTM has its own equivalence tests, so its
+# recorded parameters are checked in the slow run only (about 1 min on 2 cores).
+@pytest.mark.parametrize(
+    "algo", [pytest.param(a, marks=pytest.mark.slow) if a == "lstm_ppo" else a for a in R.SETTINGS]
+)
 def test_parameters_after_three_updates_equal_the_recorded_ones(algo):
     ref = np.load(R.PATH)
     got = R.flat_params(algo)

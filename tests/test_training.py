@@ -190,7 +190,7 @@ def test_cli_train_eval_plot(tmp_path, capsys):
     assert main(["export", out, "--out", policy_path]) == 0
     assert _policy_actions_match(out, policy_path, seed=0).carry_shapes == []
     gif = str(tmp_path / "ep.gif")
-    assert main(["render", out, "--episodes", "2", "--every", "4", "--out", gif]) == 0
+    assert main(["render", out, "--episodes", "2", "--every", "8", "--out", gif]) == 0
     printed = capsys.readouterr().out
     frames = int(printed.split("ep.gif: ")[1].split(" frames")[0])
     from PIL import Image

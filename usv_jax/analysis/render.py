@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib import animation
+from matplotlib.collections import LineCollection, PatchCollection
 from matplotlib.patches import Circle, Polygon
 
 from usv_jax.analysis.plots import FLOAT, ISLAND, STATIC, _ax
@@ -94,55 +95,77 @@ def animate(rec: dict, episodes=None, every: int = 2, title: str = "", interval_
     episodes = range(len(rec["outcome"])) if episodes is None else episodes
     frames = [f for k in episodes for f in _ticks(rec, k, every)]
     fig, ax = plt.subplots(figsize=(5.5, 6.5), dpi=80)
+    _ax(ax)
+    ax.set_facecolor("#e8f1f8")
     angles = np.radians(np.linspace(-rec["fov_deg"] / 2, rec["fov_deg"] / 2, rec["n_rays"]))
+    # The artists are made once and updated per frame (clearing the axes and drawing each
+    # ray as a line of its own took about 0.3 s a frame): the rays are one collection and
+    # the obstacles, which drift, one collection made again per frame.
+    goal = ax.add_patch(Circle((0.0, 0.0), rec["success_radius"], fc="none", ec="tab:green", lw=1.5))
+    rays = ax.add_collection(LineCollection([], colors="tab:red", linewidths=0.4, alpha=0.5))
+    (track,) = ax.plot([], [], color="tab:blue", lw=1.5)
+    (boat,) = ax.plot([], [], "k^", ms=7)
+    shapes = [None]
 
     def draw(frame):
         k, t, done = frame
-        ax.cla()
-        _ax(ax)
-        ax.set_facecolor("#e8f1f8")
         x0, x1, y0, y1 = rec["area"][k]
         ax.set_xlim(y0, y1)
         ax.set_ylim(x0, x1)
         gx, gy = rec["goal"][k]
-        ax.add_patch(Circle((gy, gx), rec["success_radius"], fc="none", ec="tab:green", lw=1.5))
+        goal.center = (gy, gx)
+        patches = []
         for j in np.flatnonzero(rec["circle_mask"][k]):
             cx, cy = rec["circle_center"][t, k, j]
             fc = FLOAT if rec["circle_moving"][k, j] else STATIC
-            ax.add_patch(Circle((cy, cx), rec["circle_radius"][k, j], fc=fc, ec="k", lw=0.5))
+            patches.append(Circle((cy, cx), rec["circle_radius"][k, j], fc=fc, ec="k", lw=0.5))
         for j in np.flatnonzero(rec["poly_mask"][k]):
             verts = rec["poly_vertices"][t, k, j][rec["poly_vertex_mask"][k, j]]
-            ax.add_patch(Polygon(verts[:, ::-1], closed=True, fc=ISLAND, ec="k", lw=0.5))
+            patches.append(Polygon(verts[:, ::-1], closed=True, fc=ISLAND, ec="k", lw=0.5))
+        if shapes[0] is not None:
+            shapes[0].remove()
+        shapes[0] = ax.add_collection(PatchCollection(patches, match_original=True, zorder=1))
         pose, d = rec["pose"][t, k], rec["distance"][t, k]
         ends = pose[:2] + d[:, None] * np.stack([np.cos(pose[2] + angles), np.sin(pose[2] + angles)], -1)
-        for e in ends[::2]:
-            ax.plot([pose[1], e[1]], [pose[0], e[0]], color="tab:red", lw=0.4, alpha=0.5)
+        rays.set_segments([[(pose[1], pose[0]), (e[1], e[0])] for e in ends[::2]])
         xy = rec["pose"][: t + 1, k, :2]
-        ax.plot(xy[:, 1], xy[:, 0], color="tab:blue", lw=1.5)
-        ax.plot([pose[1]], [pose[0]], "k^", ms=7)
+        track.set_data(xy[:, 1], xy[:, 0])
+        boat.set_data([pose[1]], [pose[0]])
         status = rec["outcome"][k] if done else f"t = {t * rec['dt']:.1f} s"
         head = f"{title} | " if title else ""
         ax.set_title(f"{head}#{rec['scenario_seeds'][k]} | {status}", fontsize=9)
 
     anim = animation.FuncAnimation(fig, draw, frames=frames, interval=interval_ms, blit=False)
-    anim.n_frames = len(frames)
+    anim.n_frames, anim.frame_list, anim.draw_frame = len(frames), frames, draw
     return anim
 
 
 def save(anim, path: str, fps: int = 20) -> str:
-    """Write ``anim`` to ``path``: ``.gif`` with Pillow, ``.mp4`` with ffmpeg (refused with
-    a clear message where ffmpeg is missing)."""
+    """Write ``anim`` (from :func:`animate`) to ``path``: ``.gif`` with Pillow, ``.mp4``
+    with ffmpeg (refused with a clear message where ffmpeg is missing)."""
     ext = os.path.splitext(path)[1].lower()
-    if ext == ".gif":
-        writer = animation.PillowWriter(fps=fps)
-    elif ext == ".mp4":
+    if ext not in (".gif", ".mp4"):
+        raise ValueError(f"out={path!r} is invalid: the file must end in .gif or .mp4")
+    fig = anim._fig
+    if ext == ".mp4":
         if shutil.which("ffmpeg") is None:
             raise ValueError(f"out={path!r}: writing .mp4 needs ffmpeg on PATH; write a .gif instead")
-        writer = animation.FFMpegWriter(fps=fps)
+        anim.save(path, writer=animation.FFMpegWriter(fps=fps))
     else:
-        raise ValueError(f"out={path!r} is invalid: the file must end in .gif or .mp4")
-    anim.save(path, writer=writer)
-    plt.close(anim._fig)
+        # Each frame drawn once: ``Animation.save`` draws the figure twice a frame (an idle
+        # redraw, then the writer's own), which made a GIF take twice as long.
+        from PIL import Image
+
+        images = []
+        for frame in anim.frame_list:
+            anim.draw_frame(frame)
+            fig.canvas.draw()
+            # RGB, as matplotlib's PillowWriter keeps opaque frames: the GIF palette of an
+            # RGBA frame merges the pale sea colour into the white around the axes.
+            rgba = Image.frombuffer("RGBA", fig.canvas.get_width_height(), fig.canvas.buffer_rgba())
+            images.append(rgba.convert("RGB"))
+        images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+    plt.close(fig)
     return path
 
 

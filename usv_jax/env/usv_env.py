@@ -148,6 +148,14 @@ class USVEnv(BatchAPI):
             propeller at the speed that holds it (``self_propulsion_rps`` of ``vessel``).
             None (default): 0 (at rest) for the obstacle families, the vessel's design
             speed for the traffic families.
+        rudder_only: the policy steers and nothing else: the action's propeller command
+            (its first entry, still part of the action so that every trainer and exported
+            policy works unchanged) is ignored and the propeller holds the speed that keeps
+            ``start_speed``, so own ship keeps her speed but for what turning costs her.
+            The usual control of COLREG work (Sawada et al. 2021 and the Imazu studies steer
+            by rudder at a constant propeller speed): Rule 17's stand-on vessel must keep
+            course *and speed*, and a policy with the throttle speeds up to its full-ahead
+            speed (2.8 m/s for ``small_usv``).  Needs ``start_speed`` > 0.
         distance_mode: ``"progress"`` or ``"inverse"`` reward distance term.
         substeps: RK4 sub-steps per control period.
         allow_eval_seeds: permit seeds of the held-out ranges (validation and test suites).
@@ -190,6 +198,7 @@ class USVEnv(BatchAPI):
         fov_deg: float = 180.0,
         max_range: float | None = None,
         start_speed: float | None = None,
+        rudder_only: bool = False,
         distance_mode: str = "progress",
         substeps: int = 2,
         allow_eval_seeds: bool = False,
@@ -282,6 +291,12 @@ class USVEnv(BatchAPI):
         # Fixed with the constructor's vessel (an EnvParams vessel that differs settles to
         # its own speed within a few seconds): a bisection per reset would cost every step.
         self.start_rps = float(self_propulsion_rps(self.vessel, self.start_speed)) if self.start_speed > 0 else 0.0
+        if not isinstance(rudder_only, bool) or (rudder_only and self.start_speed <= 0.0):
+            raise ValueError(
+                f"USVEnv.rudder_only={rudder_only!r} is invalid: True or False, True only with a "
+                f"start_speed above 0 (here start_speed={self.start_speed:g}: a boat at rest would stay there)"
+            )
+        self.rudder_only = rudder_only
         self._reward_defaults = RewardParams(distance_mode=distance_mode)
         self._substeps = substeps
         EnvParams(substeps=substeps)  # validates substeps early
@@ -430,6 +445,8 @@ class USVEnv(BatchAPI):
         # leaving NaN in the state: the boat is stepped with the actuators at rest.
         invalid = ~jnp.all(jnp.isfinite(action))
         action = jnp.where(invalid, 0.0, action)
+        if self.rudder_only:  # the command that holds the start speed's propeller revolutions
+            action = action.at[0].set(jnp.where(invalid, 0.0, self.start_rps / p.n_max))
         vs = vessel_step(state.vessel, action, p, dist, params.dt, params.substeps)
         obstacles, offset, drift_vel = move_obstacles(
             state.obstacles,
