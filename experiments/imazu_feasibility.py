@@ -18,7 +18,13 @@ every encounter compliant.  Also printed: the best single plan for all 22 cases 
 that manoeuvres otherwise (a speed change, a turn in two steps); a feasible one shows a
 manoeuvre the checks accept.
 
+With ``--suite`` another held-out traffic suite is searched the same way, its scenarios in
+place of the cases (the stand-on scenarios of ``colreg_crossing_val``: how many a
+learner could stand on in by the rules).
+
     python experiments/imazu_feasibility.py --json experiments/results/imazu_feasibility.json
+    python experiments/imazu_feasibility.py --suite colreg_crossing_val \
+        --json experiments/results/colreg/feasibility_colreg_crossing_val.json
 """
 
 from __future__ import annotations
