@@ -101,7 +101,15 @@ ais_encounter_p1_s0.25cap12_c0`` (2-core Intel Xeon, 16 min beside another run):
 | 1 / 0.25 (12) / 0, target list | 0.97 | 0.587 | 0.950 | 0.893 | 0.000 | 0.914 | 0.000 |
 
 the pick (weights included); stand-on and overtaken encounters are still all "course not
-held" (51 and 34).
+held" (51 and 34).  The same configuration with own ship steering only
+(``env.rudder_only=true``; ``--configs ais_encounter_p1_s0.25cap12_c0_rudder``, 2-core Intel
+Xeon, beside another run):
+
+| weights port / stand-on (cap) / cpa | success | compliance | head-on | give-way | stand-on | overtaking | overtaken |
+|---|---|---|---|---|---|---|---|
+| 1 / 0.25 (12) / 0, target list, rudder only | 0.70 | 0.484 | 0.667 | 0.706 | 0.020 | 0.719 | 0.029 |
+
+below ``MIN_SUCCESS`` (collisions 0.30), so the pick stands.
 
     python experiments/colreg_tune.py --out runs/colreg_tune [--algos ppo,lstm_ppo]
 """

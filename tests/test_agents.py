@@ -270,9 +270,10 @@ def _greedy_cue_success(algo, policy_params, env, n=512):
     """Deterministic success over ``n`` fresh cue-memory episodes (one per boat)."""
     obs, state = env.reset_batch(jax.random.key(9), n)
     carry, reset, success = algo.init_carry(n), jnp.ones((n,), bool), jnp.zeros((n,))
+    act, step = jax.jit(algo.act), jax.jit(env.step_batch)  # op by op, every primitive compiles
     for t in range(env.delay + 1):
-        carry, action = algo.act(policy_params, carry, obs, reset)
-        obs, state, _, _, _, info = env.step_batch(jax.random.key(t), state, action)
+        carry, action = act(policy_params, carry, obs, reset)
+        obs, state, _, _, _, info = step(jax.random.key(t), state, action)
         reset, success = info["done"], success + info["success"]
     return float(success.mean())
 

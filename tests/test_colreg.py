@@ -518,12 +518,14 @@ def test_targets_that_yield_make_standing_on_safe_and_leave_the_held_out_suites_
     params = plain.default_params
     hold = jnp.tile(jnp.array([plain.start_rps / float(plain.vessel.n_max), 0.0]), (32, 1))
 
+    first_centre = jax.jit(jax.vmap(lambda o: C.targets_of(o)[0][0]))  # jitted: op by op, each step compiles
+
     def closest(env):
-        _, s = jax.vmap(env.reset_to, in_axes=(0, None))(jnp.arange(32), params)
+        _, s = jax.jit(jax.vmap(env.reset_to, in_axes=(0, None)))(jnp.arange(32), params)
         step = jax.jit(lambda k, s: env.step_batch(k, s, hold, params))
         best, kinds, alive = np.full(32, np.inf), np.zeros(32, int), np.ones(32, bool)
         for t in range(120):
-            centre = np.asarray(jax.vmap(lambda o: C.targets_of(o)[0][0])(s.obstacles))
+            centre = np.asarray(first_centre(s.obstacles))
             r = np.hypot(centre[:, 0] - np.asarray(s.vessel.x), centre[:, 1] - np.asarray(s.vessel.y))
             best = np.where(alive, np.minimum(best, r), best)
             kinds = np.where(kinds == C.NONE, np.asarray(s.encounter[:, 0]), kinds)

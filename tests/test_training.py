@@ -216,14 +216,16 @@ def _policy_actions_match(run_dir, path, seed, boats=5, steps=6):
     env, env_params = cfg.env.make()
     obs, env_state = env.reset_batch(jax.random.key(5), boats, env_params)
     carry, carry_x, reset = algo.init_carry(boats), exported.initial_carry(boats), jnp.ones((boats,), bool)
-    act = jax.jit(algo.act)
+    # Jitted, as everywhere else: stepped op by op, each of the env's few hundred primitives
+    # compiles a program of its own (60 of this helper's 63 s on 2 cores).
+    act, step = jax.jit(algo.act), jax.jit(env.step_batch)
     for t in range(steps):
         carry, action = act(params, carry, obs, reset)
         action_x, carry_x = exported(np.asarray(obs), carry_x)
         np.testing.assert_allclose(np.asarray(action_x), np.asarray(action), rtol=1e-6, atol=1e-7)
         for a, b in zip(jax.tree.leaves(carry), carry_x):
             np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-6, atol=1e-7)
-        obs, env_state, *_ = env.step_batch(jax.random.key(t), env_state, action, env_params)
+        obs, env_state, *_ = step(jax.random.key(t), env_state, action, env_params)
         reset = jnp.zeros((boats,), bool)
     return exported
 
