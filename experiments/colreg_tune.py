@@ -142,14 +142,14 @@ def _weights(port, stand_on, cpa, **shape):
     return {"colreg_port": port, "colreg_stand_on": stand_on, "colreg_cpa": cpa, **shape}
 
 
-# name -> (env.target_obs, env.reward overrides[, other USVEnv options]).  The first is the
+# name -> (env.target_obs, env.reward overrides, other USVEnv options).  The first is the
 # baseline a pick must beat.
 CONFIGS = {
-    "paper": ("none", NONE),
-    "p1_s2_c0.5": ("none", _weights(1.0, 2.0, 0.5)),
-    "ais_encounter_paper": ("ais_encounter", NONE),
-    "ais_encounter_p1_s2_c0.5": ("ais_encounter", _weights(1.0, 2.0, 0.5)),
-    "ais_encounter_p1_s0.25cap12_c0": ("ais_encounter", _weights(1.0, 0.25, 0.0, stand_on_cap=12.0)),
+    "paper": ("none", NONE, {}),
+    "p1_s2_c0.5": ("none", _weights(1.0, 2.0, 0.5), {}),
+    "ais_encounter_paper": ("ais_encounter", NONE, {}),
+    "ais_encounter_p1_s2_c0.5": ("ais_encounter", _weights(1.0, 2.0, 0.5), {}),
+    "ais_encounter_p1_s0.25cap12_c0": ("ais_encounter", _weights(1.0, 0.25, 0.0, stand_on_cap=12.0), {}),
     # Own ship steers only, at the speed she starts with (the stand-on checks judge speed,
     # and with the throttle PPO sped up past their tolerance within 20 steps).
     "ais_encounter_p1_s0.25cap12_c0_rudder": (
@@ -163,14 +163,8 @@ RESULTS = os.path.join(os.path.dirname(__file__), "results", "colreg")
 KEPT = ("config.json", "summary.json", "eval.json")
 
 
-def config(name: str) -> tuple:
-    """(target_obs, reward overrides, other USVEnv options) of configuration ``name``."""
-    target_obs, weights, *env = CONFIGS[name]
-    return target_obs, weights, env[0] if env else {}
-
-
 def train(args, algo: str, name: str) -> str:
-    target_obs, weights, env = config(name)
+    target_obs, weights, env = CONFIGS[name]
     out = os.path.join(args.out, algo, name)
     cfg = protocol.sweep_config(
         algos=(algo,),
@@ -207,8 +201,7 @@ def main():
         ap.error(f"--configs {','.join(unknown)} unknown: choose from {','.join(CONFIGS)}")
     rows = []
     for algo in args.algos.split(","):
-        for name in CONFIGS:
-            target_obs, weights, env = config(name)
+        for name, (target_obs, weights, env) in CONFIGS.items():
             dest = os.path.join(RESULTS, "tuning", algo, name)
             if not os.path.exists(os.path.join(dest, "eval.json")):
                 if name not in wanted:
@@ -261,9 +254,7 @@ def choose(rows: list):
     same_obs = [
         r
         for r in rows
-        if r["algo"] == best["algo"]
-        and r["target_obs"] == best["target_obs"]
-        and r.get("env", {}) == best.get("env", {})
+        if r["algo"] == best["algo"] and r["target_obs"] == best["target_obs"] and r["env"] == best["env"]
     ]
     weights = (
         best
@@ -276,7 +267,7 @@ def choose(rows: list):
         "target_obs": best["target_obs"],
         "weights": None if weights is None else weights["weights"],
         "weights_from": None if weights is None else weights["name"],
-        "env": best.get("env", {}),
+        "env": best["env"],
         "compliance_rate": best["compliance_rate"],
         "success_rate": best["success_rate"],
     }
