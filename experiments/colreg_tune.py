@@ -157,6 +157,14 @@ CONFIGS = {
         _weights(1.0, 0.25, 0.0, stand_on_cap=12.0),
         {"rudder_only": True},
     ),
+    # The same with own heading change since each encounter's entry in the target list (a
+    # feed-forward policy cannot otherwise see how far she has drifted from the course
+    # Rule 17 asks her to keep).
+    "ais_encounter_heading_p1_s0.25cap12_c0_rudder": (
+        "ais_encounter_heading",
+        _weights(1.0, 0.25, 0.0, stand_on_cap=12.0),
+        {"rudder_only": True},
+    ),
 }
 BASELINE = "paper"
 RESULTS = os.path.join(os.path.dirname(__file__), "results", "colreg")

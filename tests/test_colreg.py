@@ -423,6 +423,14 @@ def test_target_observation_lists_seen_targets_nearest_first_in_the_body_frame()
     np.testing.assert_array_equal(astern[7:], [0, 0, 0, 0, 1])  # overtaken
     # Beyond 120 m, the float (no cruise) and the empty slot read as nothing.
     np.testing.assert_array_equal(blocks[2:], 0.0)
+    # With own heading change since each encounter's entry, / 15 deg: she entered the
+    # stand-on one heading 10 deg further to port (80 deg; now 10 deg to starboard of it)
+    # and the overtaken one 90 deg to starboard (clipped at -4); none latched reads 0.
+    entry = jnp.deg2rad(jnp.array([80.0, 180.0, 0.0, 0.0, 0.0]))
+    turned = np.asarray(O.encode_targets("ais_encounter_heading", *args, entry)).reshape(5, 13)
+    assert O.target_block_size("ais_encounter_heading") == 13
+    np.testing.assert_array_equal(turned[:, :12], blocks)
+    np.testing.assert_allclose(turned[:, 12], [-4.0, 10 / 15, 0, 0, 0], atol=1e-5)
 
 
 def test_the_env_appends_the_target_list_with_the_encounter_types_it_latched():
@@ -454,6 +462,19 @@ def test_the_env_appends_the_target_list_with_the_encounter_types_it_latched():
     assert latched in (C.GIVE_WAY, C.STAND_ON)
     assert blocks[0, 0] == 1.0 and blocks[0, 7 + latched - 1] == 1.0 and blocks[0, 7:].sum() == 1.0
     np.testing.assert_array_equal(blocks[1:], 0.0)
+    # "ais_encounter_heading": the same blocks and own heading change since the entry, here
+    # 0 on the way in and to starboard (+) once she turns starboard after it.
+    heading_env = USVEnv("colreg_crossing", pool_size=2, n_rays=16, target_obs="ais_encounter_heading")
+    h_step, (h_obs, h_state) = jax.jit(heading_env.step), heading_env.reset_to(0)
+    for k in range(t + 1 + 5):
+        steer = action if k <= t else jnp.array([action[0], 0.5])
+        h_obs, h_state, *_ = h_step(jax.random.key(k), h_state, steer, heading_env.default_params)
+        h_blocks = np.asarray(h_obs[plain.observation_size :]).reshape(slots, -1)
+        if k == t:
+            np.testing.assert_array_equal(h_blocks[:, :-1], blocks)
+            assert h_blocks[0, -1] == 0.0
+    turned = float(C.wrap(h_state.vessel.psi - h_state.encounter_heading[0])) / float(P.min_alteration)
+    assert turned > 0.05 and h_blocks[0, -1] == pytest.approx(turned, abs=1e-5)
     for bad in (dict(scenario="paper_simple"), dict(scenario="colreg_crossing", obs_mode="paper")):
         with pytest.raises(ValueError, match="target_obs='ais' is invalid"):
             USVEnv(**bad, pool_size=2, n_rays=16, target_obs="ais")

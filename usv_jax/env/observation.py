@@ -21,6 +21,13 @@ one block per target slot, nearest first, zeros for slots with no target within
   policy cannot tell a target that will cross ahead from one it will pass, nor which
   rule holds; the encounter type is the one the env judges compliance by
   (:mod:`usv_jax.world.colreg`), as a COLREG-aware navigation system would show it.
+  ``"ais_encounter_heading"`` adds one more entry: own heading minus her heading at that
+  encounter's entry (+ = to starboard) / ``min_alteration`` (15 deg), clipped to [-4, 4],
+  0 where no encounter is latched.  Rule 17 asks a stand-on vessel to keep the course she
+  had when the encounter began, and Rules 14-16 judge the give-way turn from it: a
+  feed-forward policy sees neither her heading over ground nor that course, so it can
+  hold a zero turn rate but not correct a drift back (an autopilot's set course is the
+  same information).
 """
 
 from __future__ import annotations
@@ -33,13 +40,16 @@ from usv_jax.world import colreg
 GOAL_SCALE = 200.0
 POSITION_SCALE = 100.0
 MODES = ("ego", "paper")
-TARGET_OBS = ("none", "ais", "ais_encounter")
+TARGET_OBS = ("none", "ais", "ais_encounter", "ais_encounter_heading")
 _AIS_FEATURES = 7  # seen, position (2), velocity (2), relative course (2)
 
 
 def target_block_size(target_obs: str) -> int:
     """Entries per target slot of ``target_obs``."""
-    return {"none": 0, "ais": _AIS_FEATURES, "ais_encounter": _AIS_FEATURES + len(colreg.ENCOUNTERS) - 1}[target_obs]
+    with_types = _AIS_FEATURES + len(colreg.ENCOUNTERS) - 1
+    return {"none": 0, "ais": _AIS_FEATURES, "ais_encounter": with_types, "ais_encounter_heading": with_types + 1}[
+        target_obs
+    ]
 
 
 def observation_size(mode: str, n_rays: int, ray_velocity: bool, target_obs: str = "none", n_targets: int = 0) -> int:
@@ -49,9 +59,20 @@ def observation_size(mode: str, n_rays: int, ray_velocity: bool, target_obs: str
     return 10 + n_rays
 
 
-def encode_targets(target_obs: str, vessel_state, ground_velocity, obstacles, encounter, range_max, design_speed):
+def encode_targets(
+    target_obs: str,
+    vessel_state,
+    ground_velocity,
+    obstacles,
+    encounter,
+    range_max,
+    design_speed,
+    entry_heading=None,
+    min_alteration=colreg.ColregParams.min_alteration,
+):
     """The target blocks of one boat (float32 [n_targets * block]); see the module docstring.
-    ``encounter`` [P] is the env's latched encounter type per polygon slot."""
+    ``encounter`` [P] is the env's latched encounter type per polygon slot, ``entry_heading``
+    [P] own heading at each one's entry [rad] (read by ``"ais_encounter_heading"`` only)."""
     s = vessel_state
     centres, heading, velocity, mask = colreg.targets_of(obstacles)
     px, py = centres[:, 0] - s.x, centres[:, 1] - s.y
@@ -62,9 +83,12 @@ def encode_targets(target_obs: str, vessel_state, ground_velocity, obstacles, en
     course = heading - s.psi
     cols = [seen.astype(jnp.float32), bx / range_max, by / range_max, vx / design_speed, vy / design_speed]
     block = jnp.stack([*cols, jnp.cos(course), jnp.sin(course)], axis=-1)
-    if target_obs == "ais_encounter":
+    if target_obs in ("ais_encounter", "ais_encounter_heading"):
         kinds = jnp.arange(1, len(colreg.ENCOUNTERS))
         block = jnp.concatenate([block, (encounter[:, None] == kinds).astype(jnp.float32)], axis=-1)
+    if target_obs == "ais_encounter_heading":
+        turned = jnp.clip(colreg.wrap(s.psi - entry_heading) / min_alteration, -4.0, 4.0)
+        block = jnp.concatenate([block, jnp.where(encounter != colreg.NONE, turned, 0.0)[:, None]], axis=-1)
     block = jnp.where(seen[:, None], block, 0.0)
     # Nearest first, so that a slot's meaning does not depend on the scenario's order.
     order = jnp.argsort(jnp.where(seen, distance, jnp.inf))

@@ -128,10 +128,11 @@ class USVEnv(BatchAPI):
         scenario_seeds: explicit seeds instead (e.g. ``EVAL_SUITES[...]``).
         obs_mode: ``"ego"`` (default) or ``"paper"``; see :mod:`usv_jax.env.observation`.
         ray_velocity: add each ray's closing speed to the ego observation.
-        target_obs: ``"none"`` (default), ``"ais"`` or ``"ais_encounter"``: the traffic
-            families' target vessels as a list in the ego observation (relative position,
-            velocity and course; with the latched COLREG encounter type), see
-            :mod:`usv_jax.env.observation`.
+        target_obs: ``"none"`` (default), ``"ais"``, ``"ais_encounter"`` or
+            ``"ais_encounter_heading"``: the traffic families' target vessels as a list in
+            the ego observation (relative position, velocity and course; with the latched
+            COLREG encounter type; and with own heading change since that encounter's
+            entry), see :mod:`usv_jax.env.observation`.
         target_yield: probability that a target vessel the rules ask to manoeuvre makes
             her own avoiding manoeuvre (a head-on target and one overtaking own ship
             alter course, a give-way target passes astern; see
@@ -331,7 +332,7 @@ class USVEnv(BatchAPI):
         return EnvParams(vessel=self.vessel, reward=self._reward_defaults, substeps=self._substeps)
 
     # -- core ----------------------------------------------------------------------------
-    def _observe(self, vessel_state, goal, reading, params, obstacles, encounter):
+    def _observe(self, vessel_state, goal, reading, params, obstacles, encounter, entry_heading):
         ground = vessel_state.ground_velocity(params.disturbance)
         obs = obs_lib.encode(
             self.obs_mode, self.ray_velocity, vessel_state, ground, goal, reading, params.vessel, self.lidar
@@ -346,6 +347,8 @@ class USVEnv(BatchAPI):
             encounter,
             self.colreg_params.range_max,
             params.vessel.design_speed,
+            entry_heading,
+            self.colreg_params.min_alteration,
         )
         return jnp.concatenate([obs, targets])
 
@@ -427,7 +430,7 @@ class USVEnv(BatchAPI):
         )
         if self.random_current is not None:
             state = state.replace(current=self._draw_current(jax.random.key(self.pool_seed[idx])))
-        return self._observe(vs, goal, reading, params, obstacles, state.encounter), state
+        return self._observe(vs, goal, reading, params, obstacles, state.encounter, state.encounter_heading), state
 
     def step(self, key, state: EnvState, action, params: EnvParams | None = None):
         """One control period.  Returns (obs, state, reward, terminated, truncated, info)."""
@@ -516,7 +519,7 @@ class USVEnv(BatchAPI):
                 state.encounter_speed,
             )
         reward = total_reward(terms, params.reward)
-        obs = self._observe(vs, state.goal, reading, params, obstacles, encounter)
+        obs = self._observe(vs, state.goal, reading, params, obstacles, encounter, encounter_heading)
         if self.goal_cue_steps is not None:
             obs = jnp.where((t >= self.goal_cue_steps) & (jnp.arange(obs.shape[0]) < 8), 0.0, obs)
         path_length = state.path_length + jnp.hypot(vs.x - state.vessel.x, vs.y - state.vessel.y)
