@@ -237,6 +237,31 @@ def test_colreg_reward_terms_penalise_port_turns_in_head_on_and_a_small_predicte
     assert with_weights == pytest.approx(plain + port["colreg_port"] + port["colreg_cpa"], rel=1e-5, abs=1e-5)
 
 
+def _crossing_from_port(env, meet_ahead):
+    """Episode 0 of ``env`` with its target moved onto a collision course from port: both
+    ships meet ``meet_ahead`` metres ahead of own ship, the target heading across her bow
+    to starboard at 2 m/s from as far to port (bearing -45 deg, contact angle +45 deg),
+    own ship at 2 m/s.  Returns (state, own heading at the start)."""
+    _, state = env.reset_to(0)
+    psi = float(state.vessel.psi)
+    fwd, stb = np.array([np.cos(psi), np.sin(psi)]), np.array([-np.sin(psi), np.cos(psi)])
+    own = np.array([float(state.vessel.x), float(state.vessel.y)])
+    meet = own + meet_ahead * fwd
+    hull = np.asarray(state.obstacles.poly_vertices[0])
+    centre = hull[np.asarray(state.obstacles.poly_vertex_mask[0])].mean(axis=0)
+    c, s = stb  # rotate the hull to the target's new heading
+    old = np.asarray(state.obstacles.poly_cruise[0])
+    rot = np.arctan2(s, c) - np.arctan2(old[1], old[0])
+    R = np.array([[np.cos(rot), -np.sin(rot)], [np.sin(rot), np.cos(rot)]])
+    verts = (hull - centre) @ R.T + (meet - meet_ahead * stb)
+    obstacles = state.obstacles.replace(
+        poly_vertices=state.obstacles.poly_vertices.at[0].set(jnp.asarray(verts, jnp.float32)),
+        poly_cruise=state.obstacles.poly_cruise.at[0].set(jnp.asarray(2.0 * stb, jnp.float32)),
+        poly_velocity=state.obstacles.poly_velocity.at[0].set(jnp.asarray(2.0 * stb, jnp.float32)),
+    )
+    return state.replace(obstacles=obstacles, vessel=state.vessel.replace(u=jnp.float32(2.0))), psi
+
+
 def test_colreg_stand_on_term_penalises_any_turn_and_exempts_the_cpa_term_before_extremis():
     """A target crossing from port on a collision course (own ship stands on, Rule 17):
     turning either way away from the heading at entry, or slowing down, costs
@@ -250,26 +275,7 @@ def test_colreg_stand_on_term_penalises_any_turn_and_exempts_the_cpa_term_before
     env = USVEnv("colreg_headon", pool_size=4, n_rays=16)
     base = env.default_params
     weighted = base.replace(reward=dataclasses.replace(base.reward, colreg_stand_on=1.0, colreg_cpa=1.0))
-    _, state = env.reset_to(0)
-    psi = float(state.vessel.psi)
-    fwd, stb = np.array([np.cos(psi), np.sin(psi)]), np.array([-np.sin(psi), np.cos(psi)])
-    own = np.array([float(state.vessel.x), float(state.vessel.y)])
-    # Both ships meet in 25 s: own ship 50 m ahead, the target from 50 m to port, heading
-    # across own ship's bow to starboard at 2 m/s (bearing -45 deg, contact angle +45 deg).
-    meet = own + 50.0 * fwd
-    hull = np.asarray(state.obstacles.poly_vertices[0])
-    centre = hull[np.asarray(state.obstacles.poly_vertex_mask[0])].mean(axis=0)
-    c, s = stb  # rotate the hull to the target's new heading
-    old = np.asarray(state.obstacles.poly_cruise[0])
-    rot = np.arctan2(s, c) - np.arctan2(old[1], old[0])
-    R = np.array([[np.cos(rot), -np.sin(rot)], [np.sin(rot), np.cos(rot)]])
-    verts = (hull - centre) @ R.T + (meet - 50.0 * stb)
-    obstacles = state.obstacles.replace(
-        poly_vertices=state.obstacles.poly_vertices.at[0].set(jnp.asarray(verts, jnp.float32)),
-        poly_cruise=state.obstacles.poly_cruise.at[0].set(jnp.asarray(2.0 * stb, jnp.float32)),
-        poly_velocity=state.obstacles.poly_velocity.at[0].set(jnp.asarray(2.0 * stb, jnp.float32)),
-    )
-    state = state.replace(obstacles=obstacles, vessel=state.vessel.replace(u=jnp.float32(2.0)))
+    state, psi = _crossing_from_port(env, 50.0)  # they meet in 25 s
     step = jax.jit(env.step)
 
     hold = float(state.vessel.n) / float(env.vessel.n_max)  # the propeller that keeps 2 m/s
@@ -310,6 +316,29 @@ def test_colreg_stand_on_term_penalises_any_turn_and_exempts_the_cpa_term_before
     assert far["colreg_stand_on"] == -1.0 and drift > 1.5
     assert far_capped["colreg_stand_on"] == pytest.approx(-min(8.0, drift), rel=1e-3)
     assert straight["colreg_cpa"] == 0.0 and straight["colreg_port"] == 0.0
+
+
+def test_colreg_extremis_term_penalises_only_a_port_turn_once_the_stand_on_target_is_close():
+    """The same crossing from port, 15 m from the meeting point (the target within the
+    25 m extremis range): the stand-on term no longer counts, and ``colreg_extremis`` costs
+    a turn to port (Rule 17(c)) and nothing for holding on or turning to starboard."""
+    from usv_jax import USVEnv
+
+    env = USVEnv("colreg_headon", pool_size=4, n_rays=16)
+    state, _ = _crossing_from_port(env, 15.0)
+    hold = float(state.vessel.n) / float(env.vessel.n_max)
+    step = jax.jit(env.step)
+
+    def terms_after(rudder, steps=4):
+        s = state
+        for t in range(steps):
+            _, s, _, _, _, info = step(jax.random.key(t), s, jnp.array([hold, rudder]), env.default_params)
+        assert int(s.encounter[0]) == C.STAND_ON
+        return {k: float(v) for k, v in info["reward_terms"].items()}
+
+    port, starboard, straight = terms_after(-1.0), terms_after(1.0), terms_after(0.0)
+    assert port["colreg_extremis"] < -0.3 and starboard["colreg_extremis"] == 0.0 == straight["colreg_extremis"]
+    assert port["colreg_stand_on"] == starboard["colreg_stand_on"] == 0.0
 
 
 def test_imazu_suite_is_evaluation_only_and_reported_per_case():

@@ -21,6 +21,9 @@ R = sum_k w_k R_k with, per step:
   inaction forces own ship to act).  With the default cap of 1 every drift past 5 deg
   costs the same, so the only saving left is a shorter encounter, which a hard turn away
   buys; a larger cap keeps a larger drift dearer than a small one;
+- ``colreg_extremis`` (same): once a stand-on target is within the extremis range,
+  the ``colreg_port`` measure (Rule 17(c): the action she must now take is not a turn to
+  port for a vessel on her port side; ``colreg_stand_on`` stops counting there);
 - ``colreg_cpa`` (same): minus the sum over targets at risk (0 < TCPA <= 60 s, range
   < 120 m) of exp(-DCPA / ``cpa_distance``), a safe-distance term on the predicted closest
   approach (a target own ship stands on for counts only within the extremis range).
@@ -47,9 +50,10 @@ TERMS = (
     "time",
     "colreg_port",
     "colreg_stand_on",
+    "colreg_extremis",
     "colreg_cpa",
 )
-COLREG_TERMS = ("colreg_port", "colreg_stand_on", "colreg_cpa")
+COLREG_TERMS = ("colreg_port", "colreg_stand_on", "colreg_extremis", "colreg_cpa")
 _OWNER = "RewardParams"
 
 
@@ -64,6 +68,7 @@ class RewardParams:
     time: float = 0.05
     colreg_port: float = 0.0
     colreg_stand_on: float = 0.0
+    colreg_extremis: float = 0.0
     colreg_cpa: float = 0.0
     proximity_range: float = 35.0  # [m]
     cpa_distance: float = 10.0  # DCPA scale of the colreg_cpa term [m]

@@ -269,6 +269,9 @@ def reward_terms(
       and speed, -1 at either tolerance (5 deg, 20%), and on to -``stand_on_cap`` (Rule
       17(a): keep course *and speed*; a term on the heading alone taught policies to stop
       instead of turning);
+    - ``colreg_extremis`` = the ``colreg_port`` measure for the worst target latched
+      stand-on and within ``extremis_range`` (Rule 17(c): when she must act, a stand-on
+      vessel does not turn to port for a vessel on her own port side);
     - ``colreg_cpa`` = -sum over targets at risk of exp(-dcpa / cpa_distance), where a
       target own ship stands on for counts only once it is within ``extremis_range``
       (before that the rules leave the avoiding to the other vessel, so an early
@@ -281,6 +284,7 @@ def reward_terms(
     off_course = wrap(psi_os - entry_heading)  # + = to starboard of the entry heading
     give_way = mask & ((new == HEAD_ON) | (new == GIVE_WAY))
     standing_on = mask & ((new == STAND_ON) | (new == OVERTAKEN)) & (ranges >= params.extremis_range)
+    in_extremis = mask & (new == STAND_ON) & (ranges < params.extremis_range)
     port = jnp.clip(-off_course / params.min_alteration, 0.0, 1.0)
     # From 0, not from the tolerance: a term that is flat inside the band leaves a policy
     # hovering just beyond it (measured on the validation suites, 2026-12-15).
@@ -294,6 +298,7 @@ def reward_terms(
     terms = {
         "colreg_port": -jnp.max(jnp.where(give_way, port, 0.0)),
         "colreg_stand_on": -jnp.max(jnp.where(standing_on, drift, 0.0)),
+        "colreg_extremis": -jnp.max(jnp.where(in_extremis, port, 0.0)),
         "colreg_cpa": -jnp.sum(jnp.where(risk, jnp.exp(-g["dcpa"] / cpa_distance), 0.0)),
     }
     return terms, new, entry_heading, entry_speed
