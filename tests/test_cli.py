@@ -5,6 +5,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from usv_jax.cli import main
 
 
@@ -48,12 +50,19 @@ def test_bench_env_prints_table_and_json(tmp_path, capsys):
 def test_bench_train_prints_rates_and_flop_bounds(tmp_path, capsys):
     path = tmp_path / "train.json"
     argv = ["bench", "train", "--algos", "a2c", "--boats", "4", "--updates", "1", "--seconds", "0", "--repeats", "2"]
-    assert main([*argv, "--set", "env.n_rays=8", "--json", str(path)]) == 0
+    assert main([*argv, "--set", "env.n_rays=8", "--ceiling", "--json", str(path)]) == 0
     (row,) = json.loads(path.read_text())["rows"]
     assert len(row["env_steps_per_s_windows"]) == 2 and row["env_steps_per_s"] > 0
     f = row["flops_per_env_step"]
     assert 0 < f["matmul"] <= f["total"] <= f["total_upper"]
-    assert "MFLOP/step" in capsys.readouterr().out
+    # The ceiling is timed in windows beside the training's, one fraction per pair.
+    frac = row["fraction_of_matmul_ceiling"]
+    assert len(frac["windows"]) == len(frac["matmul_gflops_windows"]) == 2
+    assert 0 < frac["min"] <= frac["median"] <= frac["max"]
+    gflops = [w * f["total"] / 1e9 for w in row["env_steps_per_s_windows"]]
+    assert frac["windows"] == pytest.approx([g / c for g, c in zip(gflops, frac["matmul_gflops_windows"])])
+    out = capsys.readouterr().out
+    assert "MFLOP/step" in out and "in the windows beside it" in out
 
 
 def test_maneuver_prints_json(capsys):

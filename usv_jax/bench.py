@@ -187,19 +187,26 @@ def bench_train(
     seconds: float = 5.0,
     repeats: int = 3,
     overrides=(),
-    ceiling_gflops: float | None = None,
+    ceiling: bool = False,
 ):
     """Training throughput: env steps per second of each algorithm's preset (plus
     ``overrides``) at each number of boats, one seed, ``updates`` updates per jitted call,
     compile time apart; :func:`timed_windows` of ``seconds`` x ``repeats``.  Each row also
     has the FLOPs per env step (``flop_bounds`` of one update; ``total`` with every
     ``cond`` at its cheapest branch, ``total_upper`` at its costliest), the GFLOP/s the
-    lower count makes at the median rate and, given ``ceiling_gflops``
-    (:func:`matmul_ceiling` measured in the same run), the fraction of it."""
+    lower count makes at the median rate and, with ``ceiling``, the fraction of the matmul
+    ceiling it reaches.
+
+    The ceiling is timed in windows that alternate with the training's (train, matmul,
+    train, matmul, ...; :func:`timed_windows`), and the fraction is the median over the
+    repeats of each training window's GFLOP/s over the matmul window's beside it: a shared
+    host's slow phases (the same benchmark read 2x apart within an hour) then hit both
+    sides of each ratio alike, where a ceiling measured once before the training did not."""
     from usv_jax.agents.common import run_updates
     from usv_jax.analysis.flops import flop_bounds
 
     rows = []
+    matmul_shape = best_matmul_shape() if ceiling else None
     for algo_name in algos:
         for B in batch_sizes:
             side, compile_s, algo, _ = train_side(algo_name, B, scenario, updates, overrides)
@@ -207,8 +214,26 @@ def bench_train(
             f, hi = flop_bounds(one, side.state)
             per_step = {k: f[k] / algo.steps_per_update for k in ("matmul", "elementwise", "total")}
             per_step["total_upper"] = hi["total"] / algo.steps_per_update  # every cond's costliest branch
-            r = timed_windows({algo_name: side}, seconds, repeats)[algo_name]
+            sides = {algo_name: side}
+            if ceiling:
+                sides["matmul"] = matmul_side(matmul_shape)
+            windows = timed_windows(sides, seconds, repeats)
+            r = windows[algo_name]
             gflops = r["median"] * per_step["total"] / 1e9
+            fraction = None
+            if ceiling:
+                mm = windows["matmul"]
+                ratios = [t * per_step["total"] / 1e9 / c for t, c in zip(r["rates"], mm["rates"])]
+                fraction = {
+                    "median": statistics.median(ratios),
+                    "min": min(ratios),
+                    "max": max(ratios),
+                    "windows": ratios,
+                    "matmul_shape": list(matmul_shape),
+                    "matmul_gflops": mm["median"],
+                    "matmul_gflops_range": [mm["min"], mm["max"]],
+                    "matmul_gflops_windows": mm["rates"],
+                }
             rows.append(
                 {
                     "algo": algo_name,
@@ -223,20 +248,34 @@ def bench_train(
                     "compile_s": compile_s,
                     "flops_per_env_step": per_step,
                     "gflops": gflops,
-                    "fraction_of_matmul_ceiling": gflops / ceiling_gflops if ceiling_gflops else None,
+                    "fraction_of_matmul_ceiling": fraction,
                 }
             )
     return rows
 
 
-def matmul_ceiling(seconds: float = 2.0) -> float:
-    """This machine's f32 matmul ceiling in GFLOP/s: the best of square 512-2048 matmuls,
-    each timed in windows of ``seconds`` (:func:`timed_windows`)."""
-    best = 0.0
-    for n in (512, 1024, 2048):
-        a = jax.random.normal(jax.random.key(0), (n, n), jnp.float32)
-        # Each call multiplies by a fixed matrix, scaled so values stay bounded.
-        mm = jax.jit(lambda x, a=a, n=n: (x @ a) * (1.0 / n**0.5))
-        r = timed_windows({"mm": Side(mm, a, 2.0 * n**3 / 1e9)}, seconds, 1)["mm"]
-        best = max(best, r["median"])
-    return best
+def matmul_side(shape: tuple[int, int, int]) -> Side:
+    """A :class:`Side` of f32 matmuls of an ``m x k`` by a ``k x n`` matrix (``shape`` =
+    (m, k, n); ``units`` in GFLOP, so its rate is GFLOP/s).  Each call's result feeds the
+    next, scaled so values stay bounded: a square shape is one matmul by a fixed matrix
+    (2 m k n FLOP), another is that matmul and one by a fixed ``n x k`` matrix back to the
+    input's shape (twice as many)."""
+    m, k, n = shape
+    x = jax.random.normal(jax.random.key(0), (m, k), jnp.float32)
+    w = jax.random.normal(jax.random.key(1), (k, n), jnp.float32) / k**0.5
+    if k == n:
+        return Side(jax.jit(lambda y: y @ w), x, 2.0 * m * k * n / 1e9)
+    back = jax.random.normal(jax.random.key(2), (n, k), jnp.float32) / n**0.5
+    return Side(jax.jit(lambda y: (y @ w) @ back), x, 4.0 * m * k * n / 1e9)
+
+
+# experiments/roofline.py's matmuls: square ones, and the networks' shape (a batch of 4096
+# rows through a 192 -> 512 layer, as the LSTM's gates).
+MATMUL_SHAPES = ((512, 512, 512), (1024, 1024, 1024), (2048, 2048, 2048), (4096, 192, 512))
+
+
+def best_matmul_shape(seconds: float = 1.0) -> tuple[int, int, int]:
+    """The matmul of :data:`MATMUL_SHAPES` that runs fastest here (one window of
+    ``seconds`` each)."""
+    rates = {sh: timed_windows({"mm": matmul_side(sh)}, seconds, 1)["mm"]["median"] for sh in MATMUL_SHAPES}
+    return max(rates, key=rates.get)

@@ -418,9 +418,8 @@ def cmd_plot(args) -> int:
 
 
 def cmd_bench_train(args) -> int:
-    from usv_jax.bench import bench_train, fmt_rate, matmul_ceiling
+    from usv_jax.bench import bench_train, fmt_rate
 
-    ceiling = matmul_ceiling() if args.ceiling else None
     rows = bench_train(
         args.algos.split(","),
         [int(b) for b in args.boats.split(",")],
@@ -429,7 +428,7 @@ def cmd_bench_train(args) -> int:
         args.seconds,
         args.repeats,
         overrides=args.set or (),
-        ceiling_gflops=ceiling,
+        ceiling=args.ceiling,
     )
     result = {
         "benchmark": "train",
@@ -437,28 +436,31 @@ def cmd_bench_train(args) -> int:
         "scenario": args.scenario,
         "seconds_per_window": args.seconds,
         "repeats": args.repeats,
-        "matmul_ceiling_gflops": ceiling,
         "machine": machine.info(),
         "rows": rows,
     }
     m = result["machine"]
     print(f"training throughput, scenario {args.scenario}, {machine.describe(m)}")
     print(f"{args.repeats} windows of >= {args.seconds:g} s each: median [min-max]")
-    if ceiling:
-        print(f"matmul ceiling measured in this run: {ceiling:.1f} GFLOP/s")
+    if args.ceiling:
+        print("matmul ceiling: f32 matmul windows alternating with the training's; fraction per pair, median [range]")
     print("MFLOP/step: every cond at its cheapest-costliest branch; GFLOP/s and the fraction from the cheapest")
     print(
         f"{'algo':>9} {'boats':>6} {'env-steps/s median [range]':>30} {'MFLOP/step':>11} {'GFLOP/s':>8} "
-        f"{'of ceiling':>10} {'compile s':>10}"
+        f"{'of ceiling':>16} {'compile s':>10}"
     )
     for r in rows:
         frac = r["fraction_of_matmul_ceiling"]
+        frac_txt = "-" if frac is None else f"{frac['median']:.0%} [{frac['min']:.0%}-{frac['max']:.0%}]"
         print(
             f"{r['algo']:>9} {r['boats']:>6} {fmt_rate(r['env_steps_per_s'], *r['env_steps_per_s_range']):>30} "
             f"{r['flops_per_env_step']['total'] / 1e6:>5.2f}-{r['flops_per_env_step']['total_upper'] / 1e6:<5.2f} "
-            f"{r['gflops']:>8.1f} "
-            f"{'-' if frac is None else f'{frac:.0%}':>10} {r['compile_s']:>10.1f}"
+            f"{r['gflops']:>8.1f} {frac_txt:>16} {r['compile_s']:>10.1f}"
         )
+        if frac is not None:
+            mm = fmt_rate(frac["matmul_gflops"], *frac["matmul_gflops_range"]).strip()
+            shape = "x".join(map(str, frac["matmul_shape"]))
+            print(f"{'':>16} matmul {shape} (m x k x n) in the windows beside it: {mm} GFLOP/s")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f, indent=2)
