@@ -126,14 +126,14 @@ sys.path.insert(0, os.path.dirname(__file__))
 import protocol  # noqa: E402
 from colreg_study import RAY_VELOCITY, SCENARIO, env_overrides, reward_overrides  # noqa: E402
 
+from usv_jax.env.reward import COLREG_TERMS  # noqa: E402
 from usv_jax.sweep import run_dir, sweep  # noqa: E402
 from usv_jax.training.runs import read_json, write_json  # noqa: E402
 
 SUITE = f"{SCENARIO}_val"
 SEEDS, SEED, TOTAL_STEPS = 2, 100, 2_000_000
 MIN_SUCCESS = 0.85
-TERMS = ("colreg_port", "colreg_stand_on", "colreg_cpa")
-NONE = dict.fromkeys(TERMS, 0.0)
+NONE = dict.fromkeys(COLREG_TERMS, 0.0)
 
 
 def _weights(port, stand_on, cpa, **shape):
@@ -248,7 +248,7 @@ def choose(rows: list):
     weighted one with the same observation and options that reaches ``MIN_SUCCESS`` (None
     if none does).  None if nothing beats the baseline."""
     good = lambda r: r["success_rate"] >= MIN_SUCCESS
-    weighted = lambda r: any(r["weights"].get(k) for k in TERMS)
+    weighted = lambda r: any(r["weights"].get(k) for k in COLREG_TERMS)
     best = None
     for algo in sorted({r["algo"] for r in rows}):
         mine = [r for r in rows if r["algo"] == algo]

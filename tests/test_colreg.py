@@ -460,20 +460,27 @@ def test_target_observation_lists_seen_targets_nearest_first_in_the_body_frame()
     assert O.target_block_size("ais_encounter_heading") == 13
     np.testing.assert_array_equal(turned[:, :12], blocks)
     np.testing.assert_allclose(turned[:, 12], [-4.0, 10 / 15, 0, 0, 0], atol=1e-5)
+    with pytest.raises(ValueError, match="entry_heading=None"):
+        O.encode_targets("ais_encounter_heading", *args)
 
 
 def test_the_env_appends_the_target_list_with_the_encounter_types_it_latched():
     """``target_obs="ais_encounter"``: the observation grows by one block per target slot,
     and after a few steps the nearest target's one-hot type is the env's latched one;
-    the option is refused where there are no target vessels or the layout is the paper's."""
+    ``"ais_encounter_heading"`` adds own heading change since the entry; the option is
+    refused where there are no target vessels or the layout is the paper's.  Only the
+    heading mode is stepped: its blocks begin with the ``ais_encounter`` ones
+    (``encode_targets``, tested above), so one compiled env covers both."""
     from usv_jax import USVEnv
     from usv_jax.env import observation as O
     from usv_jax.training.config import TrainConfig, apply_overrides
 
     plain = USVEnv("colreg_crossing", pool_size=2, n_rays=16)
-    env = USVEnv("colreg_crossing", pool_size=2, n_rays=16, target_obs="ais_encounter")
+    env = USVEnv("colreg_crossing", pool_size=2, n_rays=16, target_obs="ais_encounter_heading")
     slots = env.pool.n_polygons
-    assert env.observation_size == plain.observation_size + slots * O.target_block_size("ais_encounter")
+    for mode in ("ais_encounter", "ais_encounter_heading"):
+        sized = USVEnv("colreg_crossing", pool_size=2, n_rays=16, target_obs=mode)
+        assert sized.observation_size == plain.observation_size + slots * O.target_block_size(mode)
     obs, state = env.reset_to(0)
     assert obs.shape == (env.observation_size,)
     step, plain_step = jax.jit(env.step), jax.jit(plain.step)
@@ -489,21 +496,16 @@ def test_the_env_appends_the_target_list_with_the_encounter_types_it_latched():
     latched = int(state.encounter[0])  # colreg_crossing has one target, in slot 0
     assert int(state.step) == t + 1  # still the first episode
     assert latched in (C.GIVE_WAY, C.STAND_ON)
-    assert blocks[0, 0] == 1.0 and blocks[0, 7 + latched - 1] == 1.0 and blocks[0, 7:].sum() == 1.0
+    assert blocks[0, 0] == 1.0 and blocks[0, 7 + latched - 1] == 1.0 and blocks[0, 7:12].sum() == 1.0
     np.testing.assert_array_equal(blocks[1:], 0.0)
-    # "ais_encounter_heading": the same blocks and own heading change since the entry, here
-    # 0 on the way in and to starboard (+) once she turns starboard after it.
-    heading_env = USVEnv("colreg_crossing", pool_size=2, n_rays=16, target_obs="ais_encounter_heading")
-    h_step, (h_obs, h_state) = jax.jit(heading_env.step), heading_env.reset_to(0)
-    for k in range(t + 1 + 5):
-        steer = action if k <= t else jnp.array([action[0], 0.5])
-        h_obs, h_state, *_ = h_step(jax.random.key(k), h_state, steer, heading_env.default_params)
-        h_blocks = np.asarray(h_obs[plain.observation_size :]).reshape(slots, -1)
-        if k == t:
-            np.testing.assert_array_equal(h_blocks[:, :-1], blocks)
-            assert h_blocks[0, -1] == 0.0
-    turned = float(C.wrap(h_state.vessel.psi - h_state.encounter_heading[0])) / float(P.min_alteration)
-    assert turned > 0.05 and h_blocks[0, -1] == pytest.approx(turned, abs=1e-5)
+    # Own heading change since the entry: 0 on the way in (course held), to starboard (+)
+    # once she turns starboard after it.
+    assert blocks[0, -1] == 0.0
+    for k in range(5):
+        obs, state, *_ = step(jax.random.key(100 + k), state, jnp.array([action[0], 0.5]), env.default_params)
+    turned = float(C.wrap(state.vessel.psi - state.encounter_heading[0])) / float(P.min_alteration)
+    last = np.asarray(obs[plain.observation_size :]).reshape(slots, -1)[0, -1]
+    assert turned > 0.05 and last == pytest.approx(turned, abs=1e-5)
     for bad in (dict(scenario="paper_simple"), dict(scenario="colreg_crossing", obs_mode="paper")):
         with pytest.raises(ValueError, match="target_obs='ais' is invalid"):
             USVEnv(**bad, pool_size=2, n_rays=16, target_obs="ais")

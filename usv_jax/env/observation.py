@@ -87,6 +87,11 @@ def encode_targets(
         kinds = jnp.arange(1, len(colreg.ENCOUNTERS))
         block = jnp.concatenate([block, (encounter[:, None] == kinds).astype(jnp.float32)], axis=-1)
     if target_obs == "ais_encounter_heading":
+        if entry_heading is None:
+            raise ValueError(
+                "entry_heading=None: target_obs='ais_encounter_heading' needs own heading at each "
+                "encounter's entry [rad], one per polygon slot (the env's state.encounter_heading)"
+            )
         turned = jnp.clip(colreg.wrap(s.psi - entry_heading) / min_alteration, -4.0, 4.0)
         block = jnp.concatenate([block, jnp.where(encounter != colreg.NONE, turned, 0.0)[:, None]], axis=-1)
     block = jnp.where(seen[:, None], block, 0.0)
