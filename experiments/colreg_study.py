@@ -182,6 +182,7 @@ def write_table(pieces, args):
         ),
         key=lambda t: (t[4] == 22, t[3], t[4]),
     )
+    lines += imazu_cases(pieces)
     lines += [
         f"Most Imazu cases passed and compliant: {best[0]} reward, {best[1]}, seed {best[2]}: "
         f"{int(best[4])} of 22 passed, {int(best[3])} of them compliant (the tracks in `imazu_tracks.png`).",
@@ -202,6 +203,26 @@ def write_table(pieces, args):
     )
     print("\n".join(lines))
     return best
+
+
+def imazu_cases(pieces) -> list:
+    """Markdown lines: per Imazu case, each piece's verdict per seed (``PC`` passed and
+    compliant, ``P-`` passed only, ``-C`` compliant only, ``--`` neither) and the encounter
+    types the first seed latched, so that the cases every policy loses stand out."""
+    cols = []
+    for reward, algo, dest in pieces:
+        seeds = read_json(os.path.join(dest, "eval_imazu.json"))["per_seed"]
+        cols.append((f"{reward} {algo}", seeds))
+    lines = ["### Imazu, per case", "", "| case | types (first seed) | " + " | ".join(c for c, _ in cols) + " |"]
+    lines.append("|" + "---|" * (len(cols) + 2))
+    for k in range(len(cols[0][1][0]["per_episode"]) if cols else 0):
+        cells = []
+        for _, seeds in cols:
+            eps = [s["per_episode"][k] for s in seeds]
+            cells.append(" ".join(("P" if e["passed"] else "-") + ("C" if e["compliant"] else "-") for e in eps))
+        types = ", ".join(cols[0][1][0]["per_episode"][k]["types"])
+        lines.append(f"| {k + 1} | {types} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
 
 
 def plot_imazu(results: str, reward: str, algo: str, seed: int, path: str):
