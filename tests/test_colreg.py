@@ -122,6 +122,43 @@ def test_overtaking_ship_keeps_clear_either_side():
     assert not C.compliance(C.OVERTAKING, psi, v, NEAR_MISS, 2, P)["compliant"]
 
 
+@pytest.mark.parametrize(
+    "kind, turns, slows, ranges",
+    [
+        (C.HEAD_ON, {5: 30.0}, False, CLOSE),
+        (C.GIVE_WAY, {5: 30.0}, False, CLOSE),
+        (C.GIVE_WAY, {5: -30.0}, False, CLOSE),
+        (C.HEAD_ON, {5: 5.0}, False, CLOSE),
+        (C.GIVE_WAY, {5: 30.0, 12: -20.0}, False, CLOSE),
+        (C.HEAD_ON, {5: 30.0}, False, NEAR_MISS),
+        (C.STAND_ON, {}, False, CLOSE),
+        (C.OVERTAKEN, {28: 40.0}, False, CLOSE),
+        (C.STAND_ON, {8: 30.0}, False, CLOSE),
+        (C.OVERTAKEN, {}, True, CLOSE),
+        (C.STAND_ON, {28: -40.0}, False, CLOSE),
+        (C.OVERTAKEN, {28: -40.0}, False, CLOSE),
+        (C.OVERTAKING, {5: -30.0}, False, CLOSE),
+        (C.OVERTAKING, {5: 30.0}, False, NEAR_MISS),
+        # Inside the extremis range once (step 20), out again: she stays free to act.
+        (C.STAND_ON, {22: 40.0}, False, np.where(np.arange(40) == 20, 24.0, CLOSE)),
+    ],
+)
+def test_the_online_verdict_is_the_compliance_check_step_by_step(kind, turns, slows, ranges):
+    """``update_verdicts`` run step by step from the entry (step 2) to the closest approach
+    (step 30) on each rule's hand-built track above ends with the verdict of
+    ``compliance`` on the whole track, compliant and violating alike."""
+    psi, v = _track(turns, speed_change_at=8 if slows else None)
+    want = C.compliance(kind, psi, v, ranges, 2, P)["compliant"]
+    verdicts = (jnp.zeros(1, bool),) * 3
+    kinds = jnp.array([kind], jnp.int32)
+    for t in range(2, 31):
+        off_course = C.wrap(jnp.array([psi[t] - psi[2]]))
+        off_speed = jnp.abs(jnp.array([v[t] / v[2] - 1.0]))
+        entered = jnp.array([t == 2])
+        verdicts = C.update_verdicts(verdicts, kinds, entered, jnp.array([ranges[t]]), off_course, off_speed, P)
+    assert bool(C.kept_rules(verdicts, kinds)[0]) == want
+
+
 def test_bad_colreg_params_name_the_field():
     with pytest.raises(ValueError, match="ColregParams.safe_distance"):
         C.ColregParams(safe_distance=0.0)
@@ -260,6 +297,45 @@ def _crossing_from_port(env, meet_ahead):
         poly_velocity=state.obstacles.poly_velocity.at[0].set(jnp.asarray(2.0 * stb, jnp.float32)),
     )
     return state.replace(obstacles=obstacles, vessel=state.vessel.replace(u=jnp.float32(2.0))), psi
+
+
+def test_colreg_verdict_term_scores_each_encounter_once_when_it_ends():
+    """A head-on target 60 m ahead on a collision course: a starboard turn that passes it
+    clear earns ``colreg_verdict`` +1 at the one step its encounter ends (the target past);
+    holding on, she passes it within a metre (a near miss, and no apparent turn) and earns
+    -1 once; every other step 0.  Its weight moves the reward by exactly that much."""
+    import dataclasses
+
+    from usv_jax import USVEnv
+
+    env = USVEnv("colreg_headon", pool_size=4, n_rays=16)
+    _, state = env.reset_to(0)
+    hull = np.asarray(state.obstacles.poly_vertices[0])
+    shift = np.array([state.vessel.x + 60.0, state.vessel.y]) - hull.mean(axis=0)
+    state = state.replace(obstacles=state.obstacles.replace(poly_vertices=jnp.asarray(hull + shift)))
+    state = state.replace(vessel=state.vessel.replace(u=jnp.float32(2.0)))
+    base = env.default_params
+    weighted = base.replace(reward=dataclasses.replace(base.reward, colreg_verdict=3.0))
+    step = jax.jit(env.step)
+
+    def verdicts(rudder_at):
+        s, out = state, []
+        for t in range(120):
+            a = jnp.array([1.0, rudder_at(t)])
+            _, s_next, reward, term, trunc, info = step(jax.random.key(t), s, a, base)
+            _, _, weighted_reward, *_ = step(jax.random.key(t), s, a, weighted)
+            v = float(info["reward_terms"]["colreg_verdict"])
+            assert float(weighted_reward) == pytest.approx(float(reward) + 3.0 * v, abs=1e-4)
+            out.append(v)
+            s = s_next
+            if bool(term | trunc):
+                break
+        return np.array(out)
+
+    clear = verdicts(lambda t: 0.6 if t < 12 else 0.0)
+    assert np.count_nonzero(clear) == 1 and clear.sum() == 1.0
+    into = verdicts(lambda t: 0.0)
+    assert np.count_nonzero(into) == 1 and into.sum() == -1.0
 
 
 def test_colreg_stand_on_term_penalises_any_turn_and_exempts_the_cpa_term_before_extremis():

@@ -26,8 +26,12 @@ R = sum_k w_k R_k with, per step:
   port for a vessel on her port side; ``colreg_stand_on`` stops counting there);
 - ``colreg_cpa`` (same): minus the sum over targets at risk (0 < TCPA <= 60 s, range
   < 120 m) of exp(-DCPA / ``cpa_distance``), a safe-distance term on the predicted closest
-  approach (a target own ship stands on for counts only within the extremis range).
-The three COLREG terms are computed by :func:`usv_jax.world.colreg.reward_terms` with the
+  approach (a target own ship stands on for counts only within the extremis range);
+- ``colreg_verdict`` (same): at the step each encounter ends (its target past, or the
+  episode over), +1 if own ship kept every rule the compliance checks judge through it
+  (the manoeuvre its type asks for and the safe distance), -1 if she broke one: the
+  compliance metric as a reward, where the other terms shape the way to it.
+The COLREG terms are computed by :func:`usv_jax.world.colreg.reward_terms` with the
 thresholds the compliance checks use.
 Weights are pytree leaves, so they can be swept or scheduled (the paper's staged
 schedule: a high collision weight early, a higher path weight later).
@@ -52,8 +56,9 @@ TERMS = (
     "colreg_stand_on",
     "colreg_extremis",
     "colreg_cpa",
+    "colreg_verdict",
 )
-COLREG_TERMS = ("colreg_port", "colreg_stand_on", "colreg_extremis", "colreg_cpa")
+COLREG_TERMS = ("colreg_port", "colreg_stand_on", "colreg_extremis", "colreg_cpa", "colreg_verdict")
 _OWNER = "RewardParams"
 
 
@@ -70,6 +75,7 @@ class RewardParams:
     colreg_stand_on: float = 0.0
     colreg_extremis: float = 0.0
     colreg_cpa: float = 0.0
+    colreg_verdict: float = 0.0
     proximity_range: float = 35.0  # [m]
     cpa_distance: float = 10.0  # DCPA scale of the colreg_cpa term [m]
     stand_on_cap: float = 1.0  # where colreg_stand_on saturates, in units of its tolerances

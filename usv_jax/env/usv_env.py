@@ -107,6 +107,11 @@ class EnvState:
     encounter: jax.Array  # [P] int32 latched COLREG encounter type per polygon slot (traffic only)
     encounter_heading: jax.Array  # [P] own heading at each latched encounter's entry [rad]
     encounter_speed: jax.Array  # [P] own speed through the water at each latched encounter's entry [m/s]
+    # [P] bool each: each latched encounter's compliance so far (colreg.update_verdicts):
+    # a rule broken; an apparent starboard alteration made; the extremis range reached.
+    encounter_broken: jax.Array
+    encounter_turned: jax.Array
+    encounter_extremis: jax.Array
 
 
 @dataclasses.dataclass(frozen=True)
@@ -427,6 +432,9 @@ class USVEnv(BatchAPI):
             encounter=jnp.zeros(obstacles.poly_mask.shape, jnp.int32),
             encounter_heading=jnp.zeros(obstacles.poly_mask.shape, jnp.float32),
             encounter_speed=jnp.zeros(obstacles.poly_mask.shape, jnp.float32),
+            encounter_broken=jnp.zeros(obstacles.poly_mask.shape, bool),
+            encounter_turned=jnp.zeros(obstacles.poly_mask.shape, bool),
+            encounter_extremis=jnp.zeros(obstacles.poly_mask.shape, bool),
         )
         if self.random_current is not None:
             state = state.replace(current=self._draw_current(jax.random.key(self.pool_seed[idx])))
@@ -498,7 +506,7 @@ class USVEnv(BatchAPI):
         )
         if self.has_traffic:  # static: scenarios without target vessels compute nothing more
             v_ground = jnp.stack(vs.ground_velocity(dist))
-            colreg_terms, encounter, encounter_heading, encounter_speed = colreg.reward_terms(
+            colreg_terms, encounter, encounter_heading, encounter_speed, verdicts = colreg.reward_terms(
                 jnp.stack([vs.x, vs.y]),
                 vs.psi,
                 jnp.hypot(vs.u, vs.v),  # the speed the compliance checks judge
@@ -510,6 +518,8 @@ class USVEnv(BatchAPI):
                 self.colreg_params,
                 params.reward.cpa_distance,
                 params.reward.stand_on_cap,
+                (state.encounter_broken, state.encounter_turned, state.encounter_extremis),
+                terminated | truncated,
             )
             terms.update(colreg_terms)
         else:
@@ -518,6 +528,7 @@ class USVEnv(BatchAPI):
                 state.encounter_heading,
                 state.encounter_speed,
             )
+            verdicts = (state.encounter_broken, state.encounter_turned, state.encounter_extremis)
         reward = total_reward(terms, params.reward)
         obs = self._observe(vs, state.goal, reading, params, obstacles, encounter, encounter_heading)
         if self.goal_cue_steps is not None:
@@ -537,6 +548,9 @@ class USVEnv(BatchAPI):
             encounter=encounter,
             encounter_heading=encounter_heading,
             encounter_speed=encounter_speed,
+            encounter_broken=verdicts[0],
+            encounter_turned=verdicts[1],
+            encounter_extremis=verdicts[2],
         )
         done = terminated | truncated
         reset_obs, reset_state = self.reset(k_reset, params)

@@ -252,6 +252,8 @@ def reward_terms(
     params: ColregParams,
     cpa_distance,
     stand_on_cap=1.0,
+    verdicts=None,
+    episode_ends=False,
 ):
     """The optional COLREG reward terms of one step (see :mod:`usv_jax.env.reward`), the
     updated latched types [K], and own ship's heading [rad] and speed through the water
@@ -275,7 +277,17 @@ def reward_terms(
     - ``colreg_cpa`` = -sum over targets at risk of exp(-dcpa / cpa_distance), where a
       target own ship stands on for counts only once it is within ``extremis_range``
       (before that the rules leave the avoiding to the other vessel, so an early
-      stand-on manoeuvre must not pay)."""
+      stand-on manoeuvre must not pay);
+    - ``colreg_verdict`` = the sum over the encounters that end at this step (the target
+      is past, :func:`passed`, or the episode ends) of +1 if own ship kept every rule of
+      :func:`compliance` through it and -1 if not: the compliance metric itself as a
+      reward, at the step it is decided.  The checks run online on each step's range and
+      heading (:func:`update_verdicts`), from entry until the target is past, where the
+      metric judges the recorded track from entry to the closest approach.
+
+    ``verdicts`` is the (broken, turned, extremis) triple of :func:`update_verdicts` (bool
+    [K] each; all False when None) and is returned updated after the types, headings and
+    speeds; ``episode_ends`` (bool) ends every encounter still latched."""
     ranges, kinds, g, mask = step_encounters(p_os, psi_os, v_os, obstacles, params, with_geometry=True)
     new = jnp.where(mask, latch(latched, kinds, passed(g, latched)), NONE)
     entered = (new != NONE) & (latched == NONE)
@@ -295,13 +307,58 @@ def reward_terms(
         stand_on_cap,
     )
     risk = mask & _approaching(g, params) & ~standing_on
+    if verdicts is None:
+        verdicts = (jnp.zeros_like(mask),) * 3
+    # The encounter latched before this step ends if its target is now past (or the
+    # episode ends); its verdict is the one kept up to the step before.
+    ends = mask & (latched != NONE) & (passed(g, latched) | episode_ends)
+    kept = kept_rules(verdicts, latched)
+    verdicts = update_verdicts(verdicts, new, entered, ranges, off_course, off_speed, params)
     terms = {
         "colreg_port": -jnp.max(jnp.where(give_way, port, 0.0)),
         "colreg_stand_on": -jnp.max(jnp.where(standing_on, drift, 0.0)),
         "colreg_extremis": -jnp.max(jnp.where(in_extremis, port, 0.0)),
         "colreg_cpa": -jnp.sum(jnp.where(risk, jnp.exp(-g["dcpa"] / cpa_distance), 0.0)),
+        "colreg_verdict": jnp.sum(jnp.where(ends, jnp.where(kept, 1.0, -1.0), 0.0)),
     }
-    return terms, new, entry_heading, entry_speed
+    return terms, new, entry_heading, entry_speed, verdicts
+
+
+def kept_rules(verdicts, kinds):
+    """Whether each encounter of types ``kinds`` [K], with ``verdicts`` so far
+    (:func:`update_verdicts`), would be compliant if it ended now: no rule broken and, for
+    a head-on or give-way one, an apparent starboard alteration made."""
+    broken, turned, _ = verdicts
+    return ~broken & (turned | ((kinds != HEAD_ON) & (kinds != GIVE_WAY)))
+
+
+def update_verdicts(verdicts, kinds, entered, ranges, off_course, off_speed, params: ColregParams):
+    """One step of each latched encounter's compliance verdict, the checks of
+    :func:`compliance` run online.  ``verdicts`` = (broken, turned, extremis), bool [K]:
+    a rule of the encounter has been broken; (head-on, give-way) own ship has made a
+    readily apparent alteration to starboard; (stand-on, overtaken) the range has fallen
+    below ``extremis_range``, after which she must act.  ``kinds`` are the latched types
+    after this step, ``entered`` the encounters that began at it, ``off_course`` [rad, +
+    starboard] and ``off_speed`` (relative) own ship's change since each one's entry.
+    A head-on or give-way encounter is kept if it ends unbroken and turned."""
+    broken, turned, extremis = (jnp.where(entered, False, v) for v in verdicts)
+    active = kinds != NONE
+    give_way = (kinds == HEAD_ON) | (kinds == GIVE_WAY)
+    stand_on = (kinds == STAND_ON) | (kinds == OVERTAKEN)
+    extremis = extremis | (stand_on & (ranges < params.extremis_range))
+    port = off_course <= -params.min_alteration
+    drifted = (jnp.abs(off_course) > params.stand_on_tolerance) | (off_speed > params.speed_tolerance)
+    broken = broken | (
+        active
+        & (
+            (ranges < params.safe_distance)
+            | (give_way & port)  # a port turn first, or a swing to port after the starboard one
+            | (stand_on & ~extremis & drifted)  # Rule 17(a): course and speed not held
+            | ((kinds == STAND_ON) & extremis & port)  # Rule 17(c)
+        )
+    )
+    turned = turned | (active & give_way & (off_course >= params.min_alteration))
+    return broken, turned, extremis
 
 
 def episode_report(kinds, ranges, psi_os, speed_os, params: ColregParams) -> list:
