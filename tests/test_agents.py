@@ -367,6 +367,19 @@ def test_sac_n_step_sample_stops_at_episode_ends_and_bootstraps_from_the_final_o
         np.testing.assert_allclose(d, 0.0 if ended else gamma**k, rtol=1e-6)
 
 
+@pytest.mark.parametrize("network", ["mlp", "lstm", "stack"])
+def test_every_actor_critic_starts_with_the_configured_exploration_noise(network):
+    """``PPOConfig.log_std_init``: the untrained policy's pre-tanh std is exp(log_std_init)
+    on every action dimension, whatever the network (default -0.5)."""
+    for log_std in (-0.5, -2.0):
+        cfg = ppo.PPOConfig(network=network, hidden=(8,), lstm_size=8, embed=0, log_std_init=log_std)
+        policy = policy_of(ppo.actor_critic(cfg, 2, 6))
+        params = policy.init(jax.random.key(0), 6)
+        _, pi, _ = policy.step(params, policy.initial_carry(3), jnp.ones((3, 6)), jnp.ones((3,), bool))
+        assert pi.log_std.shape == (3, 2)
+        np.testing.assert_allclose(np.asarray(pi.log_std), log_std)
+
+
 def test_bad_agent_config_names_the_field():
     with pytest.raises(ValueError, match="PPOConfig.lr"):
         ppo.PPOConfig(lr=-1.0)
@@ -374,6 +387,8 @@ def test_bad_agent_config_names_the_field():
         ppo.PPOConfig(network="lstm", num_boats=10, minibatches=4)
     with pytest.raises(ValueError, match="PPOConfig.network"):
         ppo.PPOConfig(network="gru")
+    with pytest.raises(ValueError, match=r"PPOConfig.log_std_init=-9.0 is invalid: must lie in \[-5.0, 2.0\]"):
+        ppo.PPOConfig(log_std_init=-9.0)
     with pytest.raises(ValueError, match="SACConfig.tau"):
         sac.SACConfig(tau=1.5)
     with pytest.raises(ValueError, match="SACConfig.buffer_size"):

@@ -66,11 +66,12 @@ class PolicyValueHeads(nn.Module):
     action_size: int = 2
     hidden: Sequence[int] = (128, 128, 128)
     num_values: int = 1
+    log_std_init: float = -0.5  # the exploration noise a run starts with (pre-tanh std e^-0.5 = 0.61)
 
     @nn.compact
     def __call__(self, x):
         mean = MLP(self.hidden, self.action_size, 0.01, name="actor")(x)
-        log_std = self.param("log_std", nn.initializers.constant(-0.5), (self.action_size,))
+        log_std = self.param("log_std", nn.initializers.constant(self.log_std_init), (self.action_size,))
         values = MLP(self.hidden, self.num_values, 1.0, name="critic")(x)
         return SquashedGaussian.create(mean, log_std), values
 
@@ -82,10 +83,11 @@ class ActorCritic(nn.Module):
     action_size: int = 2
     hidden: Sequence[int] = (128, 128, 128)
     num_values: int = 1
+    log_std_init: float = -0.5  # see PolicyValueHeads
 
     @nn.compact
     def __call__(self, obs):
-        return PolicyValueHeads(self.action_size, self.hidden, self.num_values)(obs)
+        return PolicyValueHeads(self.action_size, self.hidden, self.num_values, self.log_std_init)(obs)
 
 
 class _ResetLSTM(nn.Module):
@@ -115,6 +117,7 @@ class LSTMActorCritic(nn.Module):
     lstm_size: int = 128
     embed: int = 128
     fused: bool = True  # run the cell with usv_jax.agents.lstm (same parameters and results, faster)
+    log_std_init: float = -0.5  # see PolicyValueHeads
 
     @nn.compact
     def __call__(self, carry, obs, reset):
@@ -125,7 +128,7 @@ class LSTMActorCritic(nn.Module):
         else:
             scan = nn.scan(_ResetLSTM, variable_broadcast="params", split_rngs={"params": False}, in_axes=0, out_axes=0)
             carry, y = scan(self.lstm_size, name="lstm")(carry, (x, reset))
-        pi, values = PolicyValueHeads(self.action_size, self.hidden, self.num_values)(y)
+        pi, values = PolicyValueHeads(self.action_size, self.hidden, self.num_values, self.log_std_init)(y)
         return carry, pi, values
 
     def initialize_carry(self, batch_size: int):
@@ -142,6 +145,7 @@ class FrameStackActorCritic(nn.Module):
     num_values: int = 1
     frames: int = 4
     obs_size: int = 188
+    log_std_init: float = -0.5  # see PolicyValueHeads
 
     @nn.compact
     def __call__(self, carry, obs, reset):
@@ -151,7 +155,7 @@ class FrameStackActorCritic(nn.Module):
             return stacked[:, self.obs_size :], stacked
 
         carry, stacked = jax.lax.scan(push, carry, (obs, reset))
-        pi, values = PolicyValueHeads(self.action_size, self.hidden, self.num_values)(stacked)
+        pi, values = PolicyValueHeads(self.action_size, self.hidden, self.num_values, self.log_std_init)(stacked)
         return carry, pi, values
 
     def initialize_carry(self, batch_size: int):
@@ -206,13 +210,16 @@ def build_actor_critic(
     lstm_size: int = 128,
     embed: int = 64,
     frame_stack: int = 4,
+    log_std_init: float = -0.5,
 ) -> nn.Module:
     """The actor-critic named ``kind`` (one of :data:`NETWORKS`)."""
     if kind == "lstm":
-        return LSTMActorCritic(action_size, tuple(hidden), num_values, lstm_size, embed)
+        return LSTMActorCritic(action_size, tuple(hidden), num_values, lstm_size, embed, log_std_init=log_std_init)
     if kind == "stack":
-        return FrameStackActorCritic(action_size, tuple(hidden), num_values, frame_stack, obs_size)
-    return ActorCritic(action_size, tuple(hidden), num_values)
+        return FrameStackActorCritic(
+            action_size, tuple(hidden), num_values, frame_stack, obs_size, log_std_init=log_std_init
+        )
+    return ActorCritic(action_size, tuple(hidden), num_values, log_std_init)
 
 
 class Policy(NamedTuple):

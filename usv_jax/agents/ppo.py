@@ -38,6 +38,7 @@ from flax import struct
 from usv_jax import _validation as V
 from usv_jax.agents import curiosity
 from usv_jax.agents.common import Algorithm, UpdateBudget, adam, leaf, static
+from usv_jax.agents.distributions import LOG_STD_MAX, LOG_STD_MIN
 from usv_jax.agents.networks import NETWORKS, build_actor_critic, policy_of
 from usv_jax.agents.rollout import RolloutState, collect, episode_means, gae, init_rollout
 
@@ -62,6 +63,7 @@ class PPOConfig(UpdateBudget):
     hidden: Sequence[int] = static((128, 128, 128), "hidden layers of the actor and critic MLPs")
     lstm_size: int = static(128, "LSTM cell width")
     embed: int = static(64, "tanh input layer before the LSTM (0: none)")
+    log_std_init: float = static(-0.5, "initial log-std of the policy's exploration noise (before tanh)")
     anneal_lr: bool = static(True, "decay the learning rate linearly to 0 over the run")
     clip_value: bool = static(True, "clip the value update like the policy ratio")
     normalize_advantage: bool = static(True, "normalise advantages per minibatch")
@@ -89,6 +91,7 @@ class PPOConfig(UpdateBudget):
         )
         if self.network not in NETWORKS:
             raise ValueError(f"{_OWNER}.network={self.network!r} is invalid: choose one of {NETWORKS}")
+        V.in_range(_OWNER, "log_std_init", self.log_std_init, LOG_STD_MIN, LOG_STD_MAX)
         if self.network == "stack" and self.frame_stack < 2:
             raise ValueError(f"{_OWNER}.frame_stack={self.frame_stack} is invalid: network='stack' needs >= 2")
         group = self.num_boats if self.recurrent else self.num_boats * self.rollout_len
@@ -158,7 +161,15 @@ def actor_critic(cfg: PPOConfig, action_size: int, obs_size: int):
     """The network of ``cfg`` (with a second, intrinsic value head when RND is on)."""
     num_values = 2 if cfg.use_rnd else 1
     return build_actor_critic(
-        cfg.network, action_size, obs_size, cfg.hidden, num_values, cfg.lstm_size, cfg.embed, cfg.frame_stack
+        cfg.network,
+        action_size,
+        obs_size,
+        cfg.hidden,
+        num_values,
+        cfg.lstm_size,
+        cfg.embed,
+        cfg.frame_stack,
+        cfg.log_std_init,
     )
 
 
