@@ -138,7 +138,7 @@ NONE = dict.fromkeys(COLREG_TERMS, 0.0)
 
 def _weights(port, stand_on, cpa, **shape):
     """The ``env.reward`` overrides of one configuration: the three COLREG weights and any
-    shape of the terms (``stand_on_cap``)."""
+    other term or shape of the terms (``stand_on_cap``, ``colreg_verdict``)."""
     return {"colreg_port": port, "colreg_stand_on": stand_on, "colreg_cpa": cpa, **shape}
 
 
@@ -164,6 +164,13 @@ CONFIGS = {
         "ais_encounter_heading",
         _weights(1.0, 0.25, 0.0, stand_on_cap=12.0),
         {"rudder_only": True},
+    ),
+    # The pick's with the compliance verdict as a reward (+-30 per encounter as it ends):
+    # on colreg_crossing it brought give-way compliance to 1.0 (stand-on still 0).
+    "ais_encounter_p1_s0.25cap12_c0_v30": (
+        "ais_encounter",
+        _weights(1.0, 0.25, 0.0, stand_on_cap=12.0, colreg_verdict=30.0),
+        {},
     ),
 }
 BASELINE = "paper"
