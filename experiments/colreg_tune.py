@@ -111,6 +111,20 @@ Xeon, beside another run):
 
 below ``MIN_SUCCESS`` (collisions 0.30), so the pick stands.
 
+With the compliance verdict as a reward (``colreg_verdict``, +-1 per encounter as it
+ends; README "The verdict as a reward"), ``--configs ais_encounter_p1_s0.25cap12_c0_v30``
+(2026-12-18, 2-core AMD EPYC, 9 min alone):
+
+| weights port / stand-on (cap) / cpa / verdict | success | compliance | head-on | give-way | stand-on | overtaking | overtaken |
+|---|---|---|---|---|---|---|---|
+| 1 / 0.25 (12) / 0 / 30, target list | 0.95 | 0.593 | 1.000 | 0.823 | 0.000 | 0.957 | 0.000 |
+
+the new pick.  Rows from other machines and commits are not reruns of each other: the
+previous pick's configuration, run on the same AMD machine and the current code with
+``usv-jax train`` (same seeds), gave success 0.85 and compliance 0.514 against its row's
+0.97 and 0.587, and exactly the same on that row's commit (83b817b) on the AMD machine:
+the difference is the machine's rounding, not the code (README).
+
     python experiments/colreg_tune.py --out runs/colreg_tune [--algos ppo,lstm_ppo]
 """
 
