@@ -115,7 +115,7 @@ With the compliance verdict as a reward (``colreg_verdict``, +-1 per encounter a
 ends; README "The verdict as a reward"), ``--configs ais_encounter_p1_s0.25cap12_c0_v30``
 (2026-12-18, 2-core AMD EPYC, 9 min alone):
 
-| weights port / stand-on (cap) / cpa / verdict | success | compliance | head-on | give-way | stand-on | overtaking | overtaken |
+| port, stand-on (cap), cpa, verdict | success | compliance | head-on | give-way | stand-on | overtake | overtaken |
 |---|---|---|---|---|---|---|---|
 | 1 / 0.25 (12) / 0 / 30, target list | 0.95 | 0.593 | 1.000 | 0.823 | 0.000 | 0.957 | 0.000 |
 

@@ -206,7 +206,7 @@ def bench_train(
     from usv_jax.analysis.flops import flop_bounds
 
     rows = []
-    matmul_shape = best_matmul_shape() if ceiling else None
+    matmul_shape = best_matmul_shape(min(1.0, seconds)) if ceiling else None  # no longer than a timed window
     for algo_name in algos:
         for B in batch_sizes:
             side, compile_s, algo, _ = train_side(algo_name, B, scenario, updates, overrides)
