@@ -504,6 +504,7 @@ class USVEnv(BatchAPI):
         terms = reward_terms(
             state.goal_distance, goal_distance, clearance, heading_error, vs.u, vs.v, success, failure, params.reward
         )
+        verdicts = (state.encounter_broken, state.encounter_turned, state.encounter_extremis)
         if self.has_traffic:  # static: scenarios without target vessels compute nothing more
             v_ground = jnp.stack(vs.ground_velocity(dist))
             colreg_terms, encounter, encounter_heading, encounter_speed, verdicts = colreg.reward_terms(
@@ -518,7 +519,7 @@ class USVEnv(BatchAPI):
                 self.colreg_params,
                 params.reward.cpa_distance,
                 params.reward.stand_on_cap,
-                (state.encounter_broken, state.encounter_turned, state.encounter_extremis),
+                verdicts,
                 terminated | truncated,
             )
             terms.update(colreg_terms)
@@ -528,7 +529,6 @@ class USVEnv(BatchAPI):
                 state.encounter_heading,
                 state.encounter_speed,
             )
-            verdicts = (state.encounter_broken, state.encounter_turned, state.encounter_extremis)
         reward = total_reward(terms, params.reward)
         obs = self._observe(vs, state.goal, reading, params, obstacles, encounter, encounter_heading)
         if self.goal_cue_steps is not None:

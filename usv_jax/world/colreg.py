@@ -251,9 +251,9 @@ def reward_terms(
     entry_speed,
     params: ColregParams,
     cpa_distance,
-    stand_on_cap=1.0,
-    verdicts=None,
-    episode_ends=False,
+    stand_on_cap,
+    verdicts,
+    episode_ends,
 ):
     """The optional COLREG reward terms of one step (see :mod:`usv_jax.env.reward`), the
     updated latched types [K], and own ship's heading [rad] and speed through the water
@@ -286,10 +286,11 @@ def reward_terms(
       metric judges the recorded track from entry to the closest approach.
 
     ``verdicts`` is the (broken, turned, extremis) triple of :func:`update_verdicts` (bool
-    [K] each; all False when None) and is returned updated after the types, headings and
+    [K] each) and is returned updated after the types, headings and
     speeds; ``episode_ends`` (bool) ends every encounter still latched."""
     ranges, kinds, g, mask = step_encounters(p_os, psi_os, v_os, obstacles, params, with_geometry=True)
-    new = jnp.where(mask, latch(latched, kinds, passed(g, latched)), NONE)
+    is_past = passed(g, latched)
+    new = jnp.where(mask, latch(latched, kinds, is_past), NONE)
     entered = (new != NONE) & (latched == NONE)
     entry_heading = jnp.where(entered, psi_os, entry_heading)
     entry_speed = jnp.where(entered, speed_os, entry_speed)
@@ -307,11 +308,9 @@ def reward_terms(
         stand_on_cap,
     )
     risk = mask & _approaching(g, params) & ~standing_on
-    if verdicts is None:
-        verdicts = (jnp.zeros_like(mask),) * 3
     # The encounter latched before this step ends if its target is now past (or the
     # episode ends); its verdict is the one kept up to the step before.
-    ends = mask & (latched != NONE) & (passed(g, latched) | episode_ends)
+    ends = mask & (latched != NONE) & (is_past | episode_ends)
     kept = kept_rules(verdicts, latched)
     verdicts = update_verdicts(verdicts, new, entered, ranges, off_course, off_speed, params)
     terms = {
