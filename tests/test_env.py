@@ -187,6 +187,36 @@ def test_bad_env_construction_raises():
         RewardParams(distance_mode="euclid")
     with pytest.raises(ValueError, match=r"RewardParams.stand_on_cap=0.0 is invalid"):
         RewardParams(stand_on_cap=0.0)
+    with pytest.raises(ValueError, match=r"USVEnv.steering='wheel' is invalid: choose one of \('rudder', 'course'\)"):
+        USVEnv("open_water", pool_size=1, steering="wheel")
+
+
+def test_course_steering_settles_on_the_set_course_from_the_goal_bearing():
+    """steering="course": the action's second entry is a course relative to the goal's
+    bearing (+1 = 90 deg to starboard), which the autopilot reaches from a start up to 90
+    deg off and then holds; rudder steering with the same constant action circles."""
+    from usv_jax.env.usv_env import COURSE_RANGE
+    from usv_jax.world.colreg import wrap
+
+    kw = dict(pool_size=4, n_rays=8, start_speed=2.0)
+    course_env, rudder_env = USVEnv("open_water", steering="course", **kw), USVEnv("open_water", **kw)
+
+    def errors(env, setting, seed):
+        def body(state, k):
+            _, state, _, _, _, _ = env.step(k, state, jnp.array([0.5, setting]))
+            v = state.vessel
+            bearing = jnp.arctan2(state.goal[1] - v.y, state.goal[0] - v.x)
+            return state, wrap(v.psi - bearing - setting * COURSE_RANGE)
+
+        _, state = env.reset(jax.random.key(seed))
+        return jnp.degrees(jax.lax.scan(body, state, jax.random.split(jax.random.key(seed), 60))[1])
+
+    run = jax.jit(jax.vmap(errors, in_axes=(None, 0, 0)), static_argnums=0)
+    settings = jnp.array([0.0, 0.2, -0.3, 0.0])
+    err = np.asarray(run(course_env, settings, jnp.arange(4)))
+    assert np.abs(err[:, 40:]).max() < 2.0, err[:, 40:]  # settled within 20 s and held
+    drift = np.asarray(run(rudder_env, settings, jnp.arange(4)))
+    assert np.abs(drift[1:3, 40:]).max() > 20.0  # a constant rudder does not hold a course
 
 
 def test_lidar_noise_and_dropout_corrupt_the_step_readings():

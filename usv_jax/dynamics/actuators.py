@@ -30,3 +30,18 @@ def actuator_step(n, delta, command, p: MMGParams, dt):
     n_new = jnp.clip(rate_limited(n, n_target, p.n_rate, dt), p.n_min, p.n_max)
     delta_new = jnp.clip(rate_limited(delta, delta_target, p.delta_rate, dt), -p.delta_max, p.delta_max)
     return n_new, delta_new
+
+
+COURSE_GAIN = 2.0  # full rudder at 0.5 rad (29 deg) of course error
+YAW_DAMPING = 1.0  # per unit of the non-dimensional yaw rate r L / U0
+
+
+def course_rudder(error, r, p: MMGParams):
+    """The rudder command in [-1, 1] of a PD course autopilot: ``COURSE_GAIN`` x the
+    course error (set course minus heading, wrapped to [-pi, pi) [rad], + = the course
+    lies to starboard) minus ``YAW_DAMPING`` x the non-dimensional yaw rate r L / U0
+    (``r`` [rad/s]).  The
+    gains are those of the scripted goal-seeking plans of ``experiments/imazu_feasibility.py``,
+    which settle the small USV on a new course without overshoot beyond a few degrees
+    (``tests/test_env.py``)."""
+    return jnp.clip(COURSE_GAIN * error - YAW_DAMPING * r * p.L / p.design_speed, -1.0, 1.0)

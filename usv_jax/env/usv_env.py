@@ -46,6 +46,7 @@ from flax import struct
 
 from usv_jax import _validation as V
 from usv_jax.dynamics import presets
+from usv_jax.dynamics.actuators import course_rudder
 from usv_jax.dynamics.disturbances import Disturbance
 from usv_jax.dynamics.integrate import VesselState, vessel_step
 from usv_jax.dynamics.maneuvers import self_propulsion_rps
@@ -59,6 +60,8 @@ from usv_jax.world import scenarios as scn
 from usv_jax.world.obstacles import Obstacles, hull_clearance, move_obstacles, stack_obstacles
 
 DEFAULT_MAX_RANGE = 50.0  # lidar range of the obstacle families [m] (the paper's)
+STEERING = ("rudder", "course")  # what the action's second entry commands (USVEnv steering)
+COURSE_RANGE = 0.5 * np.pi  # the set course of action +1 (steering "course"), from the goal bearing [rad]
 
 _OWNER = "EnvParams"
 
@@ -162,6 +165,15 @@ class USVEnv(BatchAPI):
             by rudder at a constant propeller speed): Rule 17's stand-on vessel must keep
             course *and speed*, and a policy with the throttle speeds up to its full-ahead
             speed (2.8 m/s for ``small_usv``).  Needs ``start_speed`` > 0.
+        steering: what the action's second entry commands.  ``"rudder"`` (default): the
+            rudder angle (+1 = ``delta_max`` to starboard).  ``"course"``: a course to
+            steer relative to the bearing of the goal, +1 = ``COURSE_RANGE`` (90 deg) to
+            starboard of it, held by a PD autopilot that sets the rudder every control
+            period (:func:`usv_jax.dynamics.actuators.course_rudder`).  With the rudder, a
+            small steady error of the policy integrates into a heading drift (trained
+            policies weave by about 5 deg, Rule 17's whole tolerance); with a set course it
+            stays a small, constant course error, and holding the course to the goal is
+            the action 0.
         distance_mode: ``"progress"`` or ``"inverse"`` reward distance term.
         substeps: RK4 sub-steps per control period.
         allow_eval_seeds: permit seeds of the held-out ranges (validation and test suites).
@@ -205,6 +217,7 @@ class USVEnv(BatchAPI):
         max_range: float | None = None,
         start_speed: float | None = None,
         rudder_only: bool = False,
+        steering: str = "rudder",
         distance_mode: str = "progress",
         substeps: int = 2,
         allow_eval_seeds: bool = False,
@@ -303,6 +316,9 @@ class USVEnv(BatchAPI):
                 f"start_speed above 0 (here start_speed={self.start_speed:g}: a boat at rest would stay there)"
             )
         self.rudder_only = rudder_only
+        if steering not in STEERING:
+            raise ValueError(f"USVEnv.steering={steering!r} is invalid: choose one of {STEERING}")
+        self.steering = steering
         self._reward_defaults = RewardParams(distance_mode=distance_mode)
         self._substeps = substeps
         EnvParams(substeps=substeps)  # validates substeps early
@@ -458,6 +474,11 @@ class USVEnv(BatchAPI):
         action = jnp.where(invalid, 0.0, action)
         if self.rudder_only:  # the command that holds the start speed's propeller revolutions
             action = action.at[0].set(jnp.where(invalid, 0.0, self.start_rps / p.n_max))
+        if self.steering == "course":  # static: the autopilot turns a set course into a rudder command
+            s0 = state.vessel
+            goal_bearing = jnp.arctan2(state.goal[1] - s0.y, state.goal[0] - s0.x)
+            course = goal_bearing + COURSE_RANGE * jnp.clip(action[1], -1.0, 1.0)
+            action = action.at[1].set(course_rudder(colreg.wrap(course - s0.psi), s0.r, p))
         vs = vessel_step(state.vessel, action, p, dist, params.dt, params.substeps)
         obstacles, offset, drift_vel = move_obstacles(
             state.obstacles,
