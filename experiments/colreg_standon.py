@@ -6,15 +6,21 @@ range and step at entry (the first step the target is classified at risk), the r
 step where own ship's heading first drifts more than ``stand_on_tolerance`` from her
 heading at entry, the compliance verdict, and whether the target was still beyond the
 lidar's ``max_range`` at that drift (then the policy could not have seen it).  The same
-evaluator and checks as ``eval.json``.
+evaluator and checks as ``eval.json``.  ``--extremis-ranges`` judges the same tracks again
+with other ranges at which Rule 17(b)'s action becomes due (the checks' ``extremis_range``,
+25 m; MOOS-IvP's stand-on behaviour enters its in-extremis mode within 75 m when the
+predicted CPA is under 10 m): whether a later threshold would make the policy's stand-on
+manoeuvres compliant, or whether what it does after the threshold breaks the rules too.
 
-    python experiments/colreg_standon.py runs/colreg/paper/ppo/... --suite colreg_crossing_val
+    python experiments/colreg_standon.py runs/colreg/paper/ppo/... --suite colreg_crossing_val \
+        [--extremis-ranges 50,75]
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import json
 
 import numpy as np
@@ -60,6 +66,7 @@ def main():
     ap.add_argument("run_dir")
     ap.add_argument("--suite", required=True, help="held-out suite with traffic, e.g. colreg_crossing_val")
     ap.add_argument("--episodes", type=int, default=50)
+    ap.add_argument("--extremis-ranges", default="", help="comma-separated extremis ranges [m] to judge again with")
     args = ap.parse_args()
     cfg, algo, state = runs.load_run(args.run_dir)
     env, params = cfg.env.make_eval(args.suite)
@@ -91,6 +98,15 @@ def main():
     turn = np.degrees(np.abs(np.asarray(colreg.wrap(psi - psi[:1]))))
     summary["heading_change_deg_median_at_steps_1_2_3_5_10"] = [float(np.nanmedian(turn[t])) for t in (1, 2, 3, 5, 10)]
     summary["episodes_past_5deg_by_step_3_share"] = float(np.mean(np.nanmax(turn[:4], axis=0) > 5.0))
+    summary["violations_by_extremis_range_m"] = {
+        r: dict(
+            collections.Counter(
+                e["violation"] or "compliant"
+                for e in encounters(episodes, dataclasses.replace(env.colreg_params, extremis_range=float(r)))
+            )
+        )
+        for r in [x for x in args.extremis_ranges.split(",") if x]
+    }
     print(json.dumps(summary, indent=1))
 
 

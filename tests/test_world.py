@@ -123,6 +123,7 @@ def test_colreg_families_generate_the_encounters_they_are_named_for():
         "colreg_crossing": {colreg.GIVE_WAY, colreg.STAND_ON},
         "colreg_overtaking": {colreg.OVERTAKING, colreg.OVERTAKEN},
         "colreg_mixed": {colreg.HEAD_ON, colreg.GIVE_WAY, colreg.STAND_ON, colreg.OVERTAKING, colreg.OVERTAKEN},
+        "colreg_standon": {colreg.STAND_ON, colreg.OVERTAKEN},
     }
     for family, kinds in want.items():
         seen = set()

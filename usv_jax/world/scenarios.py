@@ -85,11 +85,14 @@ FAMILIES = {
     "colreg_crossing": Family(1, 3, 5),
     "colreg_overtaking": Family(1, 3, 5),
     "colreg_mixed": Family(1, 3, 5),
+    # One target that own ship stands on for (Rule 17): a crossing from port or a ship
+    # overtaking her; a training family for the stand-on manoeuvre on its own.
+    "colreg_standon": Family(1, 3, 5),
     # The 22 Imazu cases (usv_jax.world.imazu) as a fixed evaluation family: suite seeds
     # EVAL_SEED_BASE + k are case k; it has no training pool.
     "imazu": Family(1, 3, 5),
 }
-COLREG_FAMILIES = ("colreg_headon", "colreg_crossing", "colreg_overtaking", "colreg_mixed")
+COLREG_FAMILIES = ("colreg_headon", "colreg_crossing", "colreg_overtaking", "colreg_mixed", "colreg_standon")
 TRAFFIC_FAMILIES = (*COLREG_FAMILIES, "imazu")
 IMAZU_HULL_LENGTH = 8.0  # [m]
 TARGET_SPEED_OS = 2.0  # the own-ship speed encounters are timed for: the small USV's design speed [m/s]
@@ -252,6 +255,7 @@ _FAMILY_KINDS = {
     "colreg_crossing": ("give_way", "stand_on"),
     "colreg_overtaking": ("overtaking", "overtaken"),
     "colreg_mixed": ENCOUNTER_KINDS,
+    "colreg_standon": ("stand_on", "overtaken"),
 }
 
 
