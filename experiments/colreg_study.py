@@ -25,6 +25,7 @@ and every per-seed value) and the Imazu figure (``imazu_tracks.png``: the tracks
 policy with most Imazu cases passed and compliant) are written there.
 
     python experiments/colreg_study.py --out runs/colreg [--algos ppo] [--rewards paper]
+    python experiments/colreg_study.py --table-only   # the table of the pieces finished so far
 """
 
 from __future__ import annotations
@@ -131,7 +132,10 @@ def write_table(pieces, args):
         [
             "# Traffic: COLREG encounters and the Imazu problems",
             "",
-            f"Written by `python experiments/colreg_study.py --algos {args.algos} --rewards {args.rewards}`",
+            "Written by `python experiments/colreg_study.py "
+            + ("--table-only" if args.table_only else f"--algos {args.algos} --rewards {args.rewards}")
+            + "`, with the pieces "
+            + ", ".join(f"{reward} {algo}" for reward, algo, _ in pieces),
             f"(its docstring has the protocol): each piece trained on `{SCENARIO}`, {args.seeds} seeds x",
             f"{int(args.total_steps):,} env steps, with the paper's reward"
             + (
@@ -276,14 +280,25 @@ def main():
     ap.add_argument("--out", default="runs/colreg")
     ap.add_argument("--results", default=RESULTS, help="where finished pieces, the table and the figure go")
     ap.add_argument("--quiet", action="store_true")
+    ap.add_argument(
+        "--table-only",
+        action="store_true",
+        help="train nothing: write the table and the figure from the finished pieces of --rewards x --algos",
+    )
     args = ap.parse_args()
     pieces = []
     for reward in args.rewards.split(","):
         for algo in args.algos.split(","):
             dest = piece_dir(args.results, reward, algo)
             if not os.path.exists(os.path.join(dest, "eval_imazu.json")):
+                if args.table_only:
+                    continue
                 evaluate_piece(train_piece(args, reward, algo), dest)
             pieces.append((reward, algo, dest))
+    if not pieces:
+        ap.error(
+            f"--table-only: no finished piece of --rewards {args.rewards} x --algos {args.algos} in {args.results}"
+        )
     reward, algo, seed, *_ = write_table(pieces, args)
     figure = os.path.join(args.results, "imazu_tracks.png")
     plot_imazu(args.results, reward, algo, seed, figure)
