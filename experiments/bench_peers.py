@@ -217,12 +217,18 @@ def rejax_algo(name, scenario, boats):
     return Side(run, ts, steps), {"compile_s": time.perf_counter() - t0}
 
 
-def ours(algo, scenario, boats, extra=()):
+def ours_settings(algo, extra=()):
+    """(overrides, updates per timed call) of our side of a comparison: the preset matched
+    to the peer's settings."""
     sets = ["agent.use_rnd=false"] if algo == "lstm_ppo" else []  # RecurrentPPO has no curiosity
     sets += list(extra)
     if algo == "sac":
         sets += ["agent.grad_steps=1", "agent.batch_size=1024", "agent.rollout_len=1"]
-    updates = SAC_ITERATIONS if algo == "sac" else 1
+    return sets, SAC_ITERATIONS if algo == "sac" else 1
+
+
+def ours(algo, scenario, boats, extra=()):
+    sets, updates = ours_settings(algo, extra)
     side, compile_s, _, _ = train_side(algo, boats, scenario, updates, overrides=sets)
     return side, {"compile_s": compile_s, "overrides": sets}
 
