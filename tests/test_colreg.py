@@ -672,3 +672,47 @@ def test_targets_that_yield_make_standing_on_safe_and_leave_the_held_out_suites_
         USVEnv("paper_simple", pool_size=2, target_yield=0.5)
     with pytest.raises(ValueError, match=r"USVEnv.target_yield=1.5 is invalid"):
         USVEnv("colreg_crossing", pool_size=2, target_yield=1.5)
+
+
+def _pilot_obs(goal_deg=0.0, target=None, kind=C.NONE):
+    """An ego observation (4 rays with velocity, 2 target slots) of own ship at her design
+    speed, with one target ``(x ahead, y to starboard, vx, vy)`` [m, m/s relative] latched
+    as ``kind``."""
+    obs = np.zeros(8 + 8 + 2 * 12, np.float32)
+    obs[:8] = [0.5, np.cos(np.radians(goal_deg)), np.sin(np.radians(goal_deg)), 1.0, 0.0, 0.0, 0.7, 0.0]
+    if target is not None:
+        x, y, vx, vy = target
+        obs[16:23] = [1.0, x / 120.0, y / 120.0, vx / 2.0, vy / 2.0, 1.0, 0.0]
+        if kind != C.NONE:
+            obs[23 + kind - 1] = 1.0
+    return jnp.asarray(obs)[None]
+
+
+def _pilot_rudder(obs, carry=None):
+    from usv_jax.agents.colreg_pilot import ColregPilot
+
+    pilot = ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, cruise_throttle=0.7)
+    reset = jnp.array([carry is None])
+    carry, action = pilot.act(None, pilot.init_carry(1) if carry is None else carry, obs, reset)
+    throttle = float(action[0, 0]) / 0.7
+    # The cruise propeller speed, or one within Rule 17's 20% band standing on.
+    assert throttle == pytest.approx(1.0) or (carry.mode[0] == 2 and abs(throttle - 1.0) < 0.2), throttle
+    return float(action[0, 1]), carry
+
+
+def test_the_colreg_pilot_gives_way_to_starboard_and_stands_on_until_extremis():
+    # No target: steer for the goal (30 deg to starboard: full starboard rudder).
+    assert _pilot_rudder(_pilot_obs(30.0))[0] == pytest.approx(1.0)
+    # Head-on, 100 m dead ahead and closing at 4 m/s, goal dead ahead: a starboard turn,
+    # to a set course at least min_turn (20 deg) off the heading it began at.
+    rudder, carry = _pilot_rudder(_pilot_obs(0.0, (100.0, 0.0, -4.0, 0.0), C.HEAD_ON))
+    assert rudder > 0.5 and float(carry.ref[0] - carry.origin[0]) >= np.radians(20.0)
+    # Its CPA behind (the target past and opening): back to the goal (30 deg to port).
+    assert _pilot_rudder(_pilot_obs(-30.0, (-20.0, 30.0, -4.0, 0.0), C.HEAD_ON), carry)[0] == pytest.approx(-1.0)
+    # Crossing from port on a collision course (50 m ahead, 50 m to port, the target
+    # heading across at 2 m/s): hold the heading the encounter began with, within the
+    # 4 deg band, however the goal lies ...
+    rudder, carry = _pilot_rudder(_pilot_obs(30.0, (50.0, -50.0, -2.0, 2.0), C.STAND_ON))
+    assert abs(rudder) <= 2.0 * np.radians(4.0) + 1e-6
+    # ... until the target is within the extremis range: then turn, never to port.
+    assert _pilot_rudder(_pilot_obs(30.0, (14.0, -14.0, -2.0, 2.0), C.STAND_ON), carry)[0] > 0.5

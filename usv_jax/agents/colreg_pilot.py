@@ -1,0 +1,194 @@
+"""A scripted COLREG pilot on the ego observation with AIS target blocks: a rule-based
+baseline for the traffic families and the teacher that ``experiments/colreg_bc.py``
+imitates.
+
+It reads what a trained policy reads (``USVEnv(obs_mode="ego", target_obs="ais_encounter")``:
+each target's relative position and velocity and the encounter type the env latched for
+it, :mod:`usv_jax.env.observation`) and keeps a heading estimate of its own (the yaw rate
+integrated by the trapezoidal rule, since the observation has no absolute heading).  Each
+control period it scores candidate courses (``candidates`` of them, -90 to +90 deg from
+the present heading), predicting every target's CPA as if own ship sailed that course at
+her present speed and the target kept its velocity, and steers (PD on the heading) for
+the allowed course nearest the goal's bearing:
+
+- **give way** (a head-on, give-way or overtaking target whose CPA lies ahead; Rules
+  13-16): allowed are the courses that pass every such target at least ``clear_m`` off (or
+  whose CPA is behind); for head-on and give-way also only courses at least
+  ``min_turn_deg`` to starboard of the heading the encounter began at (Rule 8: readily
+  apparent, and never to port), until the CPA is past;
+- **stand on** (a stand-on or overtaken target whose CPA lies ahead, and nothing to give
+  way to; Rule 17): hold the heading the encounter began with; once the target is within
+  ``extremis_m`` with its CPA under ``clear_m``, the course of largest CPA that is not to
+  port of that heading (17(b), 17(c));
+- otherwise steer for the goal.
+
+The propeller holds the revolutions it has (a stand-on vessel keeps her speed).  Pure and
+jittable, with the evaluator's policy interface (``init_carry``, ``act``), so
+``usv_jax.evaluation.evaluate_params`` judges it by the same checks as a trained policy.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from usv_jax.env import observation as obs_lib
+from usv_jax.world import colreg
+
+_DEG = np.pi / 180.0
+_SEEK_GAIN = 2.0  # rudder per rad of goal bearing (imazu_feasibility's goal-seeking plans)
+_YAW_DAMPING = 1.0  # rudder per unit of r L / U0
+# Speeds a stand-on pilot may choose, as fractions of the cruise propeller speed: within
+# Rule 17's band (the checks allow 20%) and, past the extremis range, a near stop.
+STAND_ON_SPEEDS = (1.0, 0.85, 1.15)
+CRUISE = 0  # the index of the present speed in STAND_ON_SPEEDS
+SPEED_BAND = 0.16  # the speed fractions a stand-on pilot keeps to before the extremis range
+
+
+@struct.dataclass
+class PilotCarry:
+    psi: jax.Array  # [n] heading estimate since the episode began [rad, + = starboard]
+    yaw: jax.Array  # [n] the previous observation's r L / U0
+    ref: jax.Array  # [n] the set course of the current manoeuvre [rad, same frame as psi]
+    origin: jax.Array  # [n] the heading the current manoeuvre began at [rad, same frame]
+    mode: jax.Array  # [n] int32: 0 seeking the goal, 1 giving way, 2 standing on
+
+
+class ColregPilot:
+    """See the module docstring.  ``n_rays``, ``ray_velocity`` and ``n_targets`` give the
+    observation layout; ``range_max`` [m] and ``design_speed`` [m/s] its scales (the env's
+    ``colreg_params.range_max`` and ``vessel.design_speed``), ``length`` [m] the hull's, ``dt``
+    the control period [s]."""
+
+    def __init__(
+        self,
+        n_rays: int,
+        ray_velocity: bool,
+        n_targets: int,
+        range_max: float,
+        design_speed: float,
+        length: float,
+        dt: float,
+        clear_m: float = 25.0,
+        extremis_m: float = 25.0,
+        min_turn_deg: float = 20.0,
+        candidates: int = 37,
+        cruise_throttle: float = 1.0,
+        hold_deg: float = 4.0,
+        extremis_turn_deg: float = -10.0,
+    ):
+        self.offset = 8 + n_rays * (2 if ray_velocity else 1)
+        self.block = obs_lib.target_block_size("ais_encounter")
+        self.n_targets = n_targets
+        self.range_max, self.u0, self.length, self.dt = float(range_max), float(design_speed), float(length), float(dt)
+        self.clear, self.extremis = float(clear_m), float(extremis_m)
+        self.min_turn, self.candidates = min_turn_deg * _DEG, int(candidates)
+        self.cruise, self.hold_deg = float(cruise_throttle), hold_deg * _DEG
+        self.extremis_turn = extremis_turn_deg * _DEG
+
+    @classmethod
+    def for_env(cls, env, params, **kw):
+        """The pilot for ``env`` (ego observation with ``target_obs="ais_encounter"``)."""
+        if env.obs_mode != "ego" or env.target_obs != "ais_encounter":
+            raise ValueError(
+                f"ColregPilot needs obs_mode='ego' and target_obs='ais_encounter' "
+                f"(here obs_mode={env.obs_mode!r}, target_obs={env.target_obs!r})"
+            )
+        v = params.vessel
+        return cls(
+            env.lidar.n_rays,
+            env.ray_velocity,
+            env.pool.n_polygons,
+            env.colreg_params.range_max,
+            v.design_speed,
+            v.L,
+            params.dt,
+            **{"cruise_throttle": env.start_rps / float(v.n_max), **kw},
+        )
+
+    def init_carry(self, n: int) -> PilotCarry:
+        z = jnp.zeros((n,), jnp.float32)
+        return PilotCarry(z, z, z, z, jnp.zeros((n,), jnp.int32))
+
+    def targets(self, obs):
+        """Per target slot of one observation: seen, range [m], relative position [m] and
+        velocity over ground [m/s] in the body frame (x ahead, y to starboard), and the
+        latched encounter type."""
+        t = obs[self.offset : self.offset + self.n_targets * self.block].reshape(self.n_targets, self.block)
+        p = t[:, 1:3] * self.range_max
+        kind = jnp.where(jnp.any(t[:, 7:12] > 0.5, -1), jnp.argmax(t[:, 7:12], -1) + 1, colreg.NONE)
+        return t[:, 0] > 0.5, jnp.linalg.norm(p, axis=-1), p, t[:, 3:5] * self.u0, kind
+
+    def _one(self, c: PilotCarry, obs):
+        yaw = obs[5]  # r L / U0
+        psi = c.psi + 0.5 * (c.yaw + yaw) * self.u0 / self.length * self.dt
+        seen, rng, p, v_rel, kind = self.targets(obs)
+        own = obs[3:5] * self.u0  # (u, v) [m/s], body frame
+        # Candidate courses relative to the heading (and speeds, as fractions of the
+        # cruise), and each target's CPA under each.
+        theta = jnp.linspace(-0.5 * np.pi, 0.5 * np.pi, self.candidates)
+        speeds = jnp.asarray(STAND_ON_SPEEDS)
+        cos, sin = jnp.cos(theta), jnp.sin(theta)
+        own_c = jnp.stack([cos * own[0] - sin * own[1], sin * own[0] + cos * own[1]], -1)  # [C, 2]
+        v_c = (v_rel + own)[None, None] - speeds[:, None, None, None] * own_c[None, :, None, :]  # [S, C, K, 2]
+        vv = jnp.maximum(jnp.sum(v_c * v_c, -1), 1e-6)
+        tcpa_c = -jnp.sum(p * v_c, -1) / vv
+        dcpa_all = jnp.linalg.norm(p + v_c * jnp.maximum(tcpa_c, 0.0)[..., None], axis=-1)
+        dcpa_all = jnp.where(tcpa_c <= 0.0, jnp.linalg.norm(p, axis=-1), dcpa_all)  # [S, C, K]
+        dcpa_c, tcpa_1 = dcpa_all[CRUISE], tcpa_c[CRUISE]  # at the present speed
+        clear_c = (dcpa_c >= self.clear) | (tcpa_1 <= 0.0)  # [C, K]
+        vv0 = jnp.maximum(jnp.sum(v_rel * v_rel, -1), 1e-6)
+        tcpa = -jnp.sum(p * v_rel, -1) / vv0
+        dcpa = jnp.linalg.norm(p + v_rel * jnp.maximum(tcpa, 0.0)[:, None], axis=-1)
+        ahead = seen & (tcpa > 0.0)
+
+        rules_turn = ahead & ((kind == colreg.HEAD_ON) | (kind == colreg.GIVE_WAY))
+        must_act = rules_turn | (ahead & (kind == colreg.OVERTAKING))
+        stands = ahead & ((kind == colreg.STAND_ON) | (kind == colreg.OVERTAKEN))
+        giving_way, turning, standing = jnp.any(must_act), jnp.any(rules_turn), jnp.any(stands) & ~jnp.any(must_act)
+        # The headings the encounters began at (kept while they last).
+        gw_origin = jnp.where(giving_way & (c.mode != 1), psi, c.origin)
+        so_origin = jnp.where(standing & (c.mode != 2), psi, c.origin)
+        origin = jnp.where(giving_way, gw_origin, so_origin)
+        course = psi + theta  # [C] absolute (episode frame)
+        starboard_of_origin = course - origin
+        ok = jnp.all(clear_c | ~must_act[None], -1) & (~turning | (starboard_of_origin >= self.min_turn))
+        goal = jnp.arctan2(obs[2], obs[1])
+        off_goal = jnp.abs(colreg.wrap(theta - goal))
+        worst_clear = jnp.min(jnp.where(must_act[None], dcpa_c, jnp.inf), -1)
+        # No allowed course: the most starboard-compatible course with the largest CPA.
+        gw_score = jnp.where(ok, -off_goal, -1e3 + jnp.where(~turning | (starboard_of_origin >= 0), worst_clear, -1e6))
+        # Standing on: before the extremis range, the course within the stand-on
+        # tolerance and the speed within its band that pass the targets widest (when one
+        # would pass closer than clear_m); within it, any course not to port of the origin.
+        extremis = jnp.any(stands & (rng < self.extremis) & (dcpa < self.clear))
+        at_risk = jnp.any(stands & (dcpa < self.clear))
+        so_clear = jnp.min(jnp.where(stands, dcpa_all, jnp.inf), -1)  # [S, C]
+        band = jnp.abs(course - origin) <= self.hold_deg
+        allowed = jnp.where(extremis, starboard_of_origin >= self.extremis_turn, band)
+        in_band = jnp.abs(speeds - 1.0) <= SPEED_BAND  # [S]
+        allowed = allowed[None] & (extremis | in_band[:, None])
+        so_score = jnp.where(allowed, so_clear, -1e6).reshape(-1)
+        pick = jnp.argmax(so_score)
+        so_speed, so_course = speeds[pick // self.candidates], course[pick % self.candidates]
+        act_now = standing & at_risk
+        set_course = jnp.where(
+            giving_way,
+            course[jnp.argmax(gw_score)],
+            jnp.where(standing, jnp.where(at_risk, so_course, origin), psi + goal),
+        )
+        throttle = self.cruise * jnp.where(act_now, so_speed, 1.0)
+        mode = jnp.where(giving_way, 1, jnp.where(standing, 2, 0))
+        rudder = jnp.clip(_SEEK_GAIN * colreg.wrap(set_course - psi) - _YAW_DAMPING * yaw, -1.0, 1.0)
+        return PilotCarry(psi, yaw, set_course, origin, mode.astype(jnp.int32)), jnp.stack([throttle, rudder])
+
+    def act(self, params, carry: PilotCarry, obs, reset):
+        """(carry, action [n, 2]) for observations ``obs`` [n, D]; ``reset`` [n] marks the
+        first step of an episode (the heading estimate restarts).  ``params`` is unused."""
+        del params
+        zero = self.init_carry(obs.shape[0])
+        carry = jax.tree.map(lambda z, c: jnp.where(reset, z, c), zero, carry)
+        carry = carry.replace(yaw=jnp.where(reset, obs[:, 5], carry.yaw))  # no turn before the first step
+        return jax.vmap(self._one)(carry, obs)
