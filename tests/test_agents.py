@@ -389,7 +389,39 @@ def test_bad_agent_config_names_the_field():
         ppo.PPOConfig(network="gru")
     with pytest.raises(ValueError, match=r"PPOConfig.log_std_init=-9.0 is invalid: must lie in \[-5.0, 2.0\]"):
         ppo.PPOConfig(log_std_init=-9.0)
+    with pytest.raises(
+        ValueError, match=r"PPOConfig.teacher='expert' is invalid: choose one of \('none', 'colreg_pilot'\)"
+    ):
+        ppo.PPOConfig(teacher="expert")
+    with pytest.raises(ValueError, match="PPOConfig.teacher_anneal"):
+        ppo.PPOConfig(teacher_anneal=0.0)
     with pytest.raises(ValueError, match="SACConfig.tau"):
         sac.SACConfig(tau=1.5)
     with pytest.raises(ValueError, match="SACConfig.buffer_size"):
         sac.SACConfig(num_boats=128, buffer_size=64)
+
+
+def test_a_kickstarted_ppo_imitates_the_colreg_pilot_while_the_weight_lasts():
+    """agent.teacher=colreg_pilot: the rollout labels every observation with the pilot's
+    action and the loss adds the squared distance of the policy's mode action to it, with a
+    weight falling linearly from teacher_coef to 0 over teacher_anneal of the run."""
+    env, params = EnvConfig(
+        scenario="colreg_headon", n_rays=8, pool_size=8, ray_velocity=True, target_obs="ais_encounter"
+    ).make()
+    cfg = ppo.PPOConfig(
+        num_boats=32,
+        rollout_len=16,
+        minibatches=4,
+        hidden=(32, 32),
+        teacher="colreg_pilot",
+        teacher_coef=5.0,
+        total_steps=32 * 16 * 40,
+        lr=1e-3,
+    )
+    _, m = jax.jit(make_train(ppo.make_algorithm(cfg, env, params)))(jax.random.key(0))
+    weight, loss = np.asarray(m["teacher_weight"]), np.asarray(m["teacher_loss"])
+    np.testing.assert_allclose(weight[[0, 10, 20, 39]], [5.0, 2.5, 0.0, 0.0], atol=1e-5)
+    # Here it falls from 0.8 to 0.1 by updates 14-19 (with teacher_coef=0 it rises to 1.6).
+    assert loss[14:20].mean() < 0.3 * loss[:3].mean(), loss
+    with pytest.raises(ValueError, match="ColregPilot needs obs_mode='ego' and target_obs='ais_encounter'"):
+        ppo.make_algorithm(cfg, *EnvConfig(scenario="colreg_headon", n_rays=8, pool_size=8).make())

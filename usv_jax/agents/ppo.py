@@ -37,12 +37,14 @@ from flax import struct
 
 from usv_jax import _validation as V
 from usv_jax.agents import curiosity
+from usv_jax.agents.colreg_pilot import ColregPilot
 from usv_jax.agents.common import Algorithm, UpdateBudget, adam, leaf, static
 from usv_jax.agents.distributions import LOG_STD_MAX, LOG_STD_MIN
 from usv_jax.agents.networks import NETWORKS, build_actor_critic, policy_of
 from usv_jax.agents.rollout import RolloutState, collect, episode_means, gae, init_rollout
 
 _OWNER = "PPOConfig"
+TEACHERS = ("none", "colreg_pilot")
 
 
 @struct.dataclass
@@ -71,6 +73,9 @@ class PPOConfig(UpdateBudget):
     bootstrap_timeouts: bool = static(
         True, "bootstrap time-outs from V(final_obs); false: treat them as terminations (rejax's rule)"
     )
+    teacher: str = static(
+        "none", "a teacher whose actions the policy also imitates (kickstarting): none or colreg_pilot"
+    )
     lr: float = leaf(5e-4, "Adam learning rate")
     gamma: float = leaf(0.99, "discount")
     gae_lambda: float = leaf(0.95, "GAE lambda")
@@ -82,6 +87,8 @@ class PPOConfig(UpdateBudget):
     rnd_weight: float = leaf(0.0, "weight of the intrinsic advantage")
     rnd_gamma: float = leaf(0.99, "discount of the intrinsic return")
     rnd_coef: float = leaf(1.0, "weight of the RND predictor loss")
+    teacher_coef: float = leaf(1.0, "weight of the imitation loss at the start (with a teacher)")
+    teacher_anneal: float = leaf(0.5, "share of the run over which the imitation weight falls linearly to 0")
 
     def __post_init__(self):
         V.integers(
@@ -89,6 +96,8 @@ class PPOConfig(UpdateBudget):
             self,
             ("num_boats", "rollout_len", "epochs", "minibatches", "total_steps", "lstm_size", "frame_stack"),
         )
+        if self.teacher not in TEACHERS:
+            raise ValueError(f"{_OWNER}.teacher={self.teacher!r} is invalid: choose one of {TEACHERS}")
         if self.network not in NETWORKS:
             raise ValueError(f"{_OWNER}.network={self.network!r} is invalid: choose one of {NETWORKS}")
         V.in_range(_OWNER, "log_std_init", self.log_std_init, LOG_STD_MIN, LOG_STD_MAX)
@@ -105,8 +114,9 @@ class PPOConfig(UpdateBudget):
             V.positive(_OWNER, name, getattr(self, name))
         for name in ("gamma", "gae_lambda", "rnd_gamma"):
             V.in_range(_OWNER, name, getattr(self, name), 0.0, 1.0)
-        for name in ("clip_eps", "ent_coef", "vf_coef", "rnd_weight", "rnd_coef"):
+        for name in ("clip_eps", "ent_coef", "vf_coef", "rnd_weight", "rnd_coef", "teacher_coef"):
             V.non_negative(_OWNER, name, getattr(self, name))
+        V.positive(_OWNER, "teacher_anneal", self.teacher_anneal)
 
     @property
     def replay_ratio(self) -> float:
@@ -149,6 +159,7 @@ class Transitions:
     reset: jax.Array  # obs starts an episode
     advantage: jax.Array
     target: jax.Array  # [..., V] value targets
+    teacher_action: jax.Array = None  # [..., A] the teacher's action (None without a teacher)
 
 
 @struct.dataclass
@@ -178,6 +189,7 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
     policy = policy_of(actor_critic(cfg, env.action_size, obs_size))
     rnd_net = curiosity.RNDNet()
     tx = adam(cfg.lr, cfg.max_grad_norm, cfg.num_updates * cfg.epochs * M, cfg.anneal_lr)
+    teacher = ColregPilot.for_env(env, env_params) if cfg.teacher == "colreg_pilot" else None
 
     def init(key) -> PPOState:
         k_net, k_rnd, k_roll = jax.random.split(key, 3)
@@ -185,10 +197,10 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
         rnd_state = None
         if cfg.use_rnd:
             params["rnd"], rnd_state = curiosity.init_rnd(k_rnd, obs_size, B, rnd_net)
-        rollout = init_rollout(env, env_params, policy, k_roll, B)
+        rollout = init_rollout(env, env_params, policy, k_roll, B, teacher)
         return PPOState(params, tx.init(params), rollout, rnd_state, jnp.int32(0), jnp.int32(0))
 
-    def loss_fn(params, mb: Minibatch, rnd_target):
+    def loss_fn(params, mb: Minibatch, rnd_target, teacher_weight):
         d = mb.data
         pi, values = policy.sequence(params["policy"], mb.start_carry, d.obs, d.reset)
         log_prob = pi.log_prob_raw(d.raw_action)
@@ -213,7 +225,7 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
             rnd_loss = jnp.mean(curiosity.novelty(rnd_net, params["rnd"], rnd_target, d.obs))
             total = total + cfg.rnd_coef * rnd_loss
         approx_kl = jnp.mean((ratio - 1.0) - log_ratio)
-        return total, {
+        info = {
             "policy_loss": policy_loss,
             "value_loss": value_loss,
             "entropy": entropy,
@@ -221,6 +233,10 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
             "clip_fraction": jnp.mean(jnp.abs(ratio - 1.0) > cfg.clip_eps),
             "rnd_loss": rnd_loss,
         }
+        if teacher is not None:  # kickstarting: the squared distance of the policy's mode action
+            info["teacher_loss"] = jnp.mean(jnp.sum((pi.mode() - d.teacher_action) ** 2, -1))
+            total = total + teacher_weight * info["teacher_loss"]
+        return total, info
 
     def minibatches(key, data: Transitions, start_carry) -> Minibatch:
         """``M`` minibatches stacked on a leading axis: groups of whole boat sequences for a
@@ -253,6 +269,7 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
             cfg.gamma,
             bonus_fn,
             cfg.bootstrap_timeouts,
+            teacher,
         )
 
         # 2. Advantages: extrinsic GAE, plus the weighted non-episodic intrinsic one with RND.
@@ -267,12 +284,16 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
             adv = adv + cfg.rnd_weight * adv_i
             targets = jnp.stack([target, target_i], -1)
             bonus_mean = jnp.mean(bonus)
-        data = Transitions(batch.obs, batch.raw_action, batch.log_prob, batch.value, batch.reset, adv, targets)
+        data = Transitions(
+            batch.obs, batch.raw_action, batch.log_prob, batch.value, batch.reset, adv, targets, batch.teacher_action
+        )
+        progress = state.update.astype(jnp.float32) / (cfg.teacher_anneal * cfg.num_updates)
+        teacher_weight = cfg.teacher_coef * jnp.clip(1.0 - progress, 0.0, 1.0)
 
         # 3. Epochs of minibatch gradient steps.
         def minibatch_step(carry, mb: Minibatch):
             params, opt_state = carry
-            grads, info = jax.grad(loss_fn, has_aux=True)(params, mb, rnd_target)
+            grads, info = jax.grad(loss_fn, has_aux=True)(params, mb, rnd_target, teacher_weight)
             updates, opt_state = tx.update(grads, opt_state, params)
             return (optax.apply_updates(params, updates), opt_state), info
 
@@ -288,6 +309,8 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
         env_steps = state.env_steps + B * T
         metrics = {k: jnp.mean(v) for k, v in infos.items()}
         metrics.update(episode_means(stats), intrinsic_bonus=bonus_mean, env_steps=env_steps)
+        if teacher is not None:
+            metrics["teacher_weight"] = teacher_weight
         return PPOState(params, opt_state, rollout, rnd_state, state.update + 1, env_steps), metrics
 
     def act(policy_params, carry, obs, reset):

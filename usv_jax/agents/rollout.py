@@ -30,6 +30,7 @@ class RolloutState:
     reset: jax.Array  # [B] bool: obs is the first of an episode
     carry: object  # recurrent carry [B, ...] (None for feed-forward networks)
     key: jax.Array
+    teacher_carry: object = None  # the teacher's carry [B, ...] (None without a teacher)
 
 
 @struct.dataclass
@@ -42,12 +43,16 @@ class Batch:
     done: jax.Array  # [T, B] the episode ended at this step
     reset: jax.Array  # [T, B] obs[t] starts an episode
     bonus: jax.Array  # [T, B] raw intrinsic novelty of the next observation (0 without RND)
+    teacher_action: jax.Array = None  # [T, B, A] the teacher's action on obs (None without one)
 
 
-def init_rollout(env, env_params, policy: Policy, key, num_boats: int) -> RolloutState:
+def init_rollout(env, env_params, policy: Policy, key, num_boats: int, teacher=None) -> RolloutState:
     k_env, k_next = jax.random.split(key)
     obs, env_state = env.reset_batch(k_env, num_boats, env_params)
-    return RolloutState(env_state, obs, jnp.ones((num_boats,), bool), policy.initial_carry(num_boats), k_next)
+    teacher_carry = None if teacher is None else teacher.init_carry(num_boats)
+    return RolloutState(
+        env_state, obs, jnp.ones((num_boats,), bool), policy.initial_carry(num_boats), k_next, teacher_carry
+    )
 
 
 def collect(
@@ -61,11 +66,15 @@ def collect(
     gamma,
     bonus_fn=None,
     bootstrap_timeouts: bool = True,
+    teacher=None,
 ):
     """Run ``length`` steps of all boats.  Returns (rollout state, Batch, last values [B, V],
     carry at the start of the rollout, episode stats summed over the rollout).
     ``bootstrap_timeouts=False`` treats a time-out as a termination (no ``V(final_obs)``),
-    the rule of rejax and PureJaxRL, for comparisons with them."""
+    the rule of rejax and PureJaxRL, for comparisons with them.  A ``teacher`` (an object
+    with ``init_carry`` and ``act(None, carry, obs, reset) -> (carry, action)``, e.g.
+    :class:`~usv_jax.agents.colreg_pilot.ColregPilot`) labels every observation the policy
+    acts on with its own action (``Batch.teacher_action``); it does not act."""
     start_carry = rs.carry
 
     def step(rs, _):
@@ -93,8 +102,12 @@ def collect(
             rs.reset,
             bonus,
         )
+        teacher_carry = rs.teacher_carry
+        if teacher is not None:
+            teacher_carry, teacher_action = teacher.act(None, rs.teacher_carry, rs.obs, rs.reset)
+            tr = tr.replace(teacher_action=teacher_action)
         stats = step_stats(info)
-        return RolloutState(env_state, obs, done, carry, key), (tr, stats)
+        return RolloutState(env_state, obs, done, carry, key, teacher_carry), (tr, stats)
 
     rs, (batch, stats) = jax.lax.scan(step, rs, None, length)
     _, _, last_values = policy.step(params, rs.carry, rs.obs, rs.reset)
