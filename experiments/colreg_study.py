@@ -26,6 +26,8 @@ policy with most Imazu cases passed and compliant) are written there.
 
     python experiments/colreg_study.py --out runs/colreg [--algos ppo] [--rewards paper]
     python experiments/colreg_study.py --table-only   # the table of the pieces finished so far
+
+Every call writes the table of every finished piece in ``--results``.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ import shutil
 import sys
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
@@ -48,6 +51,7 @@ from usv_jax.sweep import run_dir, sweep  # noqa: E402
 from usv_jax.training.runs import read_json, write_json  # noqa: E402
 
 SCENARIO = "colreg_mixed"
+ALGOS = ("ppo", "lstm_ppo", "a2c", "sac")
 SEEDS = 5
 TUNING = os.path.join(os.path.dirname(__file__), "results", "colreg", "tuning.json")
 
@@ -65,7 +69,13 @@ def env_overrides(options: dict) -> tuple:
 PICK = read_json(TUNING)["pick"] if os.path.exists(TUNING) else None
 # The overrides of the COLREG weights ``colreg_tune.py`` picked (none: no COLREG pieces).
 COLREG_REWARD = () if PICK is None or not PICK.get("weights") else reward_overrides(PICK["weights"])
-REWARDS = {"paper": (), "colreg": COLREG_REWARD}
+# Kickstarting: PPO's loss plus the imitation of the scripted COLREG pilot
+# (``usv_jax.agents.colreg_pilot``) on the policy's own observations, weighted 1 at the
+# start and falling linearly to 0 at half the run (PPOConfig's defaults, chosen before any
+# run, not tuned); PPO and LSTM-PPO only.
+KICKSTART = ("agent.teacher=colreg_pilot",)
+KICKSTART_ALGOS = ("ppo", "lstm_ppo")
+REWARDS = {"paper": (), "colreg": COLREG_REWARD, "colreg_kickstart": COLREG_REWARD + KICKSTART}
 # Target vessels move, so every study run also sees each ray's obstacle velocity, and the
 # list of targets that the tuning picked (``env.target_obs``; "none" without a pick).
 RAY_VELOCITY = ("env.ray_velocity=true",)
@@ -88,7 +98,7 @@ def piece_dir(root: str, reward: str, algo: str) -> str:
 def train_piece(args, reward: str, algo: str) -> str:
     # One sweep directory per piece: a sweep directory keeps one set of overrides, and the
     # pieces' overrides differ by algorithm.
-    if reward == "colreg" and not COLREG_REWARD:
+    if reward != "paper" and not COLREG_REWARD:
         raise SystemExit(f"no COLREG weights: {TUNING} is missing or has no pick (see experiments/colreg_tune.py)")
     out = os.path.join(args.out, reward, algo)
     cfg = protocol.sweep_config(
@@ -117,6 +127,27 @@ def evaluate_piece(src: str, dest: str):
     shutil.copy2(os.path.join(src, "eval_imazu_tracks.npz"), os.path.join(dest, "eval_imazu_tracks.npz"))
 
 
+PILOT = ("scripted", "colreg_pilot")  # the table's (reward, algorithm) cells of the scripted pilot
+
+
+def evaluate_pilot(dest: str):
+    """The scripted COLREG pilot (``usv_jax.agents.colreg_pilot``, deterministic: one
+    "seed") on every suite of :data:`SUITES`, with the study's observation, into ``dest``."""
+    from usv_jax import evaluation
+    from usv_jax.agents.colreg_pilot import ColregPilot
+    from usv_jax.training.config import TrainConfig, apply_overrides
+
+    cfg = apply_overrides(TrainConfig(), [f"env.scenario={SCENARIO}", *TRAFFIC_ENV])
+    os.makedirs(dest, exist_ok=True)
+    for suite in SUITES:
+        env, params = cfg.env.make_eval(suite)
+        n = 22 if suite == "imazu" else 50
+        (episodes,) = evaluation.evaluate_params(
+            ColregPilot.for_env(env, params), {"unused": jnp.zeros(1)}, env, params, n, record=suite == "imazu"
+        )
+        evaluation.report([episodes], env, suite, dest, suffix=f"_{suite}")
+
+
 def per_seed(dest: str, suite: str) -> dict:
     seeds = read_json(os.path.join(dest, f"eval_{suite}.json"))["per_seed"]
     out = {m: np.array([s[m] for s in seeds], float) for m in METRICS}
@@ -132,21 +163,27 @@ def write_table(pieces, args):
         [
             "# Traffic: COLREG encounters and the Imazu problems",
             "",
-            "Written by `python experiments/colreg_study.py "
-            + ("--table-only" if args.table_only else f"--algos {args.algos} --rewards {args.rewards}")
-            + "`, with the pieces "
-            + ", ".join(f"{reward} {algo}" for reward, algo, _ in pieces),
+            "Written by `python experiments/colreg_study.py` (any call; `--table-only` trains nothing), "
+            "with the finished pieces " + ", ".join(f"{reward} {algo}" for reward, algo, _ in pieces),
             f"(its docstring has the protocol): each piece trained on `{SCENARIO}`, {args.seeds} seeds x",
             f"{int(args.total_steps):,} env steps, with the paper's reward"
             + (
-                " or with the COLREG terms added (`" + "`, `".join(COLREG_REWARD) + "`)."
-                if any(r == "colreg" for r, _, _ in pieces)
-                else " (no COLREG-reward piece in this table)."
+                " or with the COLREG terms added (`" + "`, `".join(COLREG_REWARD) + "`)"
+                if any(r != "paper" for r, _, _ in pieces)
+                else " (no COLREG-reward piece in this table)"
+            )
+            + (
+                "; `colreg_kickstart`: the COLREG terms and the imitation of the scripted COLREG pilot "
+                "(`agent.teacher=colreg_pilot`, weight 1 falling to 0 at half the run)."
+                if any(r == "colreg_kickstart" for r, _, _ in pieces)
+                else "."
             ),
             "Held-out suites of 50 scenarios each (Imazu: the 22 cases once). IQM over seeds",
             "[95% stratified-bootstrap interval]. Near miss: an episode closer than the safe",
             "distance to some target. Compliance: the share of encounters in which own ship's",
             "manoeuvre was the one the rules ask for (`usv_jax.world.colreg.compliance`).",
+            "`scripted colreg_pilot`: the rule-based pilot of `usv_jax.agents.colreg_pilot` on the",
+            "same observation (deterministic: one run, so no interval).",
             "",
         ],
     )
@@ -181,7 +218,7 @@ def write_table(pieces, args):
         (
             (r["reward"], r["algo"], s, ok, p)
             for r in rows
-            if r["suite"] == "imazu"
+            if r["suite"] == "imazu" and (r["reward"], r["algo"]) != PILOT
             for s, (ok, p) in enumerate(zip(r["passed_and_compliant_per_seed"], r["passed_per_seed"]))
         ),
         key=lambda t: (t[4] == 22, t[3], t[4]),
@@ -265,7 +302,8 @@ def plot_imazu(results: str, reward: str, algo: str, seed: int, path: str):
         ax.tick_params(labelsize=6)
     for ax in axes.flat[22:]:
         ax.axis("off")
-    fig.suptitle(f"Imazu cases: own ship (blue) under {algo} ({reward} reward, seed {seed}); targets (red, dashed)")
+    who = "the scripted COLREG pilot" if (reward, algo) == PILOT else f"{algo} ({reward} reward, seed {seed})"
+    fig.suptitle(f"Imazu cases: own ship (blue) under {who}; targets (red, dashed)")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
@@ -275,34 +313,45 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=SEEDS)
     ap.add_argument("--total-steps", type=float, default=protocol.TOTAL_STEPS)
-    ap.add_argument("--algos", default="ppo,lstm_ppo,a2c,sac")
-    ap.add_argument("--rewards", default="paper,colreg")
+    ap.add_argument("--algos", default=",".join(ALGOS))
+    ap.add_argument(
+        "--rewards", default="paper,colreg,colreg_kickstart", help="of paper, colreg, colreg_kickstart (PPO, LSTM-PPO)"
+    )
     ap.add_argument("--out", default="runs/colreg")
     ap.add_argument("--results", default=RESULTS, help="where finished pieces, the table and the figure go")
     ap.add_argument("--quiet", action="store_true")
     ap.add_argument(
         "--table-only",
         action="store_true",
-        help="train nothing: write the table and the figure from the finished pieces of --rewards x --algos",
+        help="train nothing: write the table and the figure from the finished pieces",
     )
     args = ap.parse_args()
-    pieces = []
     for reward in args.rewards.split(","):
         for algo in args.algos.split(","):
+            if reward == "colreg_kickstart" and algo not in KICKSTART_ALGOS:
+                continue  # A2C and SAC have no teacher
             dest = piece_dir(args.results, reward, algo)
-            if not os.path.exists(os.path.join(dest, "eval_imazu.json")):
-                if args.table_only:
-                    continue
+            if not args.table_only and not os.path.exists(os.path.join(dest, "eval_imazu.json")):
                 evaluate_piece(train_piece(args, reward, algo), dest)
-            pieces.append((reward, algo, dest))
+    # The table has every finished piece, whichever this call trained.
+    pieces = [
+        (reward, algo, piece_dir(args.results, reward, algo))
+        for reward in REWARDS
+        for algo in ALGOS
+        if os.path.exists(os.path.join(piece_dir(args.results, reward, algo), "eval_imazu.json"))
+    ]
     if not pieces:
-        ap.error(
-            f"--table-only: no finished piece of --rewards {args.rewards} x --algos {args.algos} in {args.results}"
-        )
+        ap.error(f"no finished piece in {args.results}")
+    pilot = piece_dir(args.results, *PILOT)
+    if not os.path.exists(os.path.join(pilot, "eval_imazu.json")):
+        evaluate_pilot(pilot)
+    pieces.append((*PILOT, pilot))
     reward, algo, seed, *_ = write_table(pieces, args)
     figure = os.path.join(args.results, "imazu_tracks.png")
     plot_imazu(args.results, reward, algo, seed, figure)
-    print(json.dumps({"figure": figure}))
+    pilot_figure = os.path.join(args.results, "imazu_tracks_pilot.png")
+    plot_imazu(args.results, *PILOT, 0, pilot_figure)
+    print(json.dumps({"figures": [figure, pilot_figure]}))
 
 
 if __name__ == "__main__":
