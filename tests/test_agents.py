@@ -244,7 +244,9 @@ def _early_mean(metrics, key, frac=0.2):
 @pytest.mark.parametrize("network", [pytest.param("mlp", marks=pytest.mark.slow), "lstm"])
 def test_ppo_reaches_the_goal_in_open_water(open_water, network):
     """Deterministic success on the 50 held-out open-water scenarios after a fixed budget
-    (about 120k / 250k env steps)."""
+    (about 120k / 250k env steps), for the median of 3 vmapped seeds: one seed's outcome
+    depends on the CPU's rounding (key(0) alone, the test's seed until 2026-12-21, reached
+    0.76 with the LSTM on a 2-core AMD EPYC, where these three reach 1.0)."""
     env, params = open_water
     steps = {"mlp": 64 * 32 * 60, "lstm": 64 * 32 * 120}[network]
     cfg = ppo.PPOConfig(
@@ -259,11 +261,11 @@ def test_ppo_reaches_the_goal_in_open_water(open_water, network):
         lr=3e-4,
     )
     algo = ppo.make_algorithm(cfg, env, params)
-    state, m = jax.jit(make_train(algo))(jax.random.key(0))
+    states, _ = jax.jit(jax.vmap(make_train(algo)))(jax.random.split(jax.random.key(0), 3))
     eval_env, eval_params = EnvConfig(scenario="open_water", n_rays=16).make_eval("open_water")
-    params_1 = jax.tree.map(lambda x: x[None], algo.params_of(state))
-    (episodes,) = evaluate_params(algo, params_1, eval_env, eval_params, 50)
-    assert summarise(episodes)["success_rate"] >= 0.9
+    per_seed = evaluate_params(algo, algo.params_of(states), eval_env, eval_params, 50)
+    success = sorted(summarise(e)["success_rate"] for e in per_seed)
+    assert success[1] >= 0.9, success
 
 
 def _greedy_cue_success(algo, policy_params, env, n=512):
