@@ -1,6 +1,6 @@
 """A scripted COLREG pilot on the ego observation with AIS target blocks: a rule-based
-baseline for the traffic families and the teacher that ``experiments/colreg_bc.py``
-imitates.
+baseline for the traffic families, and the teacher PPO can imitate (kickstarting,
+``PPOConfig.teacher="colreg_pilot"``).
 
 It reads what a trained policy reads (``USVEnv(obs_mode="ego", target_obs="ais_encounter")``:
 each target's relative position and velocity and the encounter type the env latched for
@@ -93,7 +93,8 @@ class ColregPilot:
         """The pilot for ``env`` (ego observation with ``target_obs="ais_encounter"``)."""
         if env.obs_mode != "ego" or env.target_obs != "ais_encounter":
             raise ValueError(
-                f"ColregPilot needs obs_mode='ego' and target_obs='ais_encounter' "
+                "ColregPilot (also PPOConfig.teacher='colreg_pilot') needs env obs_mode='ego' and "
+                "target_obs='ais_encounter' "
                 f"(here obs_mode={env.obs_mode!r}, target_obs={env.target_obs!r})"
             )
         v = params.vessel
