@@ -157,6 +157,12 @@ def per_seed(dest: str, suite: str) -> dict:
     return out
 
 
+def _cell(values, cells, metric, spec):
+    """A table cell: the IQM with its interval, or a lone run's value (the scripted pilot)."""
+    v = values[metric]
+    return format(v[0], spec) if len(v) == 1 else fmt(cells[metric], spec)
+
+
 def write_table(pieces, args):
     rows, lines = (
         [],
@@ -196,10 +202,10 @@ def write_table(pieces, args):
         for reward, algo, dest in pieces:
             v = per_seed(dest, suite)
             cells = {m: stats.stratified_bootstrap(v[m], stats.iqm, reps=2000) for m in v}
-            line = f"| {reward} | {algo} | " + " | ".join(fmt(cells[m], ".3f") for m in METRICS) + " |"
+            line = f"| {reward} | {algo} | " + " | ".join(_cell(v, cells, m, ".3f") for m in METRICS) + " |"
             if suite == "imazu":
                 line += (
-                    f" {fmt(cells['passed'], '.1f')} | {fmt(cells['passed_and_compliant'], '.1f')} | "
+                    f" {_cell(v, cells, 'passed', '.1f')} | {_cell(v, cells, 'passed_and_compliant', '.1f')} | "
                     + ", ".join(f"{int(a)}/{int(b)}" for a, b in zip(v["passed"], v["passed_and_compliant"]))
                     + " |"
                 )

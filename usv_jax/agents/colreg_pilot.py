@@ -17,14 +17,19 @@ the allowed course nearest the goal's bearing:
   ``min_turn_deg`` to starboard of the heading the encounter began at (Rule 8: readily
   apparent, and never to port), until the CPA is past;
 - **stand on** (a stand-on or overtaken target whose CPA lies ahead, and nothing to give
-  way to; Rule 17): hold the heading the encounter began with; once the target is within
-  ``extremis_m`` with its CPA under ``clear_m``, the course of largest CPA that is not to
-  port of that heading (17(b), 17(c));
+  way to; Rule 17): hold the heading the encounter began with; while the CPA is under
+  ``clear_m``, the course within ``hold_deg`` of it and the propeller speed within
+  ``SPEED_BAND`` of the cruise that pass widest (inside the checks' 5 deg and 20%); once
+  the target is within ``extremis_m``, the course of largest CPA at most
+  ``-extremis_turn_deg`` to port of that heading (17(b); 17(c) faults a port turn of 15
+  deg);
 - otherwise steer for the goal.
 
-The propeller holds the revolutions it has (a stand-on vessel keeps her speed).  Pure and
-jittable, with the evaluator's policy interface (``init_carry``, ``act``), so
-``usv_jax.evaluation.evaluate_params`` judges it by the same checks as a trained policy.
+The propeller otherwise holds ``cruise_throttle`` (the env's start revolutions: a
+stand-on vessel keeps her speed).  Pure and jittable, with the evaluator's policy
+interface (``init_carry``, ``act``), so ``usv_jax.evaluation.evaluate_params`` judges it by
+the same checks as a trained policy.  The defaults were set on the validation suites
+(``colreg_*_val``) alone.
 """
 
 from __future__ import annotations
