@@ -18,8 +18,8 @@ the allowed course nearest the goal's bearing:
   apparent, and never to port), until the CPA is past;
 - **stand on** (a stand-on or overtaken target whose CPA lies ahead, and nothing to give
   way to; Rule 17): hold the heading the encounter began with; while the CPA is under
-  ``clear_m``, the course within ``hold_deg`` of it and the propeller speed within
-  ``SPEED_BAND`` of the cruise that pass widest (inside the checks' 5 deg and 20%); once
+  ``clear_m``, the course within ``hold_deg`` of it and the propeller speed of
+  ``STAND_ON_SPEEDS`` (cruise, -15%, +15%) that pass widest (inside the checks' 5 deg and 20%); once
   the target is within ``extremis_m``, the course of largest CPA at most
   ``-extremis_turn_deg`` to port of that heading (17(b); 17(c) faults a port turn of 15
   deg);
@@ -45,11 +45,17 @@ from usv_jax.world import colreg
 _DEG = np.pi / 180.0
 _SEEK_GAIN = 2.0  # rudder per rad of goal bearing (imazu_feasibility's goal-seeking plans)
 _YAW_DAMPING = 1.0  # rudder per unit of r L / U0
-# Speeds a stand-on pilot may choose, as fractions of the cruise propeller speed: within
-# Rule 17's band (the checks allow 20%) and, past the extremis range, a near stop.
+# Speeds a stand-on pilot may choose, as fractions of the cruise propeller speed, within
+# Rule 17's band (the checks allow 20%).
 STAND_ON_SPEEDS = (1.0, 0.85, 1.15)
 CRUISE = 0  # the index of the present speed in STAND_ON_SPEEDS
-SPEED_BAND = 0.16  # the speed fractions a stand-on pilot keeps to before the extremis range
+
+
+def _cpa_ahead(p_rel, v_rel):
+    """:func:`usv_jax.world.colreg.cpa`, with the range itself as the DCPA of a target
+    whose CPA is already behind (it only opens from here)."""
+    tcpa, dcpa = colreg.cpa(p_rel, v_rel)
+    return tcpa, jnp.where(tcpa <= 0.0, jnp.linalg.norm(p_rel, axis=-1), dcpa)
 
 
 @struct.dataclass
@@ -139,15 +145,10 @@ class ColregPilot:
         cos, sin = jnp.cos(theta), jnp.sin(theta)
         own_c = jnp.stack([cos * own[0] - sin * own[1], sin * own[0] + cos * own[1]], -1)  # [C, 2]
         v_c = (v_rel + own)[None, None] - speeds[:, None, None, None] * own_c[None, :, None, :]  # [S, C, K, 2]
-        vv = jnp.maximum(jnp.sum(v_c * v_c, -1), 1e-6)
-        tcpa_c = -jnp.sum(p * v_c, -1) / vv
-        dcpa_all = jnp.linalg.norm(p + v_c * jnp.maximum(tcpa_c, 0.0)[..., None], axis=-1)
-        dcpa_all = jnp.where(tcpa_c <= 0.0, jnp.linalg.norm(p, axis=-1), dcpa_all)  # [S, C, K]
+        tcpa_c, dcpa_all = _cpa_ahead(p, v_c)  # [S, C, K]
         dcpa_c, tcpa_1 = dcpa_all[CRUISE], tcpa_c[CRUISE]  # at the present speed
         clear_c = (dcpa_c >= self.clear) | (tcpa_1 <= 0.0)  # [C, K]
-        vv0 = jnp.maximum(jnp.sum(v_rel * v_rel, -1), 1e-6)
-        tcpa = -jnp.sum(p * v_rel, -1) / vv0
-        dcpa = jnp.linalg.norm(p + v_rel * jnp.maximum(tcpa, 0.0)[:, None], axis=-1)
+        tcpa, dcpa = _cpa_ahead(p, v_rel)
         ahead = seen & (tcpa > 0.0)
 
         rules_turn = ahead & ((kind == colreg.HEAD_ON) | (kind == colreg.GIVE_WAY))
@@ -168,15 +169,14 @@ class ColregPilot:
         gw_score = jnp.where(ok, -off_goal, -1e3 + jnp.where(~turning | (starboard_of_origin >= 0), worst_clear, -1e6))
         # Standing on: before the extremis range, the course within the stand-on
         # tolerance and the speed within its band that pass the targets widest (when one
-        # would pass closer than clear_m); within it, any course not to port of the origin.
+        # would pass closer than clear_m); within it, any course at most -extremis_turn to
+        # port of the origin.
         extremis = jnp.any(stands & (rng < self.extremis) & (dcpa < self.clear))
         at_risk = jnp.any(stands & (dcpa < self.clear))
         so_clear = jnp.min(jnp.where(stands, dcpa_all, jnp.inf), -1)  # [S, C]
         band = jnp.abs(course - origin) <= self.hold_deg
         allowed = jnp.where(extremis, starboard_of_origin >= self.extremis_turn, band)
-        in_band = jnp.abs(speeds - 1.0) <= SPEED_BAND  # [S]
-        allowed = allowed[None] & (extremis | in_band[:, None])
-        so_score = jnp.where(allowed, so_clear, -1e6).reshape(-1)
+        so_score = jnp.where(allowed[None], so_clear, -1e6).reshape(-1)
         pick = jnp.argmax(so_score)
         so_speed, so_course = speeds[pick // self.candidates], course[pick % self.candidates]
         act_now = standing & at_risk
