@@ -10,7 +10,7 @@ from usv_jax.agents import a2c, common, ppo, sac
 from usv_jax.agents.common import make_train, run_updates
 from usv_jax.agents.distributions import SquashedGaussian
 from usv_jax.agents.networks import ActorCritic, FrameStackActorCritic, LSTMActorCritic, policy_of
-from usv_jax.agents.rollout import collect, gae, init_rollout, truncation_values
+from usv_jax.agents.rollout import PendingTimeouts, collect, gae, init_rollout, timeout_slots
 from usv_jax.env.cue_memory import CueMemoryEnv
 from usv_jax.evaluation import evaluate_params, summarise
 from usv_jax.training.config import EnvConfig
@@ -137,40 +137,55 @@ def test_truncated_steps_bootstrap_from_the_value_of_final_obs(open_water):
     net_params = policy.init(jax.random.key(0), env.observation_size)
     rs0 = init_rollout(env, params, policy, jax.random.key(1), 4)
     gamma = 0.9
-    _, batch, _, _, _ = collect(env, params, policy, net_params, rs0, 5, 1.0, gamma)
+    # 7 steps with a time limit of 3: every boat times out twice (steps 2 and 5), so the
+    # buffer of held time-outs needs ceil(7 / 3) = 3 slots per boat.
+    assert timeout_slots(env, params, 7) == 3 and timeout_slots(env, params, 3) == 1
+    _, batch, _, _, _ = collect(env, params, policy, net_params, rs0, 7, 1.0, gamma)
     state, key = rs0.env_state, rs0.key
     # Op by op, replaying the env costs more than compiling it.
     step = jax.jit(env.step_batch)
     value = jax.jit(lambda obs: net.apply(net_params, obs)[1][:, 0])
-    for t in range(5):
+    for t in range(7):
         key, _, k_env = jax.random.split(key, 3)
         _, state, _, term, trunc, info = step(k_env, state, jnp.tanh(batch.raw_action[t]), params)
         v_final = value(info["final_obs"])
         expected = np.where(np.asarray(trunc), gamma * np.asarray(v_final), 0.0)
         np.testing.assert_allclose(batch.reward[t], expected, rtol=1e-5, atol=1e-7)
-        if t == 2:
+        if t in (2, 5):
             assert np.all(np.asarray(trunc)) and np.all(np.abs(np.asarray(v_final)) > 0)
         np.testing.assert_array_equal(batch.done[t], np.asarray(info["done"]))
     # rejax's rule, for comparisons with it: a time-out is a termination, nothing bootstrapped.
-    _, plain, _, _, _ = collect(env, params, policy, net_params, rs0, 5, 1.0, gamma, bootstrap_timeouts=False)
+    _, plain, _, _, _ = collect(env, params, policy, net_params, rs0, 7, 1.0, gamma, bootstrap_timeouts=False)
     assert np.all(np.asarray(plain.reward) == 0.0) and np.any(np.asarray(batch.reward) != 0.0)
 
 
-@pytest.mark.parametrize("truncated_boats", [(), (5,), (0, 3, 31), tuple(range(0, 32, 2))])
-def test_the_time_out_values_are_those_of_the_truncated_boats_whichever_branch_computes_them(truncated_boats):
-    """None, few (gathered into 4 slots) or many truncated boats (all 32 rows): the values
-    of exactly the truncated boats, from their own carry, and 0 elsewhere."""
-    k_obs, k_c, k_w = jax.random.split(jax.random.key(0), 3)
-    obs = jax.random.normal(k_obs, (32, 6))
-    carry = (jax.random.normal(k_c, (32, 3)), None)
+def test_held_time_outs_give_each_boat_the_value_of_its_own_time_out_steps():
+    """Up to 3 time-outs per boat in 9 steps, at random steps: the values after the
+    rollout are those of each time-out's own observation and carry, 0 at every other step."""
+    T, B, S = 9, 32, 3
+    k_t, k_obs, k_c, k_w = jax.random.split(jax.random.key(0), 4)
+    # At most one time-out in each third of the rollout, as a time limit of 3 steps allows.
+    third = jax.random.randint(k_t, (3, B), 0, 4)  # 3: none in that third
+    truncated = jnp.stack([third[t // 3] == t % 3 for t in range(T)])  # [T, B]
+    obs = jax.random.normal(k_obs, (T, B, 6))
+    carry = (jax.random.normal(k_c, (T, B, 3)), None)
     w = jax.random.normal(k_w, (6,))
 
     def value_of(carry, obs):  # depends on each row's carry and observation
         return jnp.tanh(obs @ w) + carry[0].sum(-1)
 
-    truncated = jnp.zeros(32, bool).at[jnp.asarray(truncated_boats, jnp.int32)].set(True)
-    got = jax.jit(lambda t: truncation_values(value_of, t, obs, carry, slots=4))(truncated)
+    def run(truncated):
+        pending = PendingTimeouts.empty(S, obs[0], jax.tree.map(lambda c: c[0], carry))
+
+        def step(pending, x):
+            return pending.hold(*x)
+
+        pending, slot = jax.lax.scan(step, pending, (truncated, obs, carry))
+        return pending.values(value_of, slot)
+
+    got = jax.jit(run)(truncated)
     want = jnp.where(truncated, value_of(carry, obs), 0.0)
+    assert int(jnp.max(jnp.sum(truncated, 0))) == S and 0 < int(jnp.sum(truncated)) < T * B
     np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6)
 
 

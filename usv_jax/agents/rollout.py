@@ -4,9 +4,12 @@ Time-outs are not terminations.  When a boat's episode is truncated, the value o
 observation it ended in (``info["final_obs"]``, evaluated with the recurrent carry it had
 reached) is folded into that step's reward, ``r + gamma V(s_final)``, and the return chain
 is then cut as for any episode end.  That gives exactly the target r + gamma V(s_final)
-of the time-out step without a second value buffer.  The extra critic pass runs only in
-steps where some boat is truncated, and only on those boats when they are few
-(:func:`truncation_values`).
+of the time-out step without a second value buffer.  The critic does not run inside the
+step loop for it: each boat's time-out observation (and carry) is held in a small
+per-boat buffer (:class:`PendingTimeouts`), and one critic pass over that buffer after
+the rollout gives every held value.  A boat times out at most once per
+``env.time_limit()`` steps, so a rollout of T steps needs ceil(T / limit) slots per boat:
+one for the usual T below the limit.
 
 Episode statistics are reduced over boats inside the scan (sums and counts per step), so
 nothing per boat per step leaves the device but the training batch itself.
@@ -77,65 +80,81 @@ def collect(
     acts on with its own action (``Batch.teacher_action``); it does not act."""
     start_carry = rs.carry
 
-    def step(rs, _):
+    def step(state, _):
+        rs, pending = state
         key, k_act, k_env = jax.random.split(rs.key, 3)
         carry, pi, values = policy.step(params, rs.carry, rs.obs, rs.reset)
         raw, log_prob = pi.sample_raw(k_act)
         obs, env_state, reward, _, truncated, info = env.step_batch(k_env, rs.env_state, squash(raw), env_params)
-
-        def value_of(carry, obs):
-            return policy.step(params, carry, obs, jnp.zeros(obs.shape[:1], bool))[2][:, 0]
-
-        if bootstrap_timeouts:
-            v_final = truncation_values(value_of, truncated, info["final_obs"], carry)
-        else:
-            v_final = jnp.zeros_like(reward)
         done = info["done"]
         bonus = bonus_fn(info["final_obs"]) if bonus_fn is not None else jnp.zeros_like(reward)
-        tr = Batch(
-            rs.obs,
-            raw,
-            log_prob,
-            values,
-            reward * reward_scale + gamma * v_final,  # v_final is 0 where not truncated
-            done,
-            rs.reset,
-            bonus,
-        )
+        tr = Batch(rs.obs, raw, log_prob, values, reward * reward_scale, done, rs.reset, bonus)
         teacher_carry = rs.teacher_carry
         if teacher is not None:
             teacher_carry, teacher_action = teacher.act(None, rs.teacher_carry, rs.obs, rs.reset)
             tr = tr.replace(teacher_action=teacher_action)
+        pending, slot = pending.hold(truncated, info["final_obs"], carry) if bootstrap_timeouts else (pending, None)
         stats = step_stats(info)
-        return RolloutState(env_state, obs, done, carry, key, teacher_carry), (tr, stats)
+        return (RolloutState(env_state, obs, done, carry, key, teacher_carry), pending), (tr, slot, stats)
 
-    rs, (batch, stats) = jax.lax.scan(step, rs, None, length)
+    pending = None
+    if bootstrap_timeouts:
+        pending = PendingTimeouts.empty(timeout_slots(env, env_params, length), rs.obs, rs.carry)
+    (rs, pending), (batch, slot, stats) = jax.lax.scan(step, (rs, pending), None, length)
+    if bootstrap_timeouts:
+
+        def value_of(carry, obs):
+            return policy.step(params, carry, obs, jnp.zeros(obs.shape[:1], bool))[2][:, 0]
+
+        batch = batch.replace(reward=batch.reward + gamma * pending.values(value_of, slot))
     _, _, last_values = policy.step(params, rs.carry, rs.obs, rs.reset)
     return rs, batch, last_values, start_carry, jax.tree.map(jnp.sum, stats)
 
 
-def truncation_values(value_of, truncated, final_obs, carry, slots: int | None = None):
-    """``value_of(carry, final_obs)`` [B] where ``truncated`` [B], 0 elsewhere, computing
-    as little of it as the step needs: nothing when no boat is truncated (most steps);
-    when at most ``slots`` are (default B // 16), the value of only those boats, gathered
-    into ``slots`` rows and scattered back; otherwise (boats that started together and
-    time out together) all ``B`` rows.  Every branch gives the truncated boats the same
-    values (per-row network passes), so the choice changes speed, not learning."""
-    B = truncated.shape[0]
-    slots = max(1, B // 16) if slots is None else slots
-    count = jnp.sum(truncated)
+def timeout_slots(env, env_params, length: int) -> int:
+    """Time-outs one boat can have in ``length`` steps: ceil(length / limit) with the env's
+    ``time_limit`` (``length`` when the env does not say)."""
+    limit = getattr(env, "time_limit", lambda params: None)(env_params)
+    return length if not limit else max(1, -(-length // int(limit)))
 
-    def few():
-        idx = jnp.nonzero(truncated, size=slots, fill_value=0)[0]
-        v = value_of(jax.tree.map(lambda c: c[idx], carry), final_obs[idx])
-        # Unused slots repeat boat 0 and add 0 to it.
-        return jnp.zeros((B,), v.dtype).at[idx].add(jnp.where(jnp.arange(slots) < count, v, 0.0))
 
-    def every():
-        return jnp.where(truncated, value_of(carry, final_obs), 0.0)
+@struct.dataclass
+class PendingTimeouts:
+    """The observation (and carry) each boat timed out in during a rollout, held until one
+    critic pass after it (:meth:`values`).  ``S`` slots per boat, filled in order."""
 
-    branch = jnp.where(count == 0, 0, jnp.where(count <= slots, 1, 2))
-    return jax.lax.switch(branch, [lambda: jnp.zeros((B,), jnp.float32), few, every])
+    obs: jax.Array  # [S, B, D]
+    carry: object  # [S, B, ...] recurrent carry after the time-out step (None for an MLP)
+    count: jax.Array  # [B] int32 slots filled
+
+    @classmethod
+    def empty(cls, slots: int, obs, carry) -> PendingTimeouts:
+        stack = lambda x: jnp.zeros((slots, *x.shape), x.dtype)  # noqa: E731
+        return cls(stack(obs), jax.tree.map(stack, carry), jnp.zeros(obs.shape[:1], jnp.int32))
+
+    def hold(self, truncated, final_obs, carry) -> tuple[PendingTimeouts, jax.Array]:
+        """Store the truncated boats' ``final_obs`` and carry in their next slot.  Returns
+        the buffer and each boat's slot [B] (-1 where not truncated)."""
+        slot = jnp.where(truncated, self.count, -1)
+        here = slot[None, :] == jnp.arange(self.obs.shape[0])[:, None]  # [S, B]
+
+        def put(buffer, x):
+            mask = here.reshape(here.shape + (1,) * (x.ndim - 1))
+            return jnp.where(mask, x[None], buffer)
+
+        held = PendingTimeouts(
+            put(self.obs, final_obs), jax.tree.map(put, self.carry, carry), self.count + truncated.astype(jnp.int32)
+        )
+        return held, slot
+
+    def values(self, value_of, slot):
+        """``value_of(carry, obs)`` of the held time-outs at the steps they happened:
+        [T, B] from the slots [T, B] that :meth:`hold` returned, 0 where no time-out."""
+        S, B = self.obs.shape[:2]
+        flat = lambda x: x.reshape(S * B, *x.shape[2:])  # noqa: E731
+        v = value_of(jax.tree.map(flat, self.carry), flat(self.obs)).reshape(S, B)
+        held = jnp.take_along_axis(v, jnp.maximum(slot, 0), axis=0)  # [T, B]
+        return jnp.where(slot >= 0, held, 0.0)
 
 
 def step_stats(info) -> dict:

@@ -18,3 +18,9 @@ class BatchAPI:
         per-boat params, ``jax.vmap(env.step)`` directly."""
         keys = jax.random.split(key, actions.shape[0])
         return jax.vmap(self.step, in_axes=(0, 0, 0, None))(keys, state, actions, params)
+
+    def time_limit(self, params=None) -> int | None:
+        """The fewest steps from an episode's start to a time-out (``truncated``), when it
+        is known at trace time; ``None`` if not.  Rollouts size their buffer of pending
+        time-out observations by it (a boat times out at most once per that many steps)."""
+        return None

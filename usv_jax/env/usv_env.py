@@ -456,6 +456,14 @@ class USVEnv(BatchAPI):
             state = state.replace(current=self._draw_current(jax.random.key(self.pool_seed[idx])))
         return self._observe(vs, goal, reading, params, obstacles, state.encounter, state.encounter_heading), state
 
+    def time_limit(self, params: EnvParams | None = None) -> int | None:
+        """``params.max_steps`` when it is a concrete number (``None`` when traced)."""
+        params = self.default_params if params is None else params
+        try:
+            return int(params.max_steps)
+        except (TypeError, jax.errors.ConcretizationTypeError):
+            return None
+
     def step(self, key, state: EnvState, action, params: EnvParams | None = None):
         """One control period.  Returns (obs, state, reward, terminated, truncated, info)."""
         params = self.default_params if params is None else params

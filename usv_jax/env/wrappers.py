@@ -125,6 +125,10 @@ class GymnaxBatchEnv(BatchAPI):
     def _obs(self, obs):
         return jnp.asarray(obs, jnp.float32).reshape(-1)
 
+    def time_limit(self, params=None) -> int:
+        """Episodes time out at ``max_steps_in_episode`` steps (never without one)."""
+        return self.max_steps if self.max_steps is not None else int(jnp.iinfo(jnp.int32).max)
+
     def reset(self, key, params=None):
         params = self.default_params if params is None else params
         obs, env_state = self.env.reset_env(key, params)
