@@ -1,6 +1,7 @@
 """Agents: the squashed-Gaussian log-probability, LSTM carry resets, GAE with truncation,
 the truncation bootstrap in the rollout, seed vmapping, and learning on small tasks."""
 
+import flax.linen as nn
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -9,7 +10,7 @@ import pytest
 from usv_jax.agents import a2c, common, ppo, sac
 from usv_jax.agents.common import make_train, run_updates
 from usv_jax.agents.distributions import SquashedGaussian
-from usv_jax.agents.networks import ActorCritic, FrameStackActorCritic, LSTMActorCritic, policy_of
+from usv_jax.agents.networks import MLP, ActorCritic, FrameStackActorCritic, LSTMActorCritic, TwinCritic, policy_of
 from usv_jax.agents.rollout import PendingTimeouts, collect, gae, init_rollout, timeout_slots
 from usv_jax.env.cue_memory import CueMemoryEnv
 from usv_jax.evaluation import evaluate_params, summarise
@@ -226,6 +227,61 @@ def test_the_raveled_optimiser_learns_what_the_per_leaf_one_does(open_water, net
     assert max(moved) > 1e-4
     for a, b, s in zip(jax.tree.leaves(raveled), jax.tree.leaves(per_leaf), jax.tree.leaves(start)):
         np.testing.assert_allclose(a - s, b - s, rtol=2e-3, atol=1e-7)  # the learned change itself
+
+
+class _ConcatTwinCritic(nn.Module):
+    """The twin critic as it was: one MLP on the concatenated (obs, action)."""
+
+    hidden: tuple = (16, 16)
+    layer_norm: bool = True
+
+    @nn.compact
+    def __call__(self, obs, action):
+        ensemble = nn.vmap(
+            MLP, variable_axes={"params": 0}, split_rngs={"params": True}, in_axes=None, out_axes=0, axis_size=2
+        )
+        return ensemble(self.hidden, 1, 1.0, "relu", self.layer_norm)(jnp.concatenate([obs, action], -1))[..., 0]
+
+
+def test_the_twin_critic_with_split_inputs_learns_what_the_concatenated_one_does(open_water, monkeypatch):
+    """The critic's first layer as one product per input (:class:`ConcatDense`, so the
+    actor's dQ/d(action) does not form the observation columns) has the parameters of the
+    concatenated layer, its Q values and gradients, and SAC learns the same parameters
+    with it over 5 gradient steps."""
+    k_o, k_a, k_p = jax.random.split(jax.random.key(0), 3)
+    obs, action = jax.random.normal(k_o, (8, 5)), jax.random.normal(k_a, (8, 2))
+    split, concat = TwinCritic((16, 16), layer_norm=True), _ConcatTwinCritic()
+    params = split.init(k_p, obs, action)
+    assert jax.tree.all(jax.tree.map(jnp.array_equal, params, concat.init(k_p, obs, action)))
+    np.testing.assert_allclose(split.apply(params, obs, action), concat.apply(params, obs, action), rtol=1e-5)
+    for argnums in (0, 2):  # the parameters (critic loss) and the action (actor loss)
+        g_split, g_concat = (
+            jax.grad(lambda p, o, a, net=net: jnp.sum(net.apply(p, o, a) ** 2), argnums)(params, obs, action)
+            for net in (split, concat)
+        )
+        for a, b in zip(jax.tree.leaves(g_split), jax.tree.leaves(g_concat), strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
+
+    env, env_params = open_water
+    cfg = sac.SACConfig(num_boats=16, batch_size=64, learning_starts=64, total_steps=16 * 40, hidden=(16, 16))
+
+    def trained():
+        algo = sac.make_algorithm(cfg, env, env_params)
+        state = algo.init(jax.random.key(3))
+        return state.critic_params, run_updates(algo, state, 8)[0]
+
+    start, new = jax.jit(trained)()
+    monkeypatch.setattr(sac, "TwinCritic", lambda hidden, layer_norm: _ConcatTwinCritic(hidden, layer_norm))
+    _, old = jax.jit(trained)()
+    assert int(new.grad_steps) == 5
+    moved = max(
+        float(jnp.max(jnp.abs(a - b))) for a, b in zip(jax.tree.leaves(new.critic_params), jax.tree.leaves(start))
+    )
+    assert moved > 1e-4
+    for a, b in zip(
+        jax.tree.leaves((new.critic_params, new.actor_params)), jax.tree.leaves((old.critic_params, old.actor_params))
+    ):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
 
 
 @pytest.mark.slow  # a feature of the config pytree; vmapped seeds are in the default run

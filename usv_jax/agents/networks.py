@@ -38,8 +38,28 @@ from usv_jax.agents.lstm import lstm_sequence
 SQRT2 = float(np.sqrt(2.0))  # the orthogonal-init gain of tanh/relu hidden layers
 
 
-def _dense(features, scale=SQRT2):
-    return nn.Dense(features, kernel_init=nn.initializers.orthogonal(scale), bias_init=nn.initializers.zeros)
+def _dense(features, scale=SQRT2, name=None):
+    return nn.Dense(features, kernel_init=nn.initializers.orthogonal(scale), bias_init=nn.initializers.zeros, name=name)
+
+
+class ConcatDense(nn.Module):
+    """``nn.Dense`` on the concatenation of its inputs (the same ``kernel`` [sum of widths,
+    features] and ``bias``, initialised alike), computed as one product per input.  The
+    gradient with respect to one input then costs a product with that input's rows of the
+    kernel only: SAC's actor loss needs dQ/d(action), 2 columns, where a concatenated input
+    makes XLA form all 190 (obs included) and drop 188."""
+
+    features: int
+    scale: float = SQRT2
+
+    @nn.compact
+    def __call__(self, *inputs):
+        widths = [x.shape[-1] for x in inputs]
+        kernel = self.param("kernel", nn.initializers.orthogonal(self.scale), (sum(widths), self.features))
+        out = self.param("bias", nn.initializers.zeros, (self.features,))
+        for x, start in zip(inputs, np.cumsum([0, *widths[:-1]]), strict=True):
+            out = out + x @ kernel[start : start + x.shape[-1]]
+        return out
 
 
 class MLP(nn.Module):
@@ -52,12 +72,21 @@ class MLP(nn.Module):
     layer_norm: bool = False  # LayerNorm before each hidden activation (SAC's critics)
 
     @nn.compact
-    def __call__(self, x):
+    def __call__(self, x, *more_inputs):
+        """``more_inputs`` (e.g. the action of a Q network) join ``x`` in the first layer as
+        if concatenated after it (:class:`ConcatDense`; same parameters)."""
         act = getattr(nn, self.activation)
-        for h in self.hidden:
-            x = _dense(h)(x)
+        if more_inputs and not self.hidden:
+            x, more_inputs = jnp.concatenate([x, *more_inputs], -1), ()
+        for i, h in enumerate(self.hidden):
+            # Explicit names: the ConcatDense first layer keeps nn.Dense's parameter path.
+            x = (
+                ConcatDense(h, name="Dense_0")(x, *more_inputs)
+                if i == 0 and more_inputs
+                else _dense(h, name=f"Dense_{i}")(x)
+            )
             x = act(nn.LayerNorm()(x) if self.layer_norm else x)
-        return _dense(self.out, self.out_scale)(x)
+        return _dense(self.out, self.out_scale, name=f"Dense_{len(self.hidden)}")(x)
 
 
 class PolicyValueHeads(nn.Module):
@@ -194,7 +223,7 @@ class TwinCritic(nn.Module):
             out_axes=0,
             axis_size=self.num_critics,
         )
-        q = ensemble(self.hidden, 1, 1.0, "relu", self.layer_norm)(jnp.concatenate([obs, action], -1))
+        q = ensemble(self.hidden, 1, 1.0, "relu", self.layer_norm)(obs, action)
         return q[..., 0]
 
 
