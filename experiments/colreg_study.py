@@ -340,12 +340,8 @@ def main():
             if not args.table_only and not os.path.exists(os.path.join(dest, "eval_imazu.json")):
                 evaluate_piece(train_piece(args, reward, algo), dest)
     # The table has every finished piece, whichever this call trained.
-    pieces = [
-        (reward, algo, piece_dir(args.results, reward, algo))
-        for reward in REWARDS
-        for algo in ALGOS
-        if os.path.exists(os.path.join(piece_dir(args.results, reward, algo), "eval_imazu.json"))
-    ]
+    dests = [(reward, algo, piece_dir(args.results, reward, algo)) for reward in REWARDS for algo in ALGOS]
+    pieces = [piece for piece in dests if os.path.exists(os.path.join(piece[2], "eval_imazu.json"))]
     if not pieces:
         ap.error(f"no finished piece in {args.results}")
     pilot = piece_dir(args.results, *PILOT)

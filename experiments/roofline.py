@@ -20,7 +20,7 @@ import jax.numpy as jnp
 
 from usv_jax import machine
 from usv_jax.agents.networks import LSTMActorCritic, policy_of
-from usv_jax.bench import bench_env, bench_train, best_time
+from usv_jax.bench import MATMUL_SHAPES, bench_env, bench_train, best_time
 from usv_jax.dynamics.integrate import vessel_step
 from usv_jax.sensors import lidar
 from usv_jax.training import config as C
@@ -34,15 +34,13 @@ def flops(fn, *args):
 
 def ceilings():
     out = {}
-    for n in (512, 1024, 2048):
-        a = jax.random.normal(jax.random.key(0), (n, n), jnp.float32)
-        t = best_time(jax.jit(lambda x: x @ x), a)
-        out[f"matmul_{n}_gflops"] = 2 * n**3 / t / 1e9
-    # The shape of the networks' matmuls: a batch of 4096 rows through 128-wide layers.
-    x = jax.random.normal(jax.random.key(1), (4096, 192), jnp.float32)
-    w = jax.random.normal(jax.random.key(2), (192, 512), jnp.float32)
-    t = best_time(jax.jit(lambda x, w: x @ w), x, w)
-    out["matmul_4096x192x512_gflops"] = 2 * 4096 * 192 * 512 / t / 1e9
+    # The shapes `usv-jax bench train --ceiling` picks from (squares, and the networks'
+    # shape: a batch of 4096 rows through 128-wide layers).
+    for m, k, n in MATMUL_SHAPES:
+        x = jax.random.normal(jax.random.key(1), (m, k), jnp.float32)
+        w = jax.random.normal(jax.random.key(2), (k, n), jnp.float32)
+        t = best_time(jax.jit(lambda x, w: x @ w), x, w)
+        out[f"matmul_{n}_gflops" if m == k == n else f"matmul_{m}x{k}x{n}_gflops"] = 2 * m * k * n / t / 1e9
     n = 1 << 24
     v = jax.random.normal(jax.random.key(3), (n,), jnp.float32)
     t = best_time(jax.jit(lambda v: v * 1.0001 + 0.5), v)

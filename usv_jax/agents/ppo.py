@@ -287,8 +287,10 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
         data = Transitions(
             batch.obs, batch.raw_action, batch.log_prob, batch.value, batch.reset, adv, targets, batch.teacher_action
         )
-        progress = state.update.astype(jnp.float32) / (cfg.teacher_anneal * cfg.num_updates)
-        teacher_weight = cfg.teacher_coef * jnp.clip(1.0 - progress, 0.0, 1.0)
+        teacher_weight = None
+        if teacher is not None:
+            progress = state.update.astype(jnp.float32) / (cfg.teacher_anneal * cfg.num_updates)
+            teacher_weight = cfg.teacher_coef * jnp.clip(1.0 - progress, 0.0, 1.0)
 
         # 3. Epochs of minibatch gradient steps.
         def minibatch_step(carry, mb: Minibatch):
