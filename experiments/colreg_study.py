@@ -74,8 +74,17 @@ COLREG_REWARD = () if PICK is None or not PICK.get("weights") else reward_overri
 # start and falling linearly to 0 at half the run (PPOConfig's defaults, chosen before any
 # run, not tuned); PPO and LSTM-PPO only.
 KICKSTART = ("agent.teacher=colreg_pilot",)
+# The same imitation with its weight held (it falls by 1% over the run): chosen over the
+# falling weight on colreg_mixed_val with seeds 100-101 (README, Rules of the road).
+KICKSTART_HELD = (*KICKSTART, "agent.teacher_anneal=100")
 KICKSTART_ALGOS = ("ppo", "lstm_ppo")
-REWARDS = {"paper": (), "colreg": COLREG_REWARD, "colreg_kickstart": COLREG_REWARD + KICKSTART}
+REWARDS = {
+    "paper": (),
+    "colreg": COLREG_REWARD,
+    "colreg_kickstart": COLREG_REWARD + KICKSTART,
+    "colreg_kickstart_held": COLREG_REWARD + KICKSTART_HELD,
+}
+TEACHER_REWARDS = ("colreg_kickstart", "colreg_kickstart_held")  # pieces for KICKSTART_ALGOS only
 # Target vessels move, so every study run also sees each ray's obstacle velocity, and the
 # list of targets that the tuning picked (``env.target_obs``; "none" without a pick).
 RAY_VELOCITY = ("env.ray_velocity=true",)
@@ -180,8 +189,14 @@ def write_table(pieces, args):
             )
             + (
                 "; `colreg_kickstart`: the COLREG terms and the imitation of the scripted COLREG pilot "
-                "(`agent.teacher=colreg_pilot`, weight 1 falling to 0 at half the run)."
+                "(`agent.teacher=colreg_pilot`, weight 1 falling to 0 at half the run)"
                 if any(r == "colreg_kickstart" for r, _, _ in pieces)
+                else ""
+            )
+            + (
+                "; `colreg_kickstart_held`: the same with the weight held (`agent.teacher_anneal=100`: "
+                "it falls by 1% over the run)."
+                if any(r == "colreg_kickstart_held" for r, _, _ in pieces)
                 else "."
             ),
             "Held-out suites of 50 scenarios each (Imazu: the 22 cases once). IQM over seeds",
@@ -321,7 +336,9 @@ def main():
     ap.add_argument("--total-steps", type=float, default=protocol.TOTAL_STEPS)
     ap.add_argument("--algos", default=",".join(ALGOS))
     ap.add_argument(
-        "--rewards", default="paper,colreg,colreg_kickstart", help="of paper, colreg, colreg_kickstart (PPO, LSTM-PPO)"
+        "--rewards",
+        default="paper,colreg,colreg_kickstart,colreg_kickstart_held",
+        help="of paper, colreg, colreg_kickstart, colreg_kickstart_held (the last two: PPO, LSTM-PPO)",
     )
     ap.add_argument("--out", default="runs/colreg")
     ap.add_argument("--results", default=RESULTS, help="where finished pieces, the table and the figure go")
@@ -334,7 +351,7 @@ def main():
     args = ap.parse_args()
     for reward in args.rewards.split(","):
         for algo in args.algos.split(","):
-            if reward == "colreg_kickstart" and algo not in KICKSTART_ALGOS:
+            if reward in TEACHER_REWARDS and algo not in KICKSTART_ALGOS:
                 continue  # A2C and SAC have no teacher
             dest = piece_dir(args.results, reward, algo)
             if not args.table_only and not os.path.exists(os.path.join(dest, "eval_imazu.json")):
