@@ -36,9 +36,9 @@ def main():
     ap.add_argument("--anneals", default="0.5,100", help="comma-separated teacher_anneal values")
     args = ap.parse_args()
     algo = "lstm_ppo"
-    # The sweep's per-algorithm overrides ("lstm_ppo:agent.x=y") as plain ones.
+    # The overrides the study's sweep gives this algorithm (its "lstm_ppo:agent.x=y" items resolved).
     study = protocol.study_overrides((algo,)) + colreg_study.TRAFFIC_ENV + colreg_study.REWARDS["colreg_kickstart"]
-    sets = [s.split(":", 1)[1] if s.startswith(f"{algo}:") else s for s in study]
+    sets = protocol.sweep_config(algos=(algo,), overrides=study).overrides_for(algo)
     for anneal in args.anneals.split(","):
         cmd = [
             *(sys.executable, "-m", "usv_jax.cli", "train", "--algo", algo, "--scenario", colreg_study.SCENARIO),

@@ -84,7 +84,8 @@ REWARDS = {
     "colreg_kickstart": COLREG_REWARD + KICKSTART,
     "colreg_kickstart_held": COLREG_REWARD + KICKSTART_HELD,
 }
-TEACHER_REWARDS = ("colreg_kickstart", "colreg_kickstart_held")  # pieces for KICKSTART_ALGOS only
+# The pieces with a teacher, for KICKSTART_ALGOS only.
+TEACHER_REWARDS = tuple(reward for reward, sets in REWARDS.items() if KICKSTART[0] in sets)
 # Target vessels move, so every study run also sees each ray's obstacle velocity, and the
 # list of targets that the tuning picked (``env.target_obs``; "none" without a pick).
 RAY_VELOCITY = ("env.ray_velocity=true",)

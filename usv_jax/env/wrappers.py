@@ -148,8 +148,7 @@ class GymnaxBatchEnv(BatchAPI):
         reward = jnp.asarray(reward, jnp.float32).reshape(())
         length = state.episode_length + 1
         episode_return = state.episode_return + reward
-        limit = self.max_steps if self.max_steps is not None else jnp.iinfo(jnp.int32).max
-        timed_out = length >= limit
+        timed_out = length >= self.time_limit()
         done = jnp.asarray(done, bool).reshape(())
         terminated = done & ~timed_out if self._time_limit_in_done else done
         truncated = timed_out & ~terminated
