@@ -83,7 +83,19 @@ REWARDS = {
     "colreg": COLREG_REWARD,
     "colreg_kickstart": COLREG_REWARD + KICKSTART,
     "colreg_kickstart_held": COLREG_REWARD + KICKSTART_HELD,
+    "colreg_kickstart_held_converging": COLREG_REWARD + KICKSTART_HELD,
 }
+# Pieces trained on another family than SCENARIO: ``colreg_converging`` (1-3 targets that
+# all meet own ship at one point at one time, in random directions: the construction of
+# the Imazu problems with its courses and speeds drawn at random, never its cases), with
+# the held imitation's settings unchanged.
+PIECE_SCENARIO = {"colreg_kickstart_held_converging": "colreg_converging"}
+
+
+def train_scenario(reward: str) -> str:
+    """The family the pieces of ``reward`` train on."""
+    return PIECE_SCENARIO.get(reward, SCENARIO)
+
 # The pieces with a teacher, for KICKSTART_ALGOS only.
 TEACHER_REWARDS = tuple(reward for reward, sets in REWARDS.items() if KICKSTART[0] in sets)
 # Target vessels move, so every study run also sees each ray's obstacle velocity, and the
@@ -102,7 +114,7 @@ KEPT = ("config.json", "summary.json", "eval_curve.csv", "metrics.csv")
 
 
 def piece_dir(root: str, reward: str, algo: str) -> str:
-    return run_dir(os.path.join(root, reward), SCENARIO, algo)
+    return run_dir(os.path.join(root, reward), train_scenario(reward), algo)
 
 
 def train_piece(args, reward: str, algo: str) -> str:
@@ -111,26 +123,28 @@ def train_piece(args, reward: str, algo: str) -> str:
     if reward != "paper" and not COLREG_REWARD:
         raise SystemExit(f"no COLREG weights: {TUNING} is missing or has no pick (see experiments/colreg_tune.py)")
     out = os.path.join(args.out, reward, algo)
+    scenario = train_scenario(reward)
     cfg = protocol.sweep_config(
         algos=(algo,),
-        scenarios=(SCENARIO,),
+        scenarios=(scenario,),
         seeds=args.seeds,
         total_steps=int(args.total_steps),
         overrides=protocol.study_overrides((algo,)) + TRAFFIC_ENV + REWARDS[reward],
     )
     sweep(cfg, out, verbose=not args.quiet, report=False)
-    return run_dir(out, SCENARIO, algo)
+    return run_dir(out, scenario, algo)
 
 
-def evaluate_piece(src: str, dest: str):
-    """Every held-out suite of :data:`SUITES` (the Imazu one with tracks), into ``dest``."""
+def evaluate_piece(src: str, dest: str, scenario: str = SCENARIO):
+    """Every held-out suite of :data:`SUITES` (the Imazu one with tracks), into ``dest``;
+    ``scenario``: the family the piece trained on (whose suite the sweep evaluated)."""
     from usv_jax import evaluation
 
     os.makedirs(dest, exist_ok=True)
     for f in KEPT:
         shutil.copy2(os.path.join(src, f), os.path.join(dest, f))
     for suite in SUITES:
-        name = "eval.json" if suite == SCENARIO else f"eval_{suite}.json"
+        name = "eval.json" if suite == scenario else f"eval_{suite}.json"
         if not os.path.exists(os.path.join(src, name)):
             evaluation.evaluate(src, suite, episodes=22 if suite == "imazu" else 50, record=suite == "imazu")
         shutil.copy2(os.path.join(src, name), os.path.join(dest, f"eval_{suite}.json"))
@@ -181,7 +195,9 @@ def write_table(pieces, args):
             "",
             "Written by `python experiments/colreg_study.py` (any call; `--table-only` trains nothing), "
             "with the finished pieces " + ", ".join(f"{reward} {algo}" for reward, algo, _ in pieces),
-            f"(its docstring has the protocol): each piece trained on `{SCENARIO}`, {args.seeds} seeds x",
+            f"(its docstring has the protocol): each piece trained on `{SCENARIO}` (but "
+            + ", ".join(f"`{r}`: on `{f}`" for r, f in PIECE_SCENARIO.items())
+            + f"), {args.seeds} seeds x",
             f"{int(args.total_steps):,} env steps, with the paper's reward"
             + (
                 " or with the COLREG terms added (`" + "`, `".join(COLREG_REWARD) + "`)"
@@ -339,7 +355,7 @@ def main():
     ap.add_argument(
         "--rewards",
         default="paper,colreg,colreg_kickstart,colreg_kickstart_held",
-        help="of paper, colreg, colreg_kickstart, colreg_kickstart_held (the last two: PPO, LSTM-PPO)",
+        help="of " + ", ".join(REWARDS) + " (those with a teacher: PPO, LSTM-PPO only)",
     )
     ap.add_argument("--out", default="runs/colreg")
     ap.add_argument("--results", default=RESULTS, help="where finished pieces, the table and the figure go")
@@ -356,7 +372,7 @@ def main():
                 continue  # A2C and SAC have no teacher
             dest = piece_dir(args.results, reward, algo)
             if not args.table_only and not os.path.exists(os.path.join(dest, "eval_imazu.json")):
-                evaluate_piece(train_piece(args, reward, algo), dest)
+                evaluate_piece(train_piece(args, reward, algo), dest, train_scenario(reward))
     # The table has every finished piece, whichever this call trained.
     dests = [(reward, algo, piece_dir(args.results, reward, algo)) for reward in REWARDS for algo in ALGOS]
     pieces = [piece for piece in dests if os.path.exists(os.path.join(piece[2], "eval_imazu.json"))]

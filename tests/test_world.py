@@ -124,12 +124,13 @@ def test_colreg_families_generate_the_encounters_they_are_named_for():
         "colreg_overtaking": {colreg.OVERTAKING, colreg.OVERTAKEN},
         "colreg_mixed": {colreg.HEAD_ON, colreg.GIVE_WAY, colreg.STAND_ON, colreg.OVERTAKING, colreg.OVERTAKEN},
         "colreg_standon": {colreg.STAND_ON, colreg.OVERTAKEN},
+        "colreg_converging": {colreg.HEAD_ON, colreg.GIVE_WAY, colreg.STAND_ON, colreg.OVERTAKING},
     }
     for family, kinds in want.items():
         seen = set()
         for seed in range(30):
             sc = S.make_scenario(family, seed)
-            assert 1 <= len(sc.polygons) <= (3 if family == "colreg_mixed" else 1)
+            assert 1 <= len(sc.polygons) <= (3 if family in ("colreg_mixed", "colreg_converging") else 1)
             v_os = S.TARGET_SPEED_OS * (sc.goal - sc.start[:2]) / np.linalg.norm(sc.goal - sc.start[:2])
             for hull, v in zip(sc.polygons, sc.polygon_cruise):
                 centre = np.mean(np.asarray(hull), axis=0)
@@ -141,6 +142,28 @@ def test_colreg_families_generate_the_encounters_they_are_named_for():
                 assert float(g["dcpa"]) < 10.0  # a risk of collision if nobody acts
                 seen.add(kind)
         assert seen == kinds, family  # every type of the family occurs
+
+
+def test_converging_targets_all_meet_own_ship_at_one_point_at_one_time():
+    """colreg_converging is the Imazu construction drawn at random: with nobody
+    manoeuvring, every target of a scenario passes own ship (holding her route at the
+    speed encounters are timed for) within 3 m, at one common time."""
+    from usv_jax.world import colreg
+
+    sizes = set()
+    for seed in range(40):
+        sc = S.make_scenario("colreg_converging", seed)
+        sizes.add(len(sc.polygons))
+        v_os = S.TARGET_SPEED_OS * (sc.goal - sc.start[:2]) / np.linalg.norm(sc.goal - sc.start[:2])
+        # The hull's reference point: the midpoint of its bow (vertex 0) and stern (3, 2).
+        centres = np.array([(h[0] + (h[2] + h[3]) / 2) / 2 for h in map(np.asarray, sc.polygons)])
+        _, dcpa = colreg.cpa(centres, sc.polygon_cruise - v_os)
+        assert np.all(np.asarray(dcpa) <= 3.0 + 1e-6), (seed, dcpa)
+        t = np.arange(35.0, 50.0, 0.01)[:, None, None]
+        apart = np.linalg.norm(centres + (sc.polygon_cruise - v_os) * t, axis=-1)  # [time, target] [m]
+        assert float(np.min(np.max(apart, axis=1))) <= 3.0 + 0.03, seed  # all within 3 m at once
+        assert np.all(sc.polygon_turn[:, 2] == 0.0)  # the targets keep course, as in Imazu
+    assert sizes == {1, 2, 3}
 
 
 def test_target_vessels_move_are_seen_with_their_velocity_and_count_for_contact():

@@ -88,11 +88,22 @@ FAMILIES = {
     # One target that own ship stands on for (Rule 17): a crossing from port or a ship
     # overtaking her; a training family for the stand-on manoeuvre on its own.
     "colreg_standon": Family(1, 3, 5),
+    # 1-3 targets on collision courses that all meet own ship at one point at one time, in
+    # random directions: the geometry of the Imazu problems, drawn at random (a training
+    # family for multi-ship encounters; see _converging_targets).
+    "colreg_converging": Family(1, 3, 5),
     # The 22 Imazu cases (usv_jax.world.imazu) as a fixed evaluation family: suite seeds
     # EVAL_SEED_BASE + k are case k; it has no training pool.
     "imazu": Family(1, 3, 5),
 }
-COLREG_FAMILIES = ("colreg_headon", "colreg_crossing", "colreg_overtaking", "colreg_mixed", "colreg_standon")
+COLREG_FAMILIES = (
+    "colreg_headon",
+    "colreg_crossing",
+    "colreg_overtaking",
+    "colreg_mixed",
+    "colreg_standon",
+    "colreg_converging",
+)
 TRAFFIC_FAMILIES = (*COLREG_FAMILIES, "imazu")
 IMAZU_HULL_LENGTH = 8.0  # [m]
 TARGET_SPEED_OS = 2.0  # the own-ship speed encounters are timed for: the small USV's design speed [m/s]
@@ -259,8 +270,44 @@ _FAMILY_KINDS = {
 }
 
 
+def _converging_targets(rng, start, goal) -> tuple:
+    """1-3 target vessels that, if nobody manoeuvres, all meet own ship (holding her route at
+    ``TARGET_SPEED_OS``) at one point after one meeting time T ~ U(35, 50) s: the
+    construction of the Imazu cases (:mod:`usv_jax.world.imazu`), with the courses and
+    speeds drawn instead of taken from its table.  Each target, independently: with
+    probability 0.2 a slow one that own ship overtakes (course within 15 deg of her route,
+    0.3-0.5 of her speed, as Imazu's 5.6 of 14.4 kn), otherwise a course 20-340 deg off her
+    route (head-on, crossing from either side, fine crossings from ahead) at 0.75-1.25 of
+    her speed; each meets the point up to 3 m to either side (DCPA 0-3 m) and 8 m hull.
+    Targets keep course and speed (turn draws of 0), as in the Imazu problems.
+
+    Returns (hulls, cruise velocities [n, 2] [m/s], turn draws [n, 3])."""
+    d = (goal - start[:2]) / np.linalg.norm(goal - start[:2])
+    route = np.arctan2(d[1], d[0])
+    n = np.array([-d[1], d[0]])
+    t_meet = rng.uniform(35.0, 50.0)
+    meet = start[:2] + TARGET_SPEED_OS * t_meet * d
+    hulls, cruise = [], []
+    for _ in range(int(rng.integers(1, 4))):
+        if rng.uniform() < 0.2:
+            course, speed = route + np.radians(rng.uniform(-15.0, 15.0)), TARGET_SPEED_OS * rng.uniform(0.3, 0.5)
+        else:
+            course, speed = route + np.radians(rng.uniform(20.0, 340.0)), TARGET_SPEED_OS * rng.uniform(0.75, 1.25)
+        velocity = speed * np.array([np.cos(course), np.sin(course)])
+        x0, y0 = meet + rng.uniform(-3.0, 3.0) * n - velocity * t_meet
+        hulls.append(_hull(x0, y0, course, IMAZU_HULL_LENGTH))
+        cruise.append(velocity)
+    return hulls, np.asarray(cruise), np.tile([1.0, 0.0, 0.0], (len(hulls), 1))
+
+
 def _generate(family: str, density: float, rng, turn_rng=None) -> tuple:
     circles, cmov, polys, pmov = [], [], [], []
+    if family == "colreg_converging":
+        length = rng.uniform(180.0, 200.0)
+        start, goal = np.zeros(3), np.array([length, 0.0])
+        area = np.array([-40.0, length + 40.0, -110.0, 110.0])  # crossing targets start up to 100 m abeam
+        polys, cruise, turns = _converging_targets(rng, start, goal)
+        return circles, cmov, polys, [True] * len(polys), start, goal, area, cruise, turns
     if family in COLREG_FAMILIES:
         length = rng.uniform(180.0, 200.0)
         start, goal = np.zeros(3), np.array([length, 0.0])
