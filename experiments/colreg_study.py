@@ -96,6 +96,7 @@ def train_scenario(reward: str) -> str:
     """The family the pieces of ``reward`` train on."""
     return PIECE_SCENARIO.get(reward, SCENARIO)
 
+
 # The pieces with a teacher, for KICKSTART_ALGOS only.
 TEACHER_REWARDS = tuple(reward for reward, sets in REWARDS.items() if KICKSTART[0] in sets)
 # Target vessels move, so every study run also sees each ray's obstacle velocity, and the

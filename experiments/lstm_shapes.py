@@ -23,9 +23,7 @@ minibatches of 256 boats x 32 steps (8192 rows); ``wgrad`` rows are the weight g
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
-import sys
 
 import jax
 import jax.numpy as jnp
@@ -96,7 +94,10 @@ def main():
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     info = machine.info()
-    print(f"jax {jax.__version__}, {info.get('cpu', '?')}; GFLOP/s, median of {args.repeats} windows of >= {args.seconds} s")
+    print(
+        f"jax {jax.__version__}, {info.get('cpu', '?')}; GFLOP/s, median of {args.repeats} windows "
+        f"of >= {args.seconds} s"
+    )
     rows, total_flop, total_s = [], 0.0, 0.0
     for kind, m, k, n, count in SHAPES:
         sq = (args.square,) * 3
@@ -131,5 +132,4 @@ def main():
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, os.path.dirname(__file__))
     main()
