@@ -213,8 +213,14 @@ def write_table(pieces, args):
             )
             + (
                 "; `colreg_kickstart_held`: the same with the weight held (`agent.teacher_anneal=100`: "
-                "it falls by 1% over the run)."
+                "it falls by 1% over the run)"
                 if any(r == "colreg_kickstart_held" for r, _, _ in pieces)
+                else ""
+            )
+            + (
+                "; `colreg_kickstart_held_converging`: the held imitation trained on `colreg_converging` "
+                "(1-3 targets that all meet own ship at one point at one time)."
+                if any(r == "colreg_kickstart_held_converging" for r, _, _ in pieces)
                 else "."
             ),
             "Held-out suites of 50 scenarios each (Imazu: the 22 cases once). IQM over seeds",
