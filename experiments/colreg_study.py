@@ -6,7 +6,9 @@ encounters), 5 seeds each, once with the paper's reward and once with the COLREG
 added; every run evaluated on the held-out suites ``colreg_headon``, ``colreg_crossing``,
 ``colreg_overtaking``, ``colreg_mixed`` (50 scenarios each) and ``imazu`` (the 22 cases,
 never trained on).  Every run observes each lidar ray's obstacle velocity
-(``env.ray_velocity=true``), since the targets move.
+(``env.ray_velocity=true``), since the targets move.  One setting,
+``colreg_kickstart_held_converging``, trains on ``colreg_converging`` instead (1-3 targets
+that all meet own ship at one point at one time; :data:`PIECE_SCENARIO`).
 
 The COLREG weights (``COLREG_REWARD``) are the pick of ``colreg_tune.py``, which chose
 them on the validation suite ``colreg_mixed_val`` with 2 other seeds (its docstring has
@@ -361,7 +363,7 @@ def main():
     ap.add_argument("--algos", default=",".join(ALGOS))
     ap.add_argument(
         "--rewards",
-        default="paper,colreg,colreg_kickstart,colreg_kickstart_held",
+        default=",".join(REWARDS),
         help="of " + ", ".join(REWARDS) + " (those with a teacher: PPO, LSTM-PPO only)",
     )
     ap.add_argument("--out", default="runs/colreg")
