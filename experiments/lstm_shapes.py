@@ -126,9 +126,21 @@ def main():
             flush=True,
         )
     mix = total_flop / total_s
-    print(f"the update's matmuls together (FLOP-weighted harmonic mean): {mix:.1%} of the square matmul")
+    print(
+        f"the update's matmuls together ({total_flop / (T * B) / 1e6:.2f} MFLOP per env step; "
+        f"FLOP-weighted harmonic mean): {mix:.1%} of the square matmul"
+    )
     if args.json:
-        write_json(args.json, {"machine": info, "square": args.square, "rows": rows, "mix_share_of_square": mix})
+        write_json(
+            args.json,
+            {
+                "machine": info,
+                "square": args.square,
+                "rows": rows,
+                "mflop_per_env_step": total_flop / (T * B) / 1e6,
+                "mix_share_of_square": mix,
+            },
+        )
 
 
 if __name__ == "__main__":
