@@ -63,3 +63,38 @@ def test_timed_windows_last_at_least_the_asked_seconds_when_later_calls_run_fast
     assert all(w >= 0.1 for w in r["window_s"]), r["window_s"]
     # The rate counts the calls the window really made (about 1 per 10 ms).
     assert 50 < r["median"] < 110
+
+
+def test_the_profile_summary_counts_each_op_s_own_time_once(tmp_path):
+    """experiments/profile_update.py: an event's self time is its duration less the events
+    nested in it on the same thread; threads are summed, not nested in one another."""
+    import gzip
+    import importlib.util
+    import json
+    import os
+
+    path = os.path.join(os.path.dirname(__file__), "..", "experiments", "profile_update.py")
+    spec = importlib.util.spec_from_file_location("profile_update", path)
+    profile_update = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(profile_update)
+
+    def ev(name, ts, dur, tid=1):
+        return {"ph": "X", "name": name, "ts": ts, "dur": dur, "pid": 1, "tid": tid}
+
+    events = [
+        ev("while.1", 0, 100),  # holds the two fusions below
+        ev("ynn_fusion", 10, 30),
+        ev("add_fusion", 50, 20),
+        ev("ynn_fusion", 0, 40, tid=2),  # another thread at the same time
+        ev("copy.3", 200, 5),
+    ]
+    (tmp_path / "plugins").mkdir()
+    with gzip.open(tmp_path / "plugins" / "t.trace.json.gz", "wt") as f:
+        json.dump({"traceEvents": events}, f)
+    total, count = profile_update.self_times(str(tmp_path))
+    assert total == {"while.1": 50, "ynn_fusion": 70, "add_fusion": 20, "copy.3": 5}
+    assert count["ynn_fusion"] == 2
+    assert profile_update.group("ynn_fusion.3") == "matmul (YNNPACK fusions, dots)"
+    assert profile_update.group("copy_add_fusion") == "other fusions (elementwise)"  # a fusion, not a copy
+    assert profile_update.group("copy.3") == "copies, transposes, concatenations"
+    assert profile_update.group("$api.py:1 block_until_ready") is None
