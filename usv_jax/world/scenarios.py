@@ -278,7 +278,7 @@ def _converging_targets(rng, start, goal) -> tuple:
     probability 0.2 a slow one that own ship overtakes (course within 15 deg of her route,
     0.3-0.5 of her speed, as Imazu's 5.6 of 14.4 kn), otherwise a course 20-340 deg off her
     route (head-on, crossing from either side, fine crossings from ahead) at 0.75-1.25 of
-    her speed; each meets the point up to 3 m to either side (DCPA 0-3 m) and 8 m hull.
+    her speed; each meets the point up to 3 m to either side (DCPA 0-3 m), with an 8 m hull.
     Targets keep course and speed (turn draws of 0), as in the Imazu problems.
 
     Returns (hulls, cruise velocities [n, 2] [m/s], turn draws [n, 3])."""
