@@ -302,15 +302,13 @@ def _converging_targets(rng, start, goal) -> tuple:
 
 def _generate(family: str, density: float, rng, turn_rng=None) -> tuple:
     circles, cmov, polys, pmov = [], [], [], []
-    if family == "colreg_converging":
-        length = rng.uniform(180.0, 200.0)
-        start, goal = np.zeros(3), np.array([length, 0.0])
-        area = np.array([-40.0, length + 40.0, -110.0, 110.0])  # crossing targets start up to 100 m abeam
-        polys, cruise, turns = _converging_targets(rng, start, goal)
-        return circles, cmov, polys, [True] * len(polys), start, goal, area, cruise, turns
     if family in COLREG_FAMILIES:
         length = rng.uniform(180.0, 200.0)
         start, goal = np.zeros(3), np.array([length, 0.0])
+        if family == "colreg_converging":
+            area = np.array([-40.0, length + 40.0, -110.0, 110.0])  # crossing targets start up to 100 m abeam
+            polys, cruise, turns = _converging_targets(rng, start, goal)
+            return circles, cmov, polys, [True] * len(polys), start, goal, area, cruise, turns
         area = np.array([-40.0, length + 40.0, -90.0, 90.0])
         kinds = _FAMILY_KINDS[family]
         count = int(rng.integers(2, 4)) if family == "colreg_mixed" else 1
