@@ -27,7 +27,7 @@ import time
 import jax
 
 from usv_jax import machine
-from usv_jax.training import config as C
+from usv_jax.bench import train_side
 
 
 def self_times(trace_dir: str) -> tuple[collections.Counter, collections.Counter]:
@@ -74,13 +74,10 @@ def main():
     ap.add_argument("--updates", type=int, default=3)
     ap.add_argument("--top", type=int, default=25)
     args = ap.parse_args()
-    cfg = C.apply_overrides(
-        C.preset(args.algo, env=C.EnvConfig(scenario=args.scenario)), [f"agent.num_boats={args.boats}"]
-    )
-    env, env_params = cfg.env.make()
-    algo = C.make_algorithm(cfg, env, env_params)
-    update = jax.jit(lambda s: algo.update(s)[0])
-    state = jax.block_until_ready(update(jax.jit(algo.init)(jax.random.key(0))))
+    # The program `usv-jax bench train` times: one update per call of the preset at --boats.
+    side, _, algo, _ = train_side(args.algo, args.boats, args.scenario, updates=1)
+    update = side.step
+    state = jax.block_until_ready(update(side.state))
     t = time.perf_counter()
     for _ in range(args.updates):
         state = update(state)
