@@ -11,13 +11,14 @@ alternate with the square matmul (:func:`usv_jax.bench.timed_windows`), and weig
 by its FLOPs in the update: the rate of the update's own matmuls with nothing else in the
 program, as a share of the square one, is the most the training's matmul part could reach.
 
-Shapes (rows, contracted, output) and their counts per update, from the optimised HLO of
-``ppo.make_algorithm(lstm_ppo preset).update`` at 1024 boats (``as_text()``, the ``dot``
-instructions): the rollout's 32 steps on 1024 boats; the learning's 2 epochs x 4
-minibatches of 256 boats x 32 steps (8192 rows); ``wgrad`` rows are the weight gradients
-(``x^T g``, contracting the rows).
+Shapes (rows, contracted, output) and their counts per update (:func:`update_shapes`)
+follow the preset's config; they are those of the ``dot`` instructions in the optimised
+HLO of ``ppo.make_algorithm(lstm_ppo preset).update`` (``as_text()``): at 1024 boats the
+rollout's 32 steps on 1024 boats and the learning's 2 epochs x 4 minibatches of 256 boats
+x 32 steps (8192 rows); ``wgrad`` rows are the weight gradients (``x^T g``, contracting
+the rows).
 
-    python experiments/lstm_shapes.py [--seconds 1] [--repeats 3] [--json PATH]
+    python experiments/lstm_shapes.py [--boats 1024] [--seconds 1] [--repeats 3] [--json PATH]
 """
 
 from __future__ import annotations
@@ -29,47 +30,49 @@ import jax
 import jax.numpy as jnp
 
 from usv_jax import machine
+from usv_jax.agents import curiosity
 from usv_jax.bench import Side, matmul_side, timed_windows
+from usv_jax.training import config as C
 from usv_jax.training.runs import write_json
 
-T, B, MB = 32, 1024, 8  # rollout steps, boats, minibatch passes per update (2 epochs x 4)
-ROWS = T * B // 4  # rows per minibatch: 256 boats x 32 steps
-OBS, EMBED, H, HEAD, RND_H, RND_OUT = 188, 64, 128, 128, 128, 64
 
-# (kind, m, k, n, count per update): "xw" is an [m, k] x [k, n] product; "wgrad" forms a
-# [k, n] weight gradient from [m, k] inputs and [m, n] output gradients.
-SHAPES = (
-    # rollout: 32 steps of 1024 boats
-    ("xw", B, OBS, EMBED, T),
-    ("xw", B, EMBED, 4 * H, T),
-    ("xw", B, H, 4 * H, T),  # the recurrence
-    ("xw", B, HEAD, HEAD, 6 * T),  # actor and critic, 3 layers each
-    ("xw", B, OBS, RND_H, 2 * T),  # RND predictor and target
-    ("xw", B, RND_H, RND_H, 2 * T),
-    ("xw", B, RND_H, RND_OUT, 2 * T),
-    # learning, forward
-    ("xw", ROWS, OBS, EMBED, MB),
-    ("xw", ROWS, EMBED, 4 * H, MB),
-    ("xw", ROWS // T, H, 4 * H, MB * T),  # the recurrence, 256 rows per step
-    ("xw", ROWS, HEAD, HEAD, 6 * MB),
-    ("xw", ROWS, OBS, RND_H, 2 * MB),
-    ("xw", ROWS, RND_H, RND_H, 2 * MB),
-    ("xw", ROWS, RND_H, RND_OUT, 2 * MB),
-    # learning, backward: input gradients
-    ("xw", ROWS, HEAD, HEAD, 6 * MB),
-    ("xw", ROWS, 4 * H, EMBED, MB),
-    ("xw", ROWS // T, 4 * H, H, MB * T),  # the recurrence backwards
-    ("xw", ROWS, RND_OUT, RND_H, MB),
-    ("xw", ROWS, RND_H, RND_H, MB),
-    # learning, backward: weight gradients
-    ("wgrad", ROWS, HEAD, HEAD, 6 * MB),
-    ("wgrad", ROWS, EMBED, 4 * H, MB),
-    ("wgrad", ROWS, H, 4 * H, MB),
-    ("wgrad", ROWS, OBS, EMBED, MB),
-    ("wgrad", ROWS, OBS, RND_H, MB),
-    ("wgrad", ROWS, RND_H, RND_H, MB),
-    ("wgrad", ROWS, RND_H, RND_OUT, MB),
-)
+def update_shapes(agent, obs_size: int, boats: int) -> list:
+    """(kind, m, k, n, count per update) of the matmuls of one update of PPO config ``agent``
+    (its LSTM network and RND) at ``boats`` boats: "xw" is an [m, k] x [k, n] product,
+    "wgrad" forms a [k, n] weight gradient from [m, k] inputs and [m, n] output gradients.
+    Identical shapes within a phase are one row; the heads' 2-wide output layers are left
+    out (under 1% of the FLOPs)."""
+    T, passes = agent.rollout_len, agent.epochs * agent.minibatches
+    mb_boats = boats // agent.minibatches
+    rows = T * mb_boats  # per minibatch
+    H, E, gates = agent.lstm_size, agent.embed, 4 * agent.lstm_size
+    heads = 2 * list(zip((H, *agent.hidden[:-1]), agent.hidden))  # actor and critic
+    rnd_net = curiosity.RNDNet()
+    rnd = list(zip((obs_size, *rnd_net.hidden), (*rnd_net.hidden, rnd_net.features)))  # predictor (= target)
+
+    def rows_of(kind, m, count, kn):
+        """One row per distinct (k, n) of ``kn``, its count times how often it occurs."""
+        return [(kind, m, k, n, count * kn.count((k, n))) for k, n in dict.fromkeys(kn)]
+
+    cell = [(obs_size, E), (E, gates)]
+    return [
+        # rollout: T steps of every boat (the recurrence once per step)
+        *rows_of("xw", boats, T, [*cell, (H, gates)]),
+        *rows_of("xw", boats, T, heads),
+        *rows_of("xw", boats, 2 * T, rnd),  # predictor and target
+        # learning, forward
+        *rows_of("xw", rows, passes, cell),
+        *rows_of("xw", mb_boats, passes * T, [(H, gates)]),  # the recurrence, per step
+        *rows_of("xw", rows, passes, heads),
+        *rows_of("xw", rows, 2 * passes, rnd),
+        # learning, backward: input gradients (the predictor's first layer needs none)
+        *rows_of("xw", rows, passes, [*heads, (gates, E)]),
+        *rows_of("xw", mb_boats, passes * T, [(gates, H)]),
+        *rows_of("xw", rows, passes, [(n, k) for k, n in rnd[:0:-1]]),
+        # learning, backward: weight gradients
+        *rows_of("wgrad", rows, passes, [*heads, (E, gates), (H, gates), (obs_size, E)]),
+        *rows_of("wgrad", rows, passes, rnd),
+    ]
 
 
 def shape_side(kind: str, m: int, k: int, n: int) -> Side:
@@ -88,6 +91,7 @@ def shape_side(kind: str, m: int, k: int, n: int) -> Side:
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--boats", type=int, default=1024)
     ap.add_argument("--seconds", type=float, default=1.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--square", type=int, default=1024, help="the square matmul's size (the ceiling)")
@@ -98,10 +102,13 @@ def main():
         f"jax {jax.__version__}, {info.get('cpu', '?')}; GFLOP/s, median of {args.repeats} windows "
         f"of >= {args.seconds} s"
     )
+    cfg = C.preset("lstm_ppo")
+    env, _ = cfg.env.make()
+    env_steps = cfg.agent.rollout_len * args.boats  # per update
+    square = matmul_side((args.square,) * 3)
     rows, total_flop, total_s = [], 0.0, 0.0
-    for kind, m, k, n, count in SHAPES:
-        sq = (args.square,) * 3
-        w = timed_windows({"shape": shape_side(kind, m, k, n), "square": matmul_side(sq)}, args.seconds, args.repeats)
+    for kind, m, k, n, count in update_shapes(cfg.agent, env.observation_size, args.boats):
+        w = timed_windows({"shape": shape_side(kind, m, k, n), "square": square}, args.seconds, args.repeats)
         ratios = [a / b for a, b in zip(w["shape"]["rates"], w["square"]["rates"])]
         flop = 2.0 * m * k * n * count
         share = statistics.median(ratios)
@@ -127,7 +134,7 @@ def main():
         )
     mix = total_flop / total_s
     print(
-        f"the update's matmuls together ({total_flop / (T * B) / 1e6:.2f} MFLOP per env step; "
+        f"the update's matmuls together ({total_flop / env_steps / 1e6:.2f} MFLOP per env step; "
         f"FLOP-weighted harmonic mean): {mix:.1%} of the square matmul"
     )
     if args.json:
@@ -136,8 +143,9 @@ def main():
             {
                 "machine": info,
                 "square": args.square,
+                "boats": args.boats,
                 "rows": rows,
-                "mflop_per_env_step": total_flop / (T * B) / 1e6,
+                "mflop_per_env_step": total_flop / env_steps / 1e6,
                 "mix_share_of_square": mix,
             },
         )
