@@ -87,6 +87,14 @@ REWARDS = {
     "colreg_kickstart_held": COLREG_REWARD + KICKSTART_HELD,
     "colreg_kickstart_held_converging": COLREG_REWARD + KICKSTART_HELD,
 }
+# What each setting beyond the two rewards adds, for the table's header.
+SETTING_NOTES = {
+    "colreg_kickstart": "the COLREG terms and the imitation of the scripted COLREG pilot "
+    "(`agent.teacher=colreg_pilot`, weight 1 falling to 0 at half the run)",
+    "colreg_kickstart_held": "the same with the weight held (`agent.teacher_anneal=100`: it falls by 1% over the run)",
+    "colreg_kickstart_held_converging": "the held imitation trained on `colreg_converging` "
+    "(1-3 targets that all meet own ship at one point at one time)",
+}
 # Pieces trained on another family than SCENARIO: ``colreg_converging`` (1-3 targets that
 # all meet own ship at one point at one time, in random directions: the construction of
 # the Imazu problems with its courses and speeds drawn at random, never its cases), with
@@ -207,24 +215,8 @@ def write_table(pieces, args):
                 if any(r != "paper" for r, _, _ in pieces)
                 else " (no COLREG-reward piece in this table)"
             )
-            + (
-                "; `colreg_kickstart`: the COLREG terms and the imitation of the scripted COLREG pilot "
-                "(`agent.teacher=colreg_pilot`, weight 1 falling to 0 at half the run)"
-                if any(r == "colreg_kickstart" for r, _, _ in pieces)
-                else ""
-            )
-            + (
-                "; `colreg_kickstart_held`: the same with the weight held (`agent.teacher_anneal=100`: "
-                "it falls by 1% over the run)"
-                if any(r == "colreg_kickstart_held" for r, _, _ in pieces)
-                else ""
-            )
-            + (
-                "; `colreg_kickstart_held_converging`: the held imitation trained on `colreg_converging` "
-                "(1-3 targets that all meet own ship at one point at one time)."
-                if any(r == "colreg_kickstart_held_converging" for r, _, _ in pieces)
-                else "."
-            ),
+            + "".join(f"; `{r}`: {note}" for r, note in SETTING_NOTES.items() if any(p == r for p, _, _ in pieces))
+            + ".",
             "Held-out suites of 50 scenarios each (Imazu: the 22 cases once). IQM over seeds",
             "[95% stratified-bootstrap interval]. Near miss: an episode closer than the safe",
             "distance to some target. Compliance: the share of encounters in which own ship's",
