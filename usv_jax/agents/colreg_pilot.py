@@ -49,6 +49,15 @@ _YAW_DAMPING = 1.0  # rudder per unit of r L / U0
 # Rule 17's band (the checks allow 20%).
 STAND_ON_SPEEDS = (1.0, 0.85, 1.15)
 CRUISE = 0  # the index of the present speed in STAND_ON_SPEEDS
+# The named pilots (PPOConfig.teacher): their options beyond the defaults.
+# ``colreg_pilot_rule17`` stands on before it gives way (``rule17_first``); its deadlines
+# were the pick on colreg_converging_val + colreg_mixed_val (most episodes passed and
+# compliant over both, among the variants with success >= 0.9 on both: 51 of 100, the
+# default pilot 44), never on a test suite.
+PILOTS = {
+    "colreg_pilot": {},
+    "colreg_pilot_rule17": {"rule17_first": True, "deadline_m": 20.0, "give_way_deadline_m": 35.0},
+}
 
 
 def _cpa_ahead(p_rel, v_rel):
@@ -89,6 +98,10 @@ class ColregPilot:
         cruise_throttle: float = 1.0,
         hold_deg: float = 4.0,
         extremis_turn_deg: float = -10.0,
+        rule17_first: bool = False,
+        extremis_speeds: tuple = STAND_ON_SPEEDS,
+        deadline_m: float = 25.0,
+        give_way_deadline_m: float = 25.0,
     ):
         self.offset = 8 + n_rays * (2 if ray_velocity else 1)
         self.block = obs_lib.target_block_size("ais_encounter")
@@ -98,6 +111,21 @@ class ColregPilot:
         self.min_turn, self.candidates = min_turn_deg * _DEG, int(candidates)
         self.cruise, self.hold_deg = float(cruise_throttle), hold_deg * _DEG
         self.extremis_turn = extremis_turn_deg * _DEG
+        self.rule17_first, self.deadline = bool(rule17_first), float(deadline_m)
+        self.give_way_deadline = float(give_way_deadline_m)
+        self.extremis_speeds = tuple(float(x) for x in extremis_speeds)
+        if not self.extremis_speeds or min(self.extremis_speeds) < 0.0:
+            raise ValueError(
+                f"ColregPilot.extremis_speeds={extremis_speeds!r} is invalid: "
+                "a non-empty tuple of fractions of the cruise propeller speed, each >= 0"
+            )
+
+    @classmethod
+    def named(cls, name: str, env, params):
+        """The pilot ``name`` of :data:`PILOTS` for ``env``."""
+        if name not in PILOTS:
+            raise ValueError(f"pilot name={name!r} is invalid: choose one of {tuple(PILOTS)}")
+        return cls.for_env(env, params, **PILOTS[name])
 
     @classmethod
     def for_env(cls, env, params, **kw):
@@ -141,7 +169,9 @@ class ColregPilot:
         # Candidate courses relative to the heading (and speeds, as fractions of the
         # cruise), and each target's CPA under each.
         theta = jnp.linspace(-0.5 * np.pi, 0.5 * np.pi, self.candidates)
-        speeds = jnp.asarray(STAND_ON_SPEEDS)
+        # Speeds: the stand-on band's, then those allowed once action is due (17(b)).
+        n_band = len(STAND_ON_SPEEDS)
+        speeds = jnp.asarray(STAND_ON_SPEEDS + self.extremis_speeds)
         cos, sin = jnp.cos(theta), jnp.sin(theta)
         own_c = jnp.stack([cos * own[0] - sin * own[1], sin * own[0] + cos * own[1]], -1)  # [C, 2]
         v_c = (v_rel + own)[None, None] - speeds[:, None, None, None] * own_c[None, :, None, :]  # [S, C, K, 2]
@@ -154,7 +184,24 @@ class ColregPilot:
         rules_turn = ahead & ((kind == colreg.HEAD_ON) | (kind == colreg.GIVE_WAY))
         must_act = rules_turn | (ahead & (kind == colreg.OVERTAKING))
         stands = ahead & ((kind == colreg.STAND_ON) | (kind == colreg.OVERTAKEN))
-        giving_way, turning, standing = jnp.any(must_act), jnp.any(rules_turn), jnp.any(stands) & ~jnp.any(must_act)
+        risky = dcpa < self.clear
+        if self.rule17_first:
+            # Rule 17 before Rules 13-16: while a target own ship stands on for is beyond
+            # the extremis range, hold course and speed even if another asks to give way
+            # (the give-way turn waits until every such target is in extremis or past),
+            # unless some target at risk comes within deadline_m.  A give-way turn under
+            # way is finished first (until it is min_turn off its origin: readily apparent).
+            emergency = jnp.any(ahead & risky & (rng < self.deadline)) | jnp.any(
+                must_act & risky & (rng < self.give_way_deadline)
+            )
+            apparent = (c.mode != 1) | (jnp.abs(colreg.wrap(psi - c.origin)) >= self.min_turn)
+            holding = jnp.any(stands & (rng >= self.extremis)) & ~emergency & apparent
+            giving_way = jnp.any(must_act) & ~holding
+            watch = ahead  # standing on, pass every target ahead widest
+        else:
+            giving_way = jnp.any(must_act)
+            watch = stands
+        turning, standing = jnp.any(rules_turn) & giving_way, jnp.any(stands) & ~giving_way
         # The headings the encounters began at (kept while they last).
         gw_origin = jnp.where(giving_way & (c.mode != 1), psi, c.origin)
         so_origin = jnp.where(standing & (c.mode != 2), psi, c.origin)
@@ -167,16 +214,25 @@ class ColregPilot:
         worst_clear = jnp.min(jnp.where(must_act[None], dcpa_c, jnp.inf), -1)
         # No allowed course: the most starboard-compatible course with the largest CPA.
         gw_score = jnp.where(ok, -off_goal, -1e3 + jnp.where(~turning | (starboard_of_origin >= 0), worst_clear, -1e6))
-        # Standing on: before the extremis range, the course within the stand-on
-        # tolerance and the speed within its band that pass the targets widest (when one
-        # would pass closer than clear_m); within it, any course at most -extremis_turn to
-        # port of the origin.
-        extremis = jnp.any(stands & (rng < self.extremis) & (dcpa < self.clear))
-        at_risk = jnp.any(stands & (dcpa < self.clear))
-        so_clear = jnp.min(jnp.where(stands, dcpa_all, jnp.inf), -1)  # [S, C]
+        # Standing on: before action is due, the course within the stand-on tolerance and
+        # the speed within its band that pass the targets widest (when one would pass
+        # closer than clear_m); once it is due (a stand-on target within the extremis
+        # range; with rule17_first, none left beyond it, or an emergency), any course at
+        # most -extremis_turn to port of the origin, at any of extremis_speeds.
+        at_risk = jnp.any(watch & risky)
+        if self.rule17_first:
+            extremis = standing & ~holding & at_risk
+        else:
+            extremis = jnp.any(stands & (rng < self.extremis) & risky)
+        so_clear = jnp.min(jnp.where(watch, dcpa_all, jnp.inf), -1)  # [S, C]
         band = jnp.abs(course - origin) <= self.hold_deg
-        allowed = jnp.where(extremis, starboard_of_origin >= self.extremis_turn, band)
-        so_score = jnp.where(allowed[None], so_clear, -1e6).reshape(-1)
+        in_band_speeds = jnp.arange(speeds.shape[0]) < n_band
+        allowed = jnp.where(
+            extremis,
+            (starboard_of_origin >= self.extremis_turn)[None] & ~in_band_speeds[:, None],
+            band[None] & in_band_speeds[:, None],
+        )
+        so_score = jnp.where(allowed, so_clear, -1e6).reshape(-1)
         pick = jnp.argmax(so_score)
         so_speed, so_course = speeds[pick // self.candidates], course[pick % self.candidates]
         act_now = standing & at_risk

@@ -37,14 +37,14 @@ from flax import struct
 
 from usv_jax import _validation as V
 from usv_jax.agents import curiosity
-from usv_jax.agents.colreg_pilot import ColregPilot
+from usv_jax.agents.colreg_pilot import PILOTS, ColregPilot
 from usv_jax.agents.common import Algorithm, UpdateBudget, adam, leaf, static
 from usv_jax.agents.distributions import LOG_STD_MAX, LOG_STD_MIN
 from usv_jax.agents.networks import NETWORKS, build_actor_critic, policy_of
 from usv_jax.agents.rollout import RolloutState, collect, episode_means, gae, init_rollout
 
 _OWNER = "PPOConfig"
-TEACHERS = ("none", "colreg_pilot")
+TEACHERS = ("none", *PILOTS)
 
 
 @struct.dataclass
@@ -74,7 +74,9 @@ class PPOConfig(UpdateBudget):
         True, "bootstrap time-outs from V(final_obs); false: treat them as terminations (rejax's rule)"
     )
     teacher: str = static(
-        "none", "a teacher whose actions the policy also imitates (kickstarting): none or colreg_pilot"
+        "none",
+        "a teacher whose actions the policy also imitates (kickstarting): none, or a pilot of "
+        "usv_jax.agents.colreg_pilot.PILOTS (colreg_pilot, colreg_pilot_rule17)",
     )
     lr: float = leaf(5e-4, "Adam learning rate")
     gamma: float = leaf(0.99, "discount")
@@ -189,7 +191,7 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
     policy = policy_of(actor_critic(cfg, env.action_size, obs_size))
     rnd_net = curiosity.RNDNet()
     tx = adam(cfg.lr, cfg.max_grad_norm, cfg.num_updates * cfg.epochs * M, cfg.anneal_lr)
-    teacher = ColregPilot.for_env(env, env_params) if cfg.teacher == "colreg_pilot" else None
+    teacher = None if cfg.teacher == "none" else ColregPilot.named(cfg.teacher, env, env_params)
 
     def init(key) -> PPOState:
         k_net, k_rnd, k_roll = jax.random.split(key, 3)
