@@ -173,12 +173,15 @@ def evaluate_piece(src: str, dest: str, scenario: str = SCENARIO):
     shutil.copy2(os.path.join(src, "eval_imazu_tracks.npz"), os.path.join(dest, "eval_imazu_tracks.npz"))
 
 
-PILOT = ("scripted", "colreg_pilot")  # the table's (reward, algorithm) cells of the scripted pilot
+SCRIPTED = "scripted"  # the table's "reward" of the scripted pilots' rows
+# The table's (reward, algorithm) cells of the scripted pilots (usv_jax.agents.colreg_pilot.PILOTS).
+PILOTS = ((SCRIPTED, "colreg_pilot"), (SCRIPTED, "colreg_pilot_rule17"))
 
 
-def evaluate_pilot(dest: str):
-    """The scripted COLREG pilot (``usv_jax.agents.colreg_pilot``, deterministic: one
-    "seed") on every suite of :data:`SUITES`, with the study's observation, into ``dest``."""
+def evaluate_pilot(dest: str, name: str):
+    """The scripted COLREG pilot ``name`` (of ``usv_jax.agents.colreg_pilot.PILOTS``,
+    deterministic: one "seed") on every suite of :data:`SUITES`, with the study's
+    observation, into ``dest``."""
     from usv_jax import evaluation
     from usv_jax.agents.colreg_pilot import ColregPilot
     from usv_jax.training.config import TrainConfig, apply_overrides
@@ -189,7 +192,7 @@ def evaluate_pilot(dest: str):
         env, params = cfg.env.make_eval(suite)
         n = 22 if suite == "imazu" else 50
         (episodes,) = evaluation.evaluate_params(
-            ColregPilot.for_env(env, params), {"unused": jnp.zeros(1)}, env, params, n, record=suite == "imazu"
+            ColregPilot.named(name, env, params), {"unused": jnp.zeros(1)}, env, params, n, record=suite == "imazu"
         )
         evaluation.report([episodes], env, suite, dest, suffix=f"_{suite}")
 
@@ -233,7 +236,9 @@ def write_table(pieces, args):
             "distance to some target. Compliance: the share of encounters in which own ship's",
             "manoeuvre was the one the rules ask for (`usv_jax.world.colreg.compliance`).",
             "`scripted colreg_pilot`: the rule-based pilot of `usv_jax.agents.colreg_pilot` on the",
-            "same observation (deterministic: one run, so no interval).",
+            "same observation (deterministic: one run, so no interval); `scripted colreg_pilot_rule17`:",
+            "the same pilot standing on before it gives way (`rule17_first`, its deadlines picked on the",
+            "validation suites).",
             "",
         ],
     )
@@ -268,7 +273,7 @@ def write_table(pieces, args):
         (
             (r["reward"], r["algo"], s, ok, p)
             for r in rows
-            if r["suite"] == "imazu" and (r["reward"], r["algo"]) != PILOT
+            if r["suite"] == "imazu" and r["reward"] != SCRIPTED
             for s, (ok, p) in enumerate(zip(r["passed_and_compliant_per_seed"], r["passed_per_seed"]))
         ),
         key=lambda t: (t[4] == 22, t[3], t[4]),
@@ -352,7 +357,7 @@ def plot_imazu(results: str, reward: str, algo: str, seed: int, path: str):
         ax.tick_params(labelsize=6)
     for ax in axes.flat[22:]:
         ax.axis("off")
-    who = "the scripted COLREG pilot" if (reward, algo) == PILOT else f"{algo} ({reward} reward, seed {seed})"
+    who = f"the scripted pilot {algo}" if reward == SCRIPTED else f"{algo} ({reward} reward, seed {seed})"
     fig.suptitle(f"Imazu cases: own ship (blue) under {who}; targets (red, dashed)")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
@@ -390,16 +395,18 @@ def main():
     pieces = [piece for piece in dests if os.path.exists(os.path.join(piece[2], "eval_imazu.json"))]
     if not pieces:
         ap.error(f"no finished piece in {args.results}")
-    pilot = piece_dir(args.results, *PILOT)
-    if not os.path.exists(os.path.join(pilot, "eval_imazu.json")):
-        evaluate_pilot(pilot)
-    pieces.append((*PILOT, pilot))
+    for cell in PILOTS:
+        pilot = piece_dir(args.results, *cell)
+        if not os.path.exists(os.path.join(pilot, "eval_imazu.json")):
+            evaluate_pilot(pilot, cell[1])
+        pieces.append((*cell, pilot))
     reward, algo, seed, *_ = write_table(pieces, args)
-    figure = os.path.join(args.results, "imazu_tracks.png")
-    plot_imazu(args.results, reward, algo, seed, figure)
-    pilot_figure = os.path.join(args.results, "imazu_tracks_pilot.png")
-    plot_imazu(args.results, *PILOT, 0, pilot_figure)
-    print(json.dumps({"figures": [figure, pilot_figure]}))
+    figures = [os.path.join(args.results, "imazu_tracks.png")]
+    plot_imazu(args.results, reward, algo, seed, figures[0])
+    for _, name in PILOTS:
+        figures.append(os.path.join(args.results, f"imazu_tracks_{name.replace('colreg_', '')}.png"))
+        plot_imazu(args.results, SCRIPTED, name, 0, figures[-1])
+    print(json.dumps({"figures": figures}))
 
 
 if __name__ == "__main__":

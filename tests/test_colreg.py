@@ -674,24 +674,26 @@ def test_targets_that_yield_make_standing_on_safe_and_leave_the_held_out_suites_
         USVEnv("colreg_crossing", pool_size=2, target_yield=1.5)
 
 
-def _pilot_obs(goal_deg=0.0, target=None, kind=C.NONE):
+def _pilot_obs(goal_deg=0.0, target=None, kind=C.NONE, second=None, second_kind=C.NONE):
     """An ego observation (4 rays with velocity, 2 target slots) of own ship at her design
-    speed, with one target ``(x ahead, y to starboard, vx, vy)`` [m, m/s relative] latched
-    as ``kind``."""
+    speed, with a target ``(x ahead, y to starboard, vx, vy)`` [m, m/s relative] latched
+    as ``kind`` (and another, ``second``, as ``second_kind``)."""
     obs = np.zeros(8 + 8 + 2 * 12, np.float32)
     obs[:8] = [0.5, np.cos(np.radians(goal_deg)), np.sin(np.radians(goal_deg)), 1.0, 0.0, 0.0, 0.7, 0.0]
-    if target is not None:
-        x, y, vx, vy = target
-        obs[16:23] = [1.0, x / 120.0, y / 120.0, vx / 2.0, vy / 2.0, 1.0, 0.0]
-        if kind != C.NONE:
-            obs[23 + kind - 1] = 1.0
+    for slot, (t, k) in enumerate(((target, kind), (second, second_kind))):
+        if t is not None:
+            x, y, vx, vy = t
+            at = 16 + 12 * slot
+            obs[at : at + 7] = [1.0, x / 120.0, y / 120.0, vx / 2.0, vy / 2.0, 1.0, 0.0]
+            if k != C.NONE:
+                obs[at + 7 + k - 1] = 1.0
     return jnp.asarray(obs)[None]
 
 
-def _pilot_rudder(obs, carry=None):
+def _pilot_rudder(obs, carry=None, **options):
     from usv_jax.agents.colreg_pilot import ColregPilot
 
-    pilot = ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, cruise_throttle=0.7)
+    pilot = ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, cruise_throttle=0.7, **options)
     reset = jnp.array([carry is None])
     carry, action = pilot.act(None, pilot.init_carry(1) if carry is None else carry, obs, reset)
     throttle = float(action[0, 0]) / 0.7
@@ -716,3 +718,24 @@ def test_the_colreg_pilot_gives_way_to_starboard_and_stands_on_until_extremis():
     assert abs(rudder) <= 2.0 * np.radians(4.0) + 1e-6
     # ... until the target is within the extremis range: then turn, never to port.
     assert _pilot_rudder(_pilot_obs(30.0, (14.0, -14.0, -2.0, 2.0), C.STAND_ON), carry)[0] > 0.5
+
+
+def test_the_rule17_first_pilot_stands_on_before_it_gives_way_until_a_deadline():
+    from usv_jax.agents.colreg_pilot import PILOTS
+
+    rule17 = PILOTS["colreg_pilot_rule17"]  # stand-on deadline 20 m, give-way deadline 35 m
+    # On collision courses: one crossing from port (own ship stands on), 71 m off, and one
+    # crossing from starboard (own ship gives way), 85 m off; the goal dead ahead.
+    stand_on = (50.0, -50.0, -2.0, 2.0)
+    both = _pilot_obs(0.0, stand_on, C.STAND_ON, (60.0, 60.0, -2.0, -2.0), C.GIVE_WAY)
+    # The default pilot gives way at once (a starboard turn) ...
+    assert _pilot_rudder(both)[0] > 0.5
+    # ... the rule17_first one holds its heading (within the 4 deg band) ...
+    rudder, carry = _pilot_rudder(both, **rule17)
+    assert abs(rudder) <= 2.0 * np.radians(4.0) + 1e-6 and int(carry.mode[0]) == 2
+    # ... until the ship to give way to is within its 35 m deadline: then a starboard turn.
+    late = _pilot_obs(0.0, stand_on, C.STAND_ON, (21.0, 21.0, -2.0, -2.0), C.GIVE_WAY)
+    rudder, carry = _pilot_rudder(late, carry, **rule17)
+    assert rudder > 0.5 and int(carry.mode[0]) == 1
+    with pytest.raises(ValueError, match=r"ColregPilot.extremis_speeds=\(-0.5,\) is invalid"):
+        _pilot_rudder(late, extremis_speeds=(-0.5,))
