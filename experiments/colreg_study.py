@@ -88,9 +88,7 @@ REWARDS = {
     "colreg_kickstart_held_converging": COLREG_REWARD + KICKSTART_HELD,
     # The same with the pilot that stands on before it gives way (its options picked on
     # the validation suites: usv_jax.agents.colreg_pilot.PILOTS).
-    "colreg_kickstart_rule17_converging": COLREG_REWARD
-    + ("agent.teacher=colreg_pilot_rule17",)
-    + KICKSTART_HELD[1:],
+    "colreg_kickstart_rule17_converging": COLREG_REWARD + ("agent.teacher=colreg_pilot_rule17",) + KICKSTART_HELD[1:],
 }
 # What each setting beyond the two rewards adds, for the table's header.
 SETTING_NOTES = {

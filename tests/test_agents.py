@@ -463,7 +463,8 @@ def test_bad_agent_config_names_the_field():
     with pytest.raises(ValueError, match=r"PPOConfig.log_std_init=-9.0 is invalid: must lie in \[-5.0, 2.0\]"):
         ppo.PPOConfig(log_std_init=-9.0)
     with pytest.raises(
-        ValueError, match=r"PPOConfig.teacher='expert' is invalid: choose one of \('none', 'colreg_pilot', 'colreg_pilot_rule17'\)"
+        ValueError,
+        match=r"PPOConfig.teacher='expert' is invalid: choose one of \('none', 'colreg_pilot', 'colreg_pilot_rule17'\)",
     ):
         ppo.PPOConfig(teacher="expert")
     with pytest.raises(ValueError, match="PPOConfig.teacher_anneal"):
