@@ -86,9 +86,6 @@ REWARDS = {
     "colreg_kickstart": COLREG_REWARD + KICKSTART,
     "colreg_kickstart_held": COLREG_REWARD + KICKSTART_HELD,
     "colreg_kickstart_held_converging": COLREG_REWARD + KICKSTART_HELD,
-    # The same with the pilot that stands on before it gives way (its options picked on
-    # the validation suites: usv_jax.agents.colreg_pilot.PILOTS).
-    "colreg_kickstart_rule17_converging": COLREG_REWARD + ("agent.teacher=colreg_pilot_rule17",) + KICKSTART_HELD[1:],
 }
 # What each setting beyond the two rewards adds, for the table's header.
 SETTING_NOTES = {
@@ -97,18 +94,12 @@ SETTING_NOTES = {
     "colreg_kickstart_held": "the same with the weight held (`agent.teacher_anneal=100`: it falls by 1% over the run)",
     "colreg_kickstart_held_converging": "the held imitation trained on `colreg_converging` "
     "(1-3 targets that all meet own ship at one point at one time)",
-    "colreg_kickstart_rule17_converging": "the same with the pilot that stands on before it gives way "
-    "(`agent.teacher=colreg_pilot_rule17`: Rule 17 obligations held until every stand-on target is "
-    "within 25 m, unless a target at risk comes within 20 m or one to give way to within 35 m)",
 }
 # Pieces trained on another family than SCENARIO: ``colreg_converging`` (1-3 targets that
 # all meet own ship at one point at one time, in random directions: the construction of
 # the Imazu problems with its courses and speeds drawn at random, never its cases), with
 # the held imitation's settings unchanged.
-PIECE_SCENARIO = {
-    "colreg_kickstart_held_converging": "colreg_converging",
-    "colreg_kickstart_rule17_converging": "colreg_converging",
-}
+PIECE_SCENARIO = {"colreg_kickstart_held_converging": "colreg_converging"}
 
 
 def train_scenario(reward: str) -> str:

@@ -25,6 +25,15 @@ the allowed course nearest the goal's bearing:
   deg);
 - otherwise steer for the goal.
 
+Giving way comes first: a target to give way to ends standing on for another.  With
+``rule17_first`` the order is the other way: while a target own ship stands on for is
+beyond ``extremis_m``, the pilot holds course and speed (within the band above, passing
+every target ahead widest) even when another asks it to give way, and the give-way turn
+waits until every stand-on target is within ``extremis_m`` or past, unless a target at
+risk comes within ``deadline_m``, or one to give way to within ``give_way_deadline_m``; a
+give-way turn under way is first made readily apparent (``min_turn_deg`` off its origin).
+:data:`PILOTS` names the two (``PPOConfig.teacher``).
+
 The propeller otherwise holds ``cruise_throttle`` (the env's start revolutions: a
 stand-on vessel keeps her speed).  Pure and jittable, with the evaluator's policy
 interface (``init_carry``, ``act``), so ``usv_jax.evaluation.evaluate_params`` judges it by
