@@ -7,6 +7,10 @@ rest.  Self times are summed over XLA's threads, which run independent ops side 
 so the groups' shares are of op time, not of wall time.
 
     python experiments/profile_update.py [--algo lstm_ppo] [--boats 1024] [--updates 3] [--top 25]
+    python experiments/profile_update.py --algo ppo --peer   # rejax's PPO as bench_peers.py builds it
+
+With ``--peer`` the program traced is the peer of ``bench_peers.py`` for ``--algo`` (rejax's
+PPO or SAC, one timed call of that script), so the two sides' op groups can be compared.
 
 Op names are those of the compiled module (``jax.jit(update).lower(state).compile().as_text()``
 names them too), and ``xN`` is how often an op ran per update: 8 for the learning's 2 epochs x
@@ -21,6 +25,8 @@ import collections
 import glob
 import gzip
 import json
+import os
+import sys
 import tempfile
 import time
 
@@ -73,9 +79,18 @@ def main():
     ap.add_argument("--scenario", default="paper_simple")
     ap.add_argument("--updates", type=int, default=3)
     ap.add_argument("--top", type=int, default=25)
+    ap.add_argument("--peer", action="store_true", help="trace bench_peers.py's rejax side of --algo instead")
     args = ap.parse_args()
-    # The program `usv-jax bench train` times: one update per call of the preset at --boats.
-    side, _, algo, _ = train_side(args.algo, args.boats, args.scenario, updates=1)
+    if args.peer:
+        sys.path.insert(0, os.path.dirname(__file__))
+        import bench_peers
+
+        side, _ = bench_peers.rejax_algo(args.algo, args.scenario, args.boats)
+        units = side.units
+    else:
+        # The program `usv-jax bench train` times: one update per call of the preset at --boats.
+        side, _, algo, _ = train_side(args.algo, args.boats, args.scenario, updates=1)
+        units = algo.steps_per_update
     update = side.step
     state = jax.block_until_ready(update(side.state))
     t = time.perf_counter()
@@ -91,8 +106,8 @@ def main():
         total, count = self_times(d)
     info = machine.info()
     print(
-        f"{args.algo}, {args.boats} boats, {args.scenario}; jax {jax.__version__}, {info.get('cpu')}: "
-        f"{wall:.3f} s per update untraced ({algo.steps_per_update / wall:,.0f} env-steps/s)"
+        f"{'rejax ' if args.peer else ''}{args.algo}, {args.boats} boats, {args.scenario}; "
+        f"jax {jax.__version__}, {info.get('cpu')}: {wall:.3f} s per call untraced ({units / wall:,.0f} env-steps/s)"
     )
     groups = collections.Counter()
     for name, us in total.items():

@@ -1,0 +1,80 @@
+#!/usr/bin/env python
+"""The scripted COLREG pilot's options, chosen on the validation suites alone.
+
+Every variant of :class:`usv_jax.agents.colreg_pilot.ColregPilot` in :data:`VARIANTS` (its
+default, and ``rule17_first`` with a grid of deadlines) sails ``colreg_converging_val``
+and ``colreg_mixed_val`` (50 scenarios each) with the traffic study's observation
+(``colreg_study.TRAFFIC_ENV``) and is judged by the evaluator's checks.  The pick: the
+variant with the most episodes passed and compliant over both suites, among those whose
+success is at least ``--min-success`` on both (a teacher that collides teaches
+collisions).  ``colreg_pilot_rule17`` in ``usv_jax.agents.colreg_pilot.PILOTS`` is that
+pick.  No test suite is sailed here.
+
+    python experiments/colreg_pilot_tune.py --json experiments/results/colreg/pilot_tuning.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+import jax
+import jax.numpy as jnp
+
+sys.path.insert(0, os.path.dirname(__file__))
+import colreg_study  # noqa: E402
+
+from usv_jax import evaluation  # noqa: E402
+from usv_jax.agents.colreg_pilot import ColregPilot  # noqa: E402
+from usv_jax.training.config import TrainConfig, apply_overrides  # noqa: E402
+from usv_jax.training.runs import write_json  # noqa: E402
+
+SUITES = ("colreg_converging_val", "colreg_mixed_val")
+METRICS = ("success_rate", "passed_rate", "compliance_rate", "compliance_stand_on")
+VARIANTS = [
+    {},
+    {"extremis_speeds": (1.0, 0.5, 0.0)},
+    {"rule17_first": True},
+    {"rule17_first": True, "extremis_speeds": (1.0, 0.5, 0.0)},
+    *(
+        {"rule17_first": True, "deadline_m": d, "give_way_deadline_m": g}
+        for d, g in ((20.0, 20.0), (30.0, 30.0), (35.0, 35.0), (20.0, 35.0), (20.0, 45.0), (25.0, 35.0), (25.0, 45.0))
+    ),
+]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--min-success", type=float, default=0.9)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    cfg = apply_overrides(TrainConfig(), [f"env.scenario={colreg_study.SCENARIO}", *colreg_study.TRAFFIC_ENV])
+    envs = {suite: cfg.env.make_eval(suite) for suite in SUITES}
+    rows = []
+    for options in VARIANTS:
+        row = {"options": options, "passed_and_compliant": 0}
+        for suite, (env, params) in envs.items():
+            pilot = ColregPilot.for_env(env, params, **options)
+            (episodes,) = evaluation.evaluate_params(pilot, {"unused": jnp.zeros(1)}, env, params, 50)
+            m = evaluation.summarise(episodes)
+            row[suite] = {k: m[k] for k in METRICS} | {"passed_and_compliant": m["passed_and_compliant"]}
+            row["passed_and_compliant"] += m["passed_and_compliant"]
+        rows.append(row)
+        cells = " | ".join(
+            f"{row[s]['success_rate']:.2f} {row[s]['passed_rate']:.2f} {row[s]['compliance_rate']:.3f} "
+            f"{row[s]['compliance_stand_on']:.3f} {row[s]['passed_and_compliant']}"
+            for s in SUITES
+        )
+        print(f"{json.dumps(options)} | {cells} | {row['passed_and_compliant']}", flush=True)
+    eligible = [r for r in rows if all(r[s]["success_rate"] >= args.min_success for s in SUITES)]
+    pick = max(eligible, key=lambda r: r["passed_and_compliant"])
+    print("columns per suite: success, passed, compliance, stand-on compliance, passed and compliant")
+    print(f"pick (success >= {args.min_success} on both): {json.dumps(pick['options'])}")
+    if args.json:
+        write_json(args.json, {"suites": SUITES, "rows": rows, "pick": pick, "jax": jax.__version__})
+
+
+if __name__ == "__main__":
+    main()
