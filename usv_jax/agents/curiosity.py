@@ -47,10 +47,21 @@ def init_rnd(key, obs_size: int, num_boats: int, net: RNDNet):
     return net.init(k_p, dummy), state
 
 
+def target_features(net: RNDNet, target_params, obs):
+    """The frozen target's features of ``obs`` [..., features] (no gradient flows into it)."""
+    return jax.lax.stop_gradient(net.apply(target_params, obs))
+
+
+def prediction_error(net: RNDNet, predictor_params, target, obs):
+    """Mean squared error per observation [...] of the predictor against the target's
+    features ``target`` of ``obs`` (:func:`target_features`: the learner computes them once
+    per rollout, since the target never changes, instead of once per minibatch)."""
+    return jnp.mean((net.apply(predictor_params, obs) - target) ** 2, axis=-1)
+
+
 def novelty(net: RNDNet, predictor_params, target_params, obs):
     """Mean squared prediction error per observation [...]."""
-    target = jax.lax.stop_gradient(net.apply(target_params, obs))
-    return jnp.mean((net.apply(predictor_params, obs) - target) ** 2, axis=-1)
+    return prediction_error(net, predictor_params, target_features(net, target_params, obs), obs)
 
 
 def normalise(state: RNDState, raw_bonus, rnd_gamma):

@@ -162,6 +162,7 @@ class Transitions:
     advantage: jax.Array
     target: jax.Array  # [..., V] value targets
     teacher_action: jax.Array = None  # [..., A] the teacher's action (None without a teacher)
+    rnd_target: jax.Array = None  # [..., F] RND's target features of obs (None without RND)
 
 
 @struct.dataclass
@@ -202,7 +203,7 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
         rollout = init_rollout(env, env_params, policy, k_roll, B, teacher)
         return PPOState(params, tx.init(params), rollout, rnd_state, jnp.int32(0), jnp.int32(0))
 
-    def loss_fn(params, mb: Minibatch, rnd_target, teacher_weight):
+    def loss_fn(params, mb: Minibatch, teacher_weight):
         d = mb.data
         pi, values = policy.sequence(params["policy"], mb.start_carry, d.obs, d.reset)
         log_prob = pi.log_prob_raw(d.raw_action)
@@ -224,7 +225,7 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
         total = policy_loss + cfg.vf_coef * value_loss - cfg.ent_coef * entropy
         rnd_loss = jnp.float32(0.0)
         if cfg.use_rnd:
-            rnd_loss = jnp.mean(curiosity.novelty(rnd_net, params["rnd"], rnd_target, d.obs))
+            rnd_loss = jnp.mean(curiosity.prediction_error(rnd_net, params["rnd"], d.rnd_target, d.obs))
             total = total + cfg.rnd_coef * rnd_loss
         approx_kl = jnp.mean((ratio - 1.0) - log_ratio)
         info = {
@@ -287,7 +288,16 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
             targets = jnp.stack([target, target_i], -1)
             bonus_mean = jnp.mean(bonus)
         data = Transitions(
-            batch.obs, batch.raw_action, batch.log_prob, batch.value, batch.reset, adv, targets, batch.teacher_action
+            batch.obs,
+            batch.raw_action,
+            batch.log_prob,
+            batch.value,
+            batch.reset,
+            adv,
+            targets,
+            batch.teacher_action,
+            # The target network is fixed: its features of the batch once, not per minibatch.
+            curiosity.target_features(rnd_net, rnd_target, batch.obs) if cfg.use_rnd else None,
         )
         teacher_weight = None
         if teacher is not None:
@@ -297,7 +307,7 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
         # 3. Epochs of minibatch gradient steps.
         def minibatch_step(carry, mb: Minibatch):
             params, opt_state = carry
-            grads, info = jax.grad(loss_fn, has_aux=True)(params, mb, rnd_target, teacher_weight)
+            grads, info = jax.grad(loss_fn, has_aux=True)(params, mb, teacher_weight)
             updates, opt_state = tx.update(grads, opt_state, params)
             return (optax.apply_updates(params, updates), opt_state), info
 
