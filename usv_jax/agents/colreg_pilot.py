@@ -178,9 +178,13 @@ class ColregPilot:
         # Candidate courses relative to the heading (and speeds, as fractions of the
         # cruise), and each target's CPA under each.
         theta = jnp.linspace(-0.5 * np.pi, 0.5 * np.pi, self.candidates)
-        # Speeds: the stand-on band's, then those allowed once action is due (17(b)).
-        n_band = len(STAND_ON_SPEEDS)
-        speeds = jnp.asarray(STAND_ON_SPEEDS + self.extremis_speeds)
+        # Speeds: the stand-on band's, then those allowed once action is due (17(b)), unless
+        # they are the same (the default: the grid is not computed twice).
+        shared = self.extremis_speeds == STAND_ON_SPEEDS
+        speed_list = STAND_ON_SPEEDS if shared else STAND_ON_SPEEDS + self.extremis_speeds
+        speeds = jnp.asarray(speed_list)
+        in_band_speeds = np.arange(len(speed_list)) < len(STAND_ON_SPEEDS)
+        extremis_speeds = in_band_speeds if shared else ~in_band_speeds
         cos, sin = jnp.cos(theta), jnp.sin(theta)
         own_c = jnp.stack([cos * own[0] - sin * own[1], sin * own[0] + cos * own[1]], -1)  # [C, 2]
         v_c = (v_rel + own)[None, None] - speeds[:, None, None, None] * own_c[None, :, None, :]  # [S, C, K, 2]
@@ -235,10 +239,9 @@ class ColregPilot:
             extremis = jnp.any(stands & (rng < self.extremis) & risky)
         so_clear = jnp.min(jnp.where(watch, dcpa_all, jnp.inf), -1)  # [S, C]
         band = jnp.abs(course - origin) <= self.hold_deg
-        in_band_speeds = jnp.arange(speeds.shape[0]) < n_band
         allowed = jnp.where(
             extremis,
-            (starboard_of_origin >= self.extremis_turn)[None] & ~in_band_speeds[:, None],
+            (starboard_of_origin >= self.extremis_turn)[None] & extremis_speeds[:, None],
             band[None] & in_band_speeds[:, None],
         )
         so_score = jnp.where(allowed, so_clear, -1e6).reshape(-1)
