@@ -18,7 +18,6 @@ time is apart (each process compiles before timing).
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import statistics
@@ -26,15 +25,13 @@ import subprocess
 import sys
 
 sys.path.insert(0, os.path.dirname(__file__))
-from commits import REPO, worktree  # noqa: E402
+from commits import harness as load_harness  # noqa: E402
+from commits import worktree  # noqa: E402
 
 
 def worker(args):
     # This checkout's harness, loaded by path; the env from whichever usv_jax is on PYTHONPATH.
-    spec = importlib.util.spec_from_file_location("harness", os.path.join(REPO, "usv_jax", "bench.py"))
-    harness = importlib.util.module_from_spec(spec)
-    sys.modules["harness"] = harness  # dataclasses look their module up there
-    spec.loader.exec_module(harness)
+    harness = load_harness()
     import usv_jax
 
     if args.what == "env":

@@ -4,7 +4,7 @@
 Every variant of :class:`usv_jax.agents.colreg_pilot.ColregPilot` in :data:`VARIANTS` (its
 default, and ``rule17_first`` with a grid of deadlines) sails ``colreg_converging_val``
 and ``colreg_mixed_val`` (50 scenarios each) with the traffic study's observation
-(``colreg_study.TRAFFIC_ENV``) and is judged by the evaluator's checks.  The pick: the
+(``colreg_study.pilot_eval_env``) and is judged by the evaluator's checks.  The pick: the
 variant with the most episodes passed and compliant over both suites, among those whose
 success is at least ``--min-success`` on both (a teacher that collides teaches
 collisions).  ``colreg_pilot_rule17`` in ``usv_jax.agents.colreg_pilot.PILOTS`` is that
@@ -28,7 +28,6 @@ import colreg_study  # noqa: E402
 
 from usv_jax import evaluation  # noqa: E402
 from usv_jax.agents.colreg_pilot import ColregPilot  # noqa: E402
-from usv_jax.training.config import TrainConfig, apply_overrides  # noqa: E402
 from usv_jax.training.runs import write_json  # noqa: E402
 
 SUITES = ("colreg_converging_val", "colreg_mixed_val")
@@ -50,8 +49,7 @@ def main():
     ap.add_argument("--min-success", type=float, default=0.9)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    cfg = apply_overrides(TrainConfig(), [f"env.scenario={colreg_study.SCENARIO}", *colreg_study.TRAFFIC_ENV])
-    envs = {suite: cfg.env.make_eval(suite) for suite in SUITES}
+    envs = {suite: colreg_study.pilot_eval_env(suite) for suite in SUITES}
     rows = []
     for options in VARIANTS:
         row = {"options": options, "passed_and_compliant": 0}

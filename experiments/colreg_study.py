@@ -48,6 +48,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 import protocol  # noqa: E402
 from ablations import fmt  # noqa: E402  an interval cell, as in the ablation tables
 
+from usv_jax.agents import colreg_pilot  # noqa: E402
 from usv_jax.analysis import stats  # noqa: E402
 from usv_jax.sweep import run_dir, sweep  # noqa: E402
 from usv_jax.training.runs import read_json, write_json  # noqa: E402
@@ -163,8 +164,16 @@ def evaluate_piece(src: str, dest: str, scenario: str = SCENARIO):
 
 
 SCRIPTED = "scripted"  # the table's "reward" of the scripted pilots' rows
-# The table's (reward, algorithm) cells of the scripted pilots (usv_jax.agents.colreg_pilot.PILOTS).
-PILOTS = ((SCRIPTED, "colreg_pilot"), (SCRIPTED, "colreg_pilot_rule17"))
+# The table's (reward, algorithm) cells of the scripted pilots: every named one.
+PILOTS = tuple((SCRIPTED, name) for name in colreg_pilot.PILOTS)
+
+
+def pilot_eval_env(suite: str):
+    """(env, params) of held-out ``suite`` with the study's observation, for a scripted pilot."""
+    from usv_jax.training.config import TrainConfig, apply_overrides
+
+    cfg = apply_overrides(TrainConfig(), [f"env.scenario={SCENARIO}", *TRAFFIC_ENV])
+    return cfg.env.make_eval(suite)
 
 
 def evaluate_pilot(dest: str, name: str):
@@ -172,17 +181,14 @@ def evaluate_pilot(dest: str, name: str):
     deterministic: one "seed") on every suite of :data:`SUITES`, with the study's
     observation, into ``dest``."""
     from usv_jax import evaluation
-    from usv_jax.agents.colreg_pilot import ColregPilot
-    from usv_jax.training.config import TrainConfig, apply_overrides
 
-    cfg = apply_overrides(TrainConfig(), [f"env.scenario={SCENARIO}", *TRAFFIC_ENV])
     os.makedirs(dest, exist_ok=True)
     for suite in SUITES:
-        env, params = cfg.env.make_eval(suite)
+        env, params = pilot_eval_env(suite)
         n = 22 if suite == "imazu" else 50
-        (episodes,) = evaluation.evaluate_params(
-            ColregPilot.named(name, env, params), {"unused": jnp.zeros(1)}, env, params, n, record=suite == "imazu"
-        )
+        pilot = colreg_pilot.ColregPilot.named(name, env, params)
+        record = suite == "imazu"
+        (episodes,) = evaluation.evaluate_params(pilot, {"unused": jnp.zeros(1)}, env, params, n, record=record)
         evaluation.report([episodes], env, suite, dest, suffix=f"_{suite}")
 
 

@@ -17,7 +17,6 @@ should read "identical"; one that reorders float sums, a small difference.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import subprocess
 import sys
@@ -26,14 +25,12 @@ import tempfile
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from commits import REPO, worktree  # noqa: E402
+from commits import harness as load_harness  # noqa: E402
+from commits import worktree  # noqa: E402
 
 
 def worker(args):
-    spec = importlib.util.spec_from_file_location("harness", os.path.join(REPO, "usv_jax", "bench.py"))
-    harness = importlib.util.module_from_spec(spec)
-    sys.modules["harness"] = harness  # dataclasses look their module up there
-    spec.loader.exec_module(harness)
+    harness = load_harness()
     import jax
     import jax.numpy as jnp
 
