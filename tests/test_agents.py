@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from usv_jax.agents import a2c, common, ppo, sac
+from usv_jax.agents import a2c, common, ppo, sac, shuffle
 from usv_jax.agents.common import make_train, run_updates
 from usv_jax.agents.distributions import SquashedGaussian
 from usv_jax.agents.networks import MLP, ActorCritic, FrameStackActorCritic, LSTMActorCritic, TwinCritic, policy_of
@@ -123,6 +123,25 @@ def test_gae_matches_reference_loop():
     adv, target = gae(jnp.asarray(v), jnp.asarray(last), jnp.asarray(r), jnp.asarray(d), gamma, lam)
     np.testing.assert_allclose(adv, adv_ref, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(target, adv_ref + v, rtol=1e-5, atol=1e-6)
+
+
+def test_the_minibatch_shuffle_is_jax_random_permutation_bit_for_bit():
+    # Sizes around the digit widths (n = 2**k needs k position bits) and PPO's batches;
+    # every key of a round sorted stably, ties (forced by few distinct keys) in index order.
+    for n in (0, 1, 2, 3, 100, 8192, 32767, 32768, 32769, 70000):
+        for seed in (0, 1):
+            key = jax.random.key(seed)
+            got = jax.jit(lambda k, n=n: shuffle.permutation(k, n))(key)
+            want = jax.random.permutation(key, n)
+            assert got.dtype == want.dtype
+            np.testing.assert_array_equal(got, want, err_msg=f"n={n}, seed={seed}")
+    rng = np.random.default_rng(0)
+    for keys in (rng.integers(0, 5, 32768), rng.integers(0, 2**32, 5000, dtype=np.uint64)):
+        keys = keys.astype(np.uint32)
+        got = jax.jit(shuffle.stable_argsort_u32)(jnp.asarray(keys))
+        np.testing.assert_array_equal(got, np.argsort(keys, kind="stable"))
+    with pytest.raises(ValueError, match="permutation n=-1 is invalid"):
+        shuffle.permutation(jax.random.key(0), -1)
 
 
 def test_truncated_steps_bootstrap_from_the_value_of_final_obs(open_water):

@@ -36,7 +36,7 @@ import optax
 from flax import struct
 
 from usv_jax import _validation as V
-from usv_jax.agents import curiosity
+from usv_jax.agents import curiosity, shuffle
 from usv_jax.agents.colreg_pilot import PILOTS, ColregPilot
 from usv_jax.agents.common import Algorithm, UpdateBudget, adam, leaf, static
 from usv_jax.agents.distributions import LOG_STD_MAX, LOG_STD_MIN
@@ -245,11 +245,11 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
         """``M`` minibatches stacked on a leading axis: groups of whole boat sequences for a
         recurrent network, shuffled single steps for the MLP."""
         if cfg.recurrent:
-            perm = jax.random.permutation(key, B)
+            perm = shuffle.permutation(key, B)
             split_boats = lambda x: jnp.swapaxes(x[:, perm].reshape(T, M, B // M, *x.shape[2:]), 0, 1)  # noqa: E731
             carry = jax.tree.map(lambda c: c[perm].reshape(M, B // M, *c.shape[1:]), start_carry)
             return Minibatch(jax.tree.map(split_boats, data), carry)
-        perm = jax.random.permutation(key, B * T)
+        perm = shuffle.permutation(key, B * T)
         split_steps = lambda x: x.reshape(B * T, *x.shape[2:])[perm].reshape(M, B * T // M, *x.shape[2:])  # noqa: E731
         return Minibatch(jax.tree.map(split_steps, data), None)
 
