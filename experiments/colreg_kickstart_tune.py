@@ -16,6 +16,13 @@ near miss 0.09, compliance 0.635 (head-on, give-way and overtaking 1.0, stand-on
 The held weight is the study's ``colreg_kickstart_held``.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
+
+Other settings and fields the same way: ``--setting`` (a key of ``colreg_study.REWARDS``,
+trained on its family), ``--field`` and ``--values`` (the values tried), ``--suites``
+(validation suites only; the first one is evaluated during training, the others after):
+
+    python experiments/colreg_kickstart_tune.py --out runs/coef_val --setting colreg_kickstart_held_converging \
+        --field agent.teacher_coef --values 1,4 --suites colreg_converging_val,colreg_mixed_val
 """
 
 from __future__ import annotations
@@ -33,21 +40,32 @@ import protocol  # noqa: E402
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/kick_val")
-    ap.add_argument("--anneals", default="0.5,100", help="comma-separated teacher_anneal values")
+    ap.add_argument("--setting", default="colreg_kickstart", choices=colreg_study.TEACHER_REWARDS)
+    ap.add_argument("--field", default="agent.teacher_anneal", help="the override varied")
+    ap.add_argument("--values", default="0.5,100", help="comma-separated values of --field")
+    ap.add_argument("--suites", default="colreg_mixed_val", help="comma-separated validation suites")
     args = ap.parse_args()
+    suites = args.suites.split(",")
+    if any(not s.endswith("_val") for s in suites):
+        raise SystemExit(f"--suites={args.suites}: validation suites (*_val) only")
     algo = "lstm_ppo"
     # The overrides the study's sweep gives this algorithm (its "lstm_ppo:agent.x=y" items resolved).
-    study = protocol.study_overrides((algo,)) + colreg_study.TRAFFIC_ENV + colreg_study.REWARDS["colreg_kickstart"]
+    study = protocol.study_overrides((algo,)) + colreg_study.TRAFFIC_ENV + colreg_study.REWARDS[args.setting]
     sets = protocol.sweep_config(algos=(algo,), overrides=study).overrides_for(algo)
-    for anneal in args.anneals.split(","):
+    name = args.field.split(".")[-1].removeprefix("teacher_")
+    for value in args.values.split(","):
+        out = os.path.join(args.out, f"{name}_{value}")
         cmd = [
-            *(sys.executable, "-m", "usv_jax.cli", "train", "--algo", algo, "--scenario", colreg_study.SCENARIO),
+            *(sys.executable, "-m", "usv_jax.cli", "train", "--algo", algo),
+            *("--scenario", colreg_study.train_scenario(args.setting)),
             *("--seeds", "2", "--seed", "100", "--total-steps", str(protocol.TOTAL_STEPS), "--eval-every", "0"),
-            *("--eval-suite", "colreg_mixed_val", "--out", os.path.join(args.out, f"anneal_{anneal}")),
-            *("--set", *sets, f"agent.teacher_anneal={anneal}"),
+            *("--eval-suite", suites[0], "--out", out),
+            *("--set", *sets, f"{args.field}={value}"),
         ]
         print(" ".join(cmd), flush=True)
         subprocess.run(cmd, check=True)
+        for suite in suites[1:]:
+            subprocess.run([sys.executable, "-m", "usv_jax.cli", "eval", out, "--suite", suite], check=True)
 
 
 if __name__ == "__main__":
