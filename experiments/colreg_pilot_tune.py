@@ -8,9 +8,13 @@ and ``colreg_mixed_val`` (50 scenarios each) with the traffic study's observatio
 variant with the most episodes passed and compliant over both suites, among those whose
 success is at least ``--min-success`` on both (a teacher that collides teaches
 collisions).  ``colreg_pilot_rule17`` in ``usv_jax.agents.colreg_pilot.PILOTS`` is that
-pick.  No test suite is sailed here.
+pick.  No test suite is sailed here.  ``--steering course`` sails them with the env's
+course autopilot (``USVEnv(steering="course")``: the pilot's action is then the set course,
+held by the env's autopilot with the same gains); ``--only 0,2`` sails some variants only.
 
     python experiments/colreg_pilot_tune.py --json experiments/results/colreg/pilot_tuning.json
+    python experiments/colreg_pilot_tune.py --steering course --only 0 \
+        --json experiments/results/colreg/pilot_tuning_course.json
 """
 
 from __future__ import annotations
@@ -47,11 +51,14 @@ VARIANTS = [
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--min-success", type=float, default=0.9)
+    ap.add_argument("--steering", default="rudder", help="USVEnv.steering of the suites")
+    ap.add_argument("--only", default=None, help="comma-separated indices into VARIANTS")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    envs = {suite: colreg_study.pilot_eval_env(suite) for suite in SUITES}
+    envs = {suite: colreg_study.pilot_eval_env(suite, (f"env.steering={args.steering}",)) for suite in SUITES}
+    variants = VARIANTS if args.only is None else [VARIANTS[int(i)] for i in args.only.split(",")]
     rows = []
-    for options in VARIANTS:
+    for options in variants:
         row = {"options": options, "passed_and_compliant": 0}
         for suite, (env, params) in envs.items():
             pilot = ColregPilot.for_env(env, params, **options)
@@ -71,7 +78,9 @@ def main():
     print("columns per suite: success, passed, compliance, stand-on compliance, passed and compliant")
     print(f"pick (success >= {args.min_success} on both): {json.dumps(pick['options'])}")
     if args.json:
-        write_json(args.json, {"suites": SUITES, "rows": rows, "pick": pick, "jax": jax.__version__})
+        write_json(
+            args.json, {"suites": SUITES, "steering": args.steering, "rows": rows, "pick": pick, "jax": jax.__version__}
+        )
 
 
 if __name__ == "__main__":

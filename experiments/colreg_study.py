@@ -168,11 +168,12 @@ SCRIPTED = "scripted"  # the table's "reward" of the scripted pilots' rows
 PILOTS = tuple((SCRIPTED, name) for name in colreg_pilot.PILOTS)
 
 
-def pilot_eval_env(suite: str):
-    """(env, params) of held-out ``suite`` with the study's observation, for a scripted pilot."""
+def pilot_eval_env(suite: str, extra=()):
+    """(env, params) of held-out ``suite`` with the study's observation (and the ``extra``
+    overrides, ``env.x=y``), for a scripted pilot."""
     from usv_jax.training.config import TrainConfig, apply_overrides
 
-    cfg = apply_overrides(TrainConfig(), [f"env.scenario={SCENARIO}", *TRAFFIC_ENV])
+    cfg = apply_overrides(TrainConfig(), [f"env.scenario={SCENARIO}", *TRAFFIC_ENV, *extra])
     return cfg.env.make_eval(suite)
 
 

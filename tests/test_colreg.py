@@ -739,3 +739,39 @@ def test_the_rule17_first_pilot_stands_on_before_it_gives_way_until_a_deadline()
     assert rudder > 0.5 and int(carry.mode[0]) == 1
     with pytest.raises(ValueError, match=r"ColregPilot.extremis_speeds=\(-0.5,\) is invalid"):
         _pilot_rudder(late, extremis_speeds=(-0.5,))
+
+
+def test_a_pilot_steering_a_course_sets_the_course_the_rudder_pilot_steers_for():
+    from usv_jax.agents.colreg_pilot import ColregPilot
+    from usv_jax.dynamics.actuators import COURSE_GAIN
+    from usv_jax.env.usv_env import COURSE_RANGE
+
+    def both(obs):
+        actions = []
+        for steering in ("rudder", "course"):
+            pilot = ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, cruise_throttle=0.7, steering=steering)
+            actions.append(np.asarray(pilot.act(None, pilot.init_carry(1), obs, jnp.array([True]))[1][0]))
+        return actions
+
+    cases = {
+        "goal 20 deg to starboard": (_pilot_obs(20.0), 20.0),
+        "head-on, goal ahead": (_pilot_obs(0.0, (100.0, 0.0, -4.0, 0.0), C.HEAD_ON), 0.0),
+        "stand-on, goal 10 deg to starboard": (_pilot_obs(10.0, (50.0, -50.0, -2.0, 2.0), C.STAND_ON), 10.0),
+    }
+    courses = {}
+    for name, (obs, goal_deg) in cases.items():
+        rudder, course = both(obs)
+        assert course[0] == pytest.approx(rudder[0]), name  # the same propeller command
+        # The env's autopilot (the same gains; no yaw rate here) turns the set course,
+        # relative to the goal's bearing, into the rudder the rudder pilot commands.
+        error = np.radians(goal_deg) + COURSE_RANGE * course[1]
+        assert np.clip(COURSE_GAIN * error, -1.0, 1.0) == pytest.approx(rudder[1], abs=1e-5), name
+        courses[name] = np.degrees(COURSE_RANGE * course[1])
+    # Steering for the goal is course 0; giving way, a course at least 20 deg to starboard
+    # of the heading (here the goal's bearing); standing on, the heading held: 10 deg to
+    # port of the goal, within the 4 deg band.
+    assert courses["goal 20 deg to starboard"] == pytest.approx(0.0, abs=1e-4)
+    assert courses["head-on, goal ahead"] >= 20.0 - 1e-3
+    assert abs(courses["stand-on, goal 10 deg to starboard"] + 10.0) <= 4.0 + 1e-3
+    with pytest.raises(ValueError, match=r"ColregPilot.steering='tiller' is invalid"):
+        ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, steering="tiller")

@@ -34,6 +34,11 @@ risk comes within ``deadline_m``, or one to give way to within ``give_way_deadli
 give-way turn under way is first made readily apparent (``min_turn_deg`` off its origin).
 :data:`PILOTS` names the two (``PPOConfig.teacher``).
 
+With ``steering="course"`` (``for_env`` takes the env's ``USVEnv.steering``) the action's
+second entry is the set course itself, relative to the goal's bearing in units of
+``COURSE_RANGE`` (the env's autopilot, with the same gains, turns it into the rudder), so a
+held course is a constant action for a student to imitate; the manoeuvres are the same.
+
 The propeller otherwise holds ``cruise_throttle`` (the env's start revolutions: a
 stand-on vessel keeps her speed).  Pure and jittable, with the evaluator's policy
 interface (``init_carry``, ``act``), so ``usv_jax.evaluation.evaluate_params`` judges it by
@@ -49,6 +54,7 @@ import numpy as np
 from flax import struct
 
 from usv_jax.env import observation as obs_lib
+from usv_jax.env.usv_env import COURSE_RANGE, STEERING
 from usv_jax.world import colreg
 
 _DEG = np.pi / 180.0
@@ -111,6 +117,7 @@ class ColregPilot:
         extremis_speeds: tuple = STAND_ON_SPEEDS,
         deadline_m: float = 25.0,
         give_way_deadline_m: float = 25.0,
+        steering: str = "rudder",
     ):
         self.offset = 8 + n_rays * (2 if ray_velocity else 1)
         self.block = obs_lib.target_block_size("ais_encounter")
@@ -123,6 +130,9 @@ class ColregPilot:
         self.rule17_first, self.deadline = bool(rule17_first), float(deadline_m)
         self.give_way_deadline = float(give_way_deadline_m)
         self.extremis_speeds = tuple(float(x) for x in extremis_speeds)
+        if steering not in STEERING:
+            raise ValueError(f"ColregPilot.steering={steering!r} is invalid: choose one of {STEERING}")
+        self.steering = steering
         if not self.extremis_speeds or min(self.extremis_speeds) < 0.0:
             raise ValueError(
                 f"ColregPilot.extremis_speeds={extremis_speeds!r} is invalid: "
@@ -154,7 +164,7 @@ class ColregPilot:
             v.design_speed,
             v.L,
             params.dt,
-            **{"cruise_throttle": env.start_rps / float(v.n_max), **kw},
+            **{"cruise_throttle": env.start_rps / float(v.n_max), "steering": env.steering, **kw},
         )
 
     def init_carry(self, n: int) -> PilotCarry:
@@ -255,8 +265,11 @@ class ColregPilot:
         )
         throttle = self.cruise * jnp.where(act_now, so_speed, 1.0)
         mode = jnp.where(giving_way, 1, jnp.where(standing, 2, 0))
-        rudder = jnp.clip(_SEEK_GAIN * colreg.wrap(set_course - psi) - _YAW_DAMPING * yaw, -1.0, 1.0)
-        return PilotCarry(psi, yaw, set_course, origin, mode.astype(jnp.int32)), jnp.stack([throttle, rudder])
+        if self.steering == "course":  # the set course, from the goal's bearing (psi + goal)
+            steer = jnp.clip(colreg.wrap(set_course - psi - goal) / COURSE_RANGE, -1.0, 1.0)
+        else:
+            steer = jnp.clip(_SEEK_GAIN * colreg.wrap(set_course - psi) - _YAW_DAMPING * yaw, -1.0, 1.0)
+        return PilotCarry(psi, yaw, set_course, origin, mode.astype(jnp.int32)), jnp.stack([throttle, steer])
 
     def act(self, params, carry: PilotCarry, obs, reset):
         """(carry, action [n, 2]) for observations ``obs`` [n, D]; ``reset`` [n] marks the
