@@ -15,6 +15,12 @@ Result (2026-12-21, 2-core AMD EPYC, 7 min per value; the eval.json files are in
 near miss 0.09, compliance 0.635 (head-on, give-way and overtaking 1.0, stand-on 0.0).
 The held weight is the study's ``colreg_kickstart_held``.
 
+On ``colreg_converging`` with the held weight (2026-12-22; 9 min per value; the runs' eval
+files in ``results/colreg/tuning_kickstart_converging/``), passed-and-compliant episodes
+over ``colreg_converging_val`` + ``colreg_mixed_val`` (mean of the 2 seeds):
+``agent.teacher_coef`` 1: 36.5, 5: 36.5; ``env.steering=course``: 38.0 (stand-on
+compliance 0.00-0.04 in all three; the pilot: 44).
+
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
 Other settings and fields the same way: ``--setting`` (a key of ``colreg_study.REWARDS``,
