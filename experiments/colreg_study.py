@@ -87,6 +87,9 @@ REWARDS = {
     "colreg_kickstart": COLREG_REWARD + KICKSTART,
     "colreg_kickstart_held": COLREG_REWARD + KICKSTART_HELD,
     "colreg_kickstart_held_converging": COLREG_REWARD + KICKSTART_HELD,
+    # The same with the pilot and the student steering a course (chosen over the rudder on
+    # colreg_converging_val + colreg_mixed_val, seeds 100-101: colreg_kickstart_tune.py).
+    "colreg_kickstart_held_converging_course": COLREG_REWARD + KICKSTART_HELD + ("env.steering=course",),
 }
 # What each setting beyond the two rewards adds, for the table's header.
 SETTING_NOTES = {
@@ -95,12 +98,17 @@ SETTING_NOTES = {
     "colreg_kickstart_held": "the same with the weight held (`agent.teacher_anneal=100`: it falls by 1% over the run)",
     "colreg_kickstart_held_converging": "the held imitation trained on `colreg_converging` "
     "(1-3 targets that all meet own ship at one point at one time)",
+    "colreg_kickstart_held_converging_course": "the held imitation on `colreg_converging` with the action a set course "
+    "(`env.steering=course`, the pilot's too)",
 }
 # Pieces trained on another family than SCENARIO: ``colreg_converging`` (1-3 targets that
 # all meet own ship at one point at one time, in random directions: the construction of
 # the Imazu problems with its courses and speeds drawn at random, never its cases), with
 # the held imitation's settings unchanged.
-PIECE_SCENARIO = {"colreg_kickstart_held_converging": "colreg_converging"}
+PIECE_SCENARIO = {
+    "colreg_kickstart_held_converging": "colreg_converging",
+    "colreg_kickstart_held_converging_course": "colreg_converging",
+}
 
 
 def train_scenario(reward: str) -> str:
