@@ -3,9 +3,9 @@ in a third of its time on XLA:CPU.
 
 ``jax.random.permutation`` shuffles ``arange(n)`` by rounds of stable sorts keyed by fresh
 32-bit random words (two rounds for the 8,192-32,768 steps of a PPO batch).  Each round
-is a key-value sort, which XLA:CPU runs through a generic comparator: 10 ms for 32,768
-elements on a 2-core EPYC, against 1.6 ms for sorting the same number of plain uint32
-values, which it runs on a fast path (``experiments/PERFORMANCE.md``).  So here each
+is a key-value sort, which XLA:CPU runs through a generic comparator: 9 ms for 32,768
+elements on a 2-core EPYC, against 1.5 ms for sorting the same number of plain uint32
+values, which it runs on a fast path (``experiments/bench_shuffle.py``).  So here each
 round's stable argsort is built from plain-value sorts alone, as an LSD radix sort: each
 pass packs one digit of the key above the element's current position into one uint32
 (``digit << position_bits | position``) and sorts those values; the position makes the pass
