@@ -81,6 +81,16 @@ KICKSTART = ("agent.teacher=colreg_pilot",)
 # falling weight on colreg_mixed_val with seeds 100-101 (README, Rules of the road).
 KICKSTART_HELD = (*KICKSTART, "agent.teacher_anneal=100")
 KICKSTART_ALGOS = ("ppo", "lstm_ppo")
+# The held imitation of a plan per training scenario (``usv_jax.agents.plan_teacher``: the
+# scripted manoeuvre that ``imazu_feasibility.py --pool colreg_converging`` found to pass
+# each scenario of the pool by the rules, an oracle that knows its scenario) in place of
+# the pilot.
+# (A path relative to the working directory, the repo's root, so that a run's config.json
+# names the same file on another checkout.)
+PLAN_TEACHER = os.path.relpath(
+    os.path.join(os.path.dirname(__file__), "results", "colreg", "plan_teacher_colreg_converging.json")
+)
+KICKSTART_PLANS_HELD = ("agent.teacher=colreg_plans", f"agent.teacher_plans={PLAN_TEACHER}", "agent.teacher_anneal=100")
 REWARDS = {
     "paper": (),
     "colreg": COLREG_REWARD,
@@ -90,6 +100,7 @@ REWARDS = {
     # The same with the pilot and the student steering a course (chosen over the rudder on
     # colreg_converging_val + colreg_mixed_val, seeds 100-101: colreg_kickstart_tune.py).
     "colreg_kickstart_held_converging_course": COLREG_REWARD + KICKSTART_HELD + ("env.steering=course",),
+    "colreg_kickstart_plans_converging": COLREG_REWARD + KICKSTART_PLANS_HELD,
 }
 # What each setting beyond the two rewards adds, for the table's header.
 SETTING_NOTES = {
@@ -100,6 +111,8 @@ SETTING_NOTES = {
     "(1-3 targets that all meet own ship at one point at one time)",
     "colreg_kickstart_held_converging_course": "the held imitation on `colreg_converging` with the action a set course "
     "(`env.steering=course`, the pilot's too)",
+    "colreg_kickstart_plans_converging": "the held imitation on `colreg_converging` of a scripted plan per training "
+    "scenario (`agent.teacher=colreg_plans`: the manoeuvre a search found to pass that scenario by the rules)",
 }
 # Pieces trained on another family than SCENARIO: ``colreg_converging`` (1-3 targets that
 # all meet own ship at one point at one time, in random directions: the construction of
@@ -108,6 +121,7 @@ SETTING_NOTES = {
 PIECE_SCENARIO = {
     "colreg_kickstart_held_converging": "colreg_converging",
     "colreg_kickstart_held_converging_course": "colreg_converging",
+    "colreg_kickstart_plans_converging": "colreg_converging",
 }
 
 

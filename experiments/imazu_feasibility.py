@@ -38,6 +38,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from usv_jax.agents.plan_teacher import PLAN_FIELDS, plan_action, pool_identity
 from usv_jax.evaluation import evaluate_params, summarise
 from usv_jax.training.config import EnvConfig
 
@@ -67,28 +68,66 @@ class PlanPolicy:
     def act(self, params, carry, obs, reset):
         t = carry.astype(jnp.float32) * self.dt
         plan = self.table[jnp.arange(obs.shape[0]) // self.cases]
-        t_turn, rudder, turn_s, hold_s = (plan[:, i] for i in range(4))
-        bearing = jnp.arctan2(obs[:, 2], obs[:, 1])  # goal bearing in the body frame, + = starboard
-        yaw = obs[:, 5]  # r L / U0
-        seek = jnp.clip(2.0 * bearing - 1.0 * yaw, -1.0, 1.0)
-        damp = jnp.clip(-1.0 * yaw, -1.0, 1.0)
-        turning = (t >= t_turn) & (t < t_turn + turn_s)
-        holding = (t >= t_turn + turn_s) & (t < t_turn + turn_s + hold_s)
-        action = jnp.where(turning, rudder, jnp.where(holding, damp, seek))
-        return carry + 1, jnp.stack([jnp.full_like(action, self.throttle), action], -1)
+        return carry + 1, plan_action(plan, t, obs, self.throttle)
+
+
+def sail(env, params, table, chunks: int = 1):
+    """Per-episode summaries of every (plan, case) of ``table`` on ``env``'s scenarios,
+    episode ``p * cases + k`` = plan p in case k; in ``chunks`` calls (same program)."""
+    cases = env.num_scenarios
+    policy_of = lambda t: PlanPolicy(t, params.dt, env.start_rps / float(params.vessel.n_max), cases)  # noqa: E731
+    size = -(-len(table) // chunks)
+    out = []
+    for c in range(chunks):
+        part = table[c * size : (c + 1) * size]
+        part = part + [part[-1]] * (size - len(part))  # pad: one shape, one compilation
+        (episodes,) = evaluate_params(policy_of(part), {"x": jnp.zeros((1,))}, env, params, cases * size)
+        out += summarise(episodes)["per_episode"]
+    return out[: cases * len(table)]
+
+
+def teacher_plans(per_episode, table, cases):
+    """One plan per case for ``PlanTeacher``, by a rule fixed before any search was run:
+    among the plans that pass the case with every encounter compliant, the one that does
+    so in most cases of the pool (one manoeuvre for as many scenarios as can share it, so
+    the student imitates few); if none, the same among the plans that pass it; if none,
+    the plan passed and compliant in most cases (the best single plan).  Ties: the
+    earlier plan of :func:`plans`."""
+    good = np.asarray(
+        [[e["passed"] and e["compliant"] for e in per_episode[p * cases : (p + 1) * cases]] for p in range(len(table))]
+    )
+    passed = np.asarray([[e["passed"] for e in per_episode[p * cases : (p + 1) * cases]] for p in range(len(table))])
+    shared_good, shared_passed = good.sum(1), passed.sum(1)
+    picks, kinds = [], []
+    for k in range(cases):
+        if good[:, k].any():
+            picks.append(int(np.argmax(np.where(good[:, k], shared_good, -1)))), kinds.append("passed_and_compliant")
+        elif passed[:, k].any():
+            picks.append(int(np.argmax(np.where(passed[:, k], shared_passed, -1)))), kinds.append("passed")
+        else:
+            picks.append(int(np.argmax(shared_good))), kinds.append("none")
+    return picks, kinds
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", default=None)
     ap.add_argument("--suite", default="imazu", help="a held-out suite of a traffic family (default imazu)")
+    ap.add_argument(
+        "--pool",
+        default=None,
+        help="search a traffic family's training pool instead (the env's default pool) and write "
+        "the plan of each scenario for PlanTeacher (PPOConfig.teacher=colreg_plans) into --json",
+    )
+    ap.add_argument("--chunks", type=int, default=1, help="sail the plans in this many calls (memory)")
     args = ap.parse_args()
-    env, params = EnvConfig(scenario="imazu", ray_velocity=True).make_eval(args.suite)
+    if args.pool:
+        env, params = EnvConfig(scenario=args.pool, ray_velocity=True).make()
+    else:
+        env, params = EnvConfig(scenario="imazu", ray_velocity=True).make_eval(args.suite)
     table = plans()
     cases = env.num_scenarios
-    policy = PlanPolicy(table, params.dt, env.start_rps / float(params.vessel.n_max), cases)
-    (episodes,) = evaluate_params(policy, {"x": jnp.zeros((1,))}, env, params, cases * len(table))
-    per_episode = summarise(episodes)["per_episode"]
+    per_episode = sail(env, params, table, args.chunks)
     rows = []
     for k in range(cases):
         runs = [per_episode[p * cases + k] for p in range(len(table))]
@@ -100,7 +139,7 @@ def main():
                 "types": runs[0]["types"],
                 "plans_passed": len(passed),
                 "plans_passed_and_compliant": len(ok),
-                "example_plan": None if not ok else dict(zip(("t_turn_s", "rudder", "turn_s", "hold_s"), table[ok[0]])),
+                "example_plan": None if not ok else dict(zip(PLAN_FIELDS, table[ok[0]])),
                 "straight_passed": bool(runs[0]["passed"]),
                 "straight_min_distance": runs[0]["min_distance"],
             }
@@ -119,19 +158,32 @@ def main():
     feasible = sum(c["plans_passed_and_compliant"] > 0 for c in rows)
     passable = sum(c["plans_passed"] > 0 for c in rows)
     print(f"{len(table)} plans: {passable} of {cases} cases passed by some plan, {feasible} passed and compliant")
+    extra = {}
+    if args.pool:
+        picks, kinds = teacher_plans(per_episode, table, cases)
+        extra = {
+            **pool_identity(env),
+            "teacher_plans": [dict(zip(PLAN_FIELDS, table[p])) for p in picks],
+            "plan_verdicts": kinds,
+        }
+        print(
+            f"teacher: {kinds.count('passed_and_compliant')} of {cases} scenarios passed and compliant, "
+            f"{kinds.count('passed')} passed only, {len(set(picks))} distinct plans"
+        )
     if args.json:
         os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
         with open(args.json, "w") as f:
             json.dump(
                 {
-                    "suite": args.suite,
+                    "suite": args.pool or args.suite,
                     "plans": len(table),
                     "cases_passed_by_some_plan": passable,
                     "cases_passed_and_compliant_by_some_plan": feasible,
-                    "best_single_plan": dict(zip(("t_turn_s", "rudder", "turn_s", "hold_s"), table[best])),
+                    "best_single_plan": dict(zip(PLAN_FIELDS, table[best])),
                     "best_single_plan_cases": score[best],
                     "cases": rows,
                     "jax": jax.__version__,
+                    **extra,
                 },
                 f,
                 indent=1,

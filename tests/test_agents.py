@@ -483,15 +483,59 @@ def test_bad_agent_config_names_the_field():
         ppo.PPOConfig(log_std_init=-9.0)
     with pytest.raises(
         ValueError,
-        match=r"PPOConfig.teacher='expert' is invalid: choose one of \('none', 'colreg_pilot', 'colreg_pilot_rule17'\)",
+        match=r"PPOConfig.teacher='expert' is invalid: choose one of "
+        r"\('none', 'colreg_pilot', 'colreg_pilot_rule17', 'colreg_plans'\)",
     ):
         ppo.PPOConfig(teacher="expert")
     with pytest.raises(ValueError, match="PPOConfig.teacher_anneal"):
         ppo.PPOConfig(teacher_anneal=0.0)
+    for teacher, plans in (("colreg_plans", ""), ("colreg_pilot", "plans.json")):
+        with pytest.raises(ValueError, match=rf"PPOConfig.teacher_plans='{plans}' is invalid with teacher='{teacher}'"):
+            ppo.PPOConfig(teacher=teacher, teacher_plans=plans)
     with pytest.raises(ValueError, match="SACConfig.tau"):
         sac.SACConfig(tau=1.5)
     with pytest.raises(ValueError, match="SACConfig.buffer_size"):
         sac.SACConfig(num_boats=128, buffer_size=64)
+
+
+def test_the_plan_teacher_labels_each_boat_with_the_plan_of_its_scenario_at_its_time(tmp_path):
+    """agent.teacher=colreg_plans: in the rollout, each boat's teacher action is the plan of
+    the pool scenario it sails (EnvState.scenario_index) at the episode's time."""
+    import json
+
+    from usv_jax.agents.plan_teacher import PLAN_FIELDS, PlanTeacher, plan_action, pool_identity
+
+    env, params = EnvConfig(scenario="colreg_headon", n_rays=8, pool_size=2, ray_velocity=True).make()
+    # Scenario 0: a 0.6 starboard rudder from the start on; scenario 1: 0.3 from 1 s to 3 s.
+    plans = [(0.0, 0.6, 1e6, 0.0), (1.0, 0.3, 2.0, 0.0)]
+    path = tmp_path / "plans.json"
+    path.write_text(json.dumps({**pool_identity(env), "teacher_plans": [dict(zip(PLAN_FIELDS, p)) for p in plans]}))
+    teacher = PlanTeacher.from_file(str(path), env, params)
+    cfg = ppo.PPOConfig(num_boats=16, rollout_len=10, minibatches=1, hidden=(8,))
+    policy = policy_of(ppo.actor_critic(cfg, env.action_size, env.observation_size))
+    policy_params = policy.init(jax.random.key(1), env.observation_size)
+    rs = init_rollout(env, params, policy, jax.random.key(0), 16, teacher)
+    _, batch, *_ = collect(env, params, policy, policy_params, rs, 10, 1.0, 0.99, teacher=teacher)
+    scenario = np.asarray(rs.env_state.scenario_index)
+    assert set(scenario) == {0, 1}
+    # Episodes start at the rollout's start and last past its 10 steps (5 s): t = i dt.
+    assert not np.asarray(batch.done).any()
+    got = np.asarray(batch.teacher_action)
+    throttle = env.start_rps / float(params.vessel.n_max)
+    np.testing.assert_allclose(got[..., 0], throttle, rtol=1e-6)
+    np.testing.assert_allclose(got[:, scenario == 0, 1], 0.6)
+    turning = (np.arange(10) * params.dt >= 1.0) & (np.arange(10) * params.dt < 3.0)
+    np.testing.assert_allclose(got[turning][:, scenario == 1, 1], 0.3)
+    seek = jax.vmap(lambda o: plan_action(jnp.full((16, 4), 1e9), jnp.zeros(16), o, throttle))(batch.obs)
+    np.testing.assert_allclose(got[~turning][:, scenario == 1], np.asarray(seek)[~turning][:, scenario == 1], atol=1e-6)
+    # A plan file searched on another pool, or none, is refused by name.
+    other, other_params = EnvConfig(scenario="colreg_headon", n_rays=8, pool_size=3, ray_velocity=True).make()
+    with pytest.raises(
+        ValueError, match=r"teacher_plans='.*plans.json' was searched on pool 'colreg_headon' with 2 seeds"
+    ):
+        PlanTeacher.from_file(str(path), other, other_params)
+    with pytest.raises(ValueError, match=r"teacher_plans='.*missing.json' cannot be read"):
+        PlanTeacher.from_file(str(tmp_path / "missing.json"), env, params)
 
 
 def test_a_kickstarted_ppo_imitates_the_colreg_pilot_while_the_weight_lasts():

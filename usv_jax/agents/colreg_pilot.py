@@ -271,10 +271,11 @@ class ColregPilot:
             steer = jnp.clip(_SEEK_GAIN * colreg.wrap(set_course - psi) - _YAW_DAMPING * yaw, -1.0, 1.0)
         return PilotCarry(psi, yaw, set_course, origin, mode.astype(jnp.int32)), jnp.stack([throttle, steer])
 
-    def act(self, params, carry: PilotCarry, obs, reset):
+    def act(self, params, carry: PilotCarry, obs, reset, env_state=None):
         """(carry, action [n, 2]) for observations ``obs`` [n, D]; ``reset`` [n] marks the
-        first step of an episode (the heading estimate restarts).  ``params`` is unused."""
-        del params
+        first step of an episode (the heading estimate restarts).  ``params`` and
+        ``env_state`` (what a teacher in a rollout is also given) are unused."""
+        del params, env_state
         zero = self.init_carry(obs.shape[0])
         carry = jax.tree.map(lambda z, c: jnp.where(reset, z, c), zero, carry)
         carry = carry.replace(yaw=jnp.where(reset, obs[:, 5], carry.yaw))  # no turn before the first step

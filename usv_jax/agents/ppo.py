@@ -41,10 +41,13 @@ from usv_jax.agents.colreg_pilot import PILOTS, ColregPilot
 from usv_jax.agents.common import Algorithm, UpdateBudget, adam, leaf, static
 from usv_jax.agents.distributions import LOG_STD_MAX, LOG_STD_MIN
 from usv_jax.agents.networks import NETWORKS, build_actor_critic, policy_of
+from usv_jax.agents.plan_teacher import PlanTeacher
 from usv_jax.agents.rollout import RolloutState, collect, episode_means, gae, init_rollout
 
 _OWNER = "PPOConfig"
-TEACHERS = ("none", *PILOTS)
+# "colreg_plans": PlanTeacher, one scripted plan per scenario of the training pool, read
+# from ``teacher_plans`` (an oracle that knows its scenario; the student does not).
+TEACHERS = ("none", *PILOTS, "colreg_plans")
 
 
 @struct.dataclass
@@ -76,7 +79,11 @@ class PPOConfig(UpdateBudget):
     teacher: str = static(
         "none",
         "a teacher whose actions the policy also imitates (kickstarting): none, or a pilot of "
-        "usv_jax.agents.colreg_pilot.PILOTS (colreg_pilot, colreg_pilot_rule17)",
+        "usv_jax.agents.colreg_pilot.PILOTS (colreg_pilot, colreg_pilot_rule17), or colreg_plans "
+        "(usv_jax.agents.plan_teacher: the plan of each pool scenario, from teacher_plans)",
+    )
+    teacher_plans: str = static(
+        "", "with teacher=colreg_plans: the JSON file of per-scenario plans (imazu_feasibility.py --pool)"
     )
     lr: float = leaf(5e-4, "Adam learning rate")
     gamma: float = leaf(0.99, "discount")
@@ -100,6 +107,11 @@ class PPOConfig(UpdateBudget):
         )
         if self.teacher not in TEACHERS:
             raise ValueError(f"{_OWNER}.teacher={self.teacher!r} is invalid: choose one of {TEACHERS}")
+        if (self.teacher == "colreg_plans") != bool(self.teacher_plans):
+            raise ValueError(
+                f"{_OWNER}.teacher_plans={self.teacher_plans!r} is invalid with teacher={self.teacher!r}: "
+                "give a plan file exactly when teacher=colreg_plans"
+            )
         if self.network not in NETWORKS:
             raise ValueError(f"{_OWNER}.network={self.network!r} is invalid: choose one of {NETWORKS}")
         V.in_range(_OWNER, "log_std_init", self.log_std_init, LOG_STD_MIN, LOG_STD_MAX)
@@ -187,12 +199,21 @@ def actor_critic(cfg: PPOConfig, action_size: int, obs_size: int):
     )
 
 
+def make_teacher(cfg: PPOConfig, env, env_params):
+    """The teacher of ``cfg.teacher`` for ``env`` (None without one)."""
+    if cfg.teacher == "none":
+        return None
+    if cfg.teacher == "colreg_plans":
+        return PlanTeacher.from_file(cfg.teacher_plans, env, env_params)
+    return ColregPilot.named(cfg.teacher, env, env_params)
+
+
 def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
     obs_size, B, T, M = env.observation_size, cfg.num_boats, cfg.rollout_len, cfg.minibatches
     policy = policy_of(actor_critic(cfg, env.action_size, obs_size))
     rnd_net = curiosity.RNDNet()
     tx = adam(cfg.lr, cfg.max_grad_norm, cfg.num_updates * cfg.epochs * M, cfg.anneal_lr)
-    teacher = None if cfg.teacher == "none" else ColregPilot.named(cfg.teacher, env, env_params)
+    teacher = make_teacher(cfg, env, env_params)
 
     def init(key) -> PPOState:
         k_net, k_rnd, k_roll = jax.random.split(key, 3)

@@ -75,7 +75,7 @@ def collect(
     carry at the start of the rollout, episode stats summed over the rollout).
     ``bootstrap_timeouts=False`` treats a time-out as a termination (no ``V(final_obs)``),
     the rule of rejax and PureJaxRL, for comparisons with them.  A ``teacher`` (an object
-    with ``init_carry`` and ``act(None, carry, obs, reset) -> (carry, action)``, e.g.
+    with ``init_carry`` and ``act(None, carry, obs, reset, env_state) -> (carry, action)``, e.g.
     :class:`~usv_jax.agents.colreg_pilot.ColregPilot`) labels every observation the policy
     acts on with its own action (``Batch.teacher_action``); it does not act."""
     start_carry = rs.carry
@@ -91,7 +91,7 @@ def collect(
         tr = Batch(rs.obs, raw, log_prob, values, reward * reward_scale, done, rs.reset, bonus)
         teacher_carry = rs.teacher_carry
         if teacher is not None:
-            teacher_carry, teacher_action = teacher.act(None, rs.teacher_carry, rs.obs, rs.reset)
+            teacher_carry, teacher_action = teacher.act(None, rs.teacher_carry, rs.obs, rs.reset, rs.env_state)
             tr = tr.replace(teacher_action=teacher_action)
         pending, slot = pending.hold(truncated, info["final_obs"], carry) if bootstrap_timeouts else (pending, None)
         stats = step_stats(info)
