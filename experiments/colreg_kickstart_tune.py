@@ -20,6 +20,9 @@ files in ``results/colreg/tuning_kickstart_converging/``), passed-and-compliant 
 over ``colreg_converging_val`` + ``colreg_mixed_val`` (mean of the 2 seeds):
 ``agent.teacher_coef`` 1: 36.5, 5: 36.5; ``env.steering=course``: 38.0 (stand-on
 compliance 0.00-0.04 in all three; the pilot: 44).
+The plan teacher in place of the pilot (``--setting colreg_kickstart_plans_converging
+--field agent.teacher_coef --values 1``; files in ``tuning_kickstart_converging/plans_coef_1/``):
+13.0 (success 0.67 / 0.71, collisions 0.33 / 0.29).
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 

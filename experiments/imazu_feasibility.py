@@ -22,9 +22,19 @@ With ``--suite`` another held-out traffic suite is searched the same way, its sc
 place of the cases (the stand-on scenarios of ``colreg_crossing_val``: how many a
 learner could stand on in by the rules).
 
+With ``--pool`` a family's training pool (the env's default pool, the one training
+uses) is searched instead, and the JSON also carries one plan per scenario, picked by
+:func:`teacher_plans`, for the plan teacher (``usv_jax.agents.plan_teacher``,
+``PPOConfig.teacher="colreg_plans"``, ``teacher_plans=`` the file).  On
+``colreg_converging`` (2026-12-22, 2-core AMD EPYC, 14 min): all 64 scenarios passed by
+some plan, 54 passed with every encounter compliant, 12 distinct plans picked; the best
+single plan (full starboard rudder at 22.5 s for 4 s, a 10 s hold) passes 32 compliantly.
+
     python experiments/imazu_feasibility.py --json experiments/results/imazu_feasibility.json
     python experiments/imazu_feasibility.py --suite colreg_crossing_val \
         --json experiments/results/colreg/feasibility_colreg_crossing_val.json
+    python experiments/imazu_feasibility.py --pool colreg_converging --chunks 4 \
+        --json experiments/results/colreg/plan_teacher_colreg_converging.json
 """
 
 from __future__ import annotations
