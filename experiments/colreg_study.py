@@ -102,6 +102,9 @@ REWARDS = {
     "colreg_kickstart_held_converging_course": COLREG_REWARD + KICKSTART_HELD + ("env.steering=course",),
     "colreg_kickstart_plans_converging": COLREG_REWARD + KICKSTART_PLANS_HELD,
 }
+# Settings probed on the validation suites and not picked (colreg_kickstart_tune.py): never
+# trained as study pieces by default (``--rewards`` names them to train one anyway).
+VALIDATION_ONLY = ("colreg_kickstart_plans_converging",)
 # What each setting beyond the two rewards adds, for the table's header.
 SETTING_NOTES = {
     "colreg_kickstart": "the COLREG terms and the imitation of the scripted COLREG pilot "
@@ -389,8 +392,12 @@ def main():
     ap.add_argument("--algos", default=",".join(ALGOS))
     ap.add_argument(
         "--rewards",
-        default=",".join(REWARDS),
-        help="of " + ", ".join(REWARDS) + " (those with a teacher: PPO, LSTM-PPO only)",
+        default=",".join(r for r in REWARDS if r not in VALIDATION_ONLY),
+        help="of "
+        + ", ".join(REWARDS)
+        + " (those with a teacher: PPO, LSTM-PPO only; default: all but "
+        + ", ".join(VALIDATION_ONLY)
+        + ", probed on the validation suites only)",
     )
     ap.add_argument("--out", default="runs/colreg")
     ap.add_argument("--results", default=RESULTS, help="where finished pieces, the table and the figure go")
