@@ -561,6 +561,8 @@ def test_a_kickstarted_ppo_imitates_the_colreg_pilot_while_the_weight_lasts():
     # Here it falls from 0.8 to 0.1 by updates 14-19 (with teacher_coef=0 it rises to 1.6).
     assert loss[14:20].mean() < 0.3 * loss[:3].mean(), loss
     with pytest.raises(
-        ValueError, match=r"PPOConfig.teacher='colreg_pilot'\) needs env obs_mode='ego' and target_obs='ais_encounter'"
+        ValueError,
+        match=r"PPOConfig.teacher='colreg_pilot'\) needs env obs_mode='ego' and "
+        r"target_obs of \('ais_encounter', 'ais_encounter_heading'\)",
     ):
         ppo.make_algorithm(cfg, *EnvConfig(scenario="colreg_headon", n_rays=8, pool_size=8).make())

@@ -775,3 +775,20 @@ def test_a_pilot_steering_a_course_sets_the_course_the_rudder_pilot_steers_for()
     assert abs(courses["stand-on, goal 10 deg to starboard"] + 10.0) <= 4.0 + 1e-3
     with pytest.raises(ValueError, match=r"ColregPilot.steering='tiller' is invalid"):
         ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, steering="tiller")
+
+
+def test_the_pilot_reads_a_target_list_with_the_heading_entry_alike():
+    """target_obs="ais_encounter_heading" adds one entry per target slot; the pilot skips it
+    and acts as on the list without it."""
+    from usv_jax.agents.colreg_pilot import ColregPilot
+
+    obs = _pilot_obs(10.0, (50.0, -50.0, -2.0, 2.0), C.STAND_ON, (60.0, 60.0, -2.0, -2.0), C.GIVE_WAY)
+    blocks = np.asarray(obs[0, 16:]).reshape(2, 12)
+    widened = np.concatenate([np.asarray(obs[0, :16]), np.concatenate([blocks, [[0.7], [-1.3]]], 1).ravel()])
+    actions = []
+    for target_obs, o in (("ais_encounter", obs), ("ais_encounter_heading", jnp.asarray(widened)[None])):
+        pilot = ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, cruise_throttle=0.7, target_obs=target_obs)
+        actions.append(np.asarray(pilot.act(None, pilot.init_carry(1), o, jnp.array([True]))[1]))
+    np.testing.assert_array_equal(actions[0], actions[1])
+    with pytest.raises(ValueError, match=r"ColregPilot.target_obs='ais' is invalid"):
+        ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, target_obs="ais")

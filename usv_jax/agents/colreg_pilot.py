@@ -64,6 +64,9 @@ _YAW_DAMPING = 1.0  # rudder per unit of r L / U0
 # Rule 17's band (the checks allow 20%).
 STAND_ON_SPEEDS = (1.0, 0.85, 1.15)
 CRUISE = 0  # the index of the present speed in STAND_ON_SPEEDS
+# Target lists the pilot reads: it needs the latched encounter types; the heading entry of
+# "ais_encounter_heading" (own heading against the encounter's entry) it keeps itself.
+PILOT_TARGET_OBS = ("ais_encounter", "ais_encounter_heading")
 # The named pilots (PPOConfig.teacher): their options beyond the defaults.
 # ``colreg_pilot_rule17`` stands on before it gives way (``rule17_first``); its deadlines
 # were the pick on colreg_converging_val + colreg_mixed_val (most episodes passed and
@@ -118,9 +121,12 @@ class ColregPilot:
         deadline_m: float = 25.0,
         give_way_deadline_m: float = 25.0,
         steering: str = "rudder",
+        target_obs: str = "ais_encounter",
     ):
+        if target_obs not in PILOT_TARGET_OBS:
+            raise ValueError(f"ColregPilot.target_obs={target_obs!r} is invalid: choose one of {PILOT_TARGET_OBS}")
         self.offset = 8 + n_rays * (2 if ray_velocity else 1)
-        self.block = obs_lib.target_block_size("ais_encounter")
+        self.block = obs_lib.target_block_size(target_obs)
         self.n_targets = n_targets
         self.range_max, self.u0, self.length, self.dt = float(range_max), float(design_speed), float(length), float(dt)
         self.clear, self.extremis = float(clear_m), float(extremis_m)
@@ -148,11 +154,11 @@ class ColregPilot:
 
     @classmethod
     def for_env(cls, env, params, **kw):
-        """The pilot for ``env`` (ego observation with ``target_obs="ais_encounter"``)."""
-        if env.obs_mode != "ego" or env.target_obs != "ais_encounter":
+        """The pilot for ``env`` (ego observation with a target list of :data:`PILOT_TARGET_OBS`)."""
+        if env.obs_mode != "ego" or env.target_obs not in PILOT_TARGET_OBS:
             raise ValueError(
                 "ColregPilot (also PPOConfig.teacher='colreg_pilot') needs env obs_mode='ego' and "
-                "target_obs='ais_encounter' "
+                f"target_obs of {PILOT_TARGET_OBS} "
                 f"(here obs_mode={env.obs_mode!r}, target_obs={env.target_obs!r})"
             )
         v = params.vessel
@@ -164,7 +170,12 @@ class ColregPilot:
             v.design_speed,
             v.L,
             params.dt,
-            **{"cruise_throttle": env.start_rps / float(v.n_max), "steering": env.steering, **kw},
+            **{
+                "cruise_throttle": env.start_rps / float(v.n_max),
+                "steering": env.steering,
+                "target_obs": env.target_obs,
+                **kw,
+            },
         )
 
     def init_carry(self, n: int) -> PilotCarry:
