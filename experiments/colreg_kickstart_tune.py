@@ -23,6 +23,8 @@ compliance 0.00-0.04 in all three; the pilot: 44).
 The plan teacher in place of the pilot (``--setting colreg_kickstart_plans_converging
 --field agent.teacher_coef --values 1``; files in ``tuning_kickstart_converging/plans_coef_1/``):
 13.0 (success 0.67 / 0.71, collisions 0.33 / 0.29).
+``--field env.target_obs --values ais_encounter_heading`` (files in
+``tuning_kickstart_converging/target_obs_heading/``): 38.0 (stand-on 0.04 / 0.00).
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
