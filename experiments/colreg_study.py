@@ -189,8 +189,17 @@ def evaluate_piece(src: str, dest: str, scenario: str = SCENARIO):
 
 
 SCRIPTED = "scripted"  # the table's "reward" of the scripted pilots' rows
-# The table's (reward, algorithm) cells of the scripted pilots: every named one.
-PILOTS = tuple((SCRIPTED, name) for name in colreg_pilot.PILOTS)
+# The planning pilot (usv_jax.agents.colreg_planner), with the settings that
+# colreg_planner_tune.py picked on the validation suites; it reads own heading against each
+# encounter's entry, so its suites carry that target entry.
+PLANNER = "colreg_planner"
+PLANNER_TUNING = os.path.join(RESULTS, "planner_tuning.json")
+HEADING_OBS = ("env.target_obs=ais_encounter_heading",)
+# The table's (reward, algorithm) cells of the scripted pilots: every named one, and the
+# planner once it has been tuned.
+PILOTS = tuple((SCRIPTED, name) for name in colreg_pilot.PILOTS) + (
+    ((SCRIPTED, PLANNER),) if os.path.exists(PLANNER_TUNING) and read_json(PLANNER_TUNING)["pick"] else ()
+)
 
 
 def pilot_eval_env(suite: str, extra=()):
@@ -202,17 +211,26 @@ def pilot_eval_env(suite: str, extra=()):
     return cfg.env.make_eval(suite)
 
 
+def scripted_pilot(name: str, env, params):
+    """The scripted pilot ``name`` (of ``usv_jax.agents.colreg_pilot.PILOTS``, or
+    :data:`PLANNER`) for ``env``."""
+    if name == PLANNER:
+        from usv_jax.agents.colreg_planner import ColregPlanner
+
+        return ColregPlanner.for_env(env, params, **read_json(PLANNER_TUNING)["pick"]["options"])
+    return colreg_pilot.ColregPilot.named(name, env, params)
+
+
 def evaluate_pilot(dest: str, name: str):
-    """The scripted COLREG pilot ``name`` (of ``usv_jax.agents.colreg_pilot.PILOTS``,
-    deterministic: one "seed") on every suite of :data:`SUITES`, with the study's
-    observation, into ``dest``."""
+    """The scripted COLREG pilot ``name`` (:func:`scripted_pilot`; deterministic: one
+    "seed") on every suite of :data:`SUITES`, with the study's observation, into ``dest``."""
     from usv_jax import evaluation
 
     os.makedirs(dest, exist_ok=True)
     for suite in SUITES:
-        env, params = pilot_eval_env(suite)
+        env, params = pilot_eval_env(suite, HEADING_OBS if name == PLANNER else ())
         n = 22 if suite == "imazu" else 50
-        pilot = colreg_pilot.ColregPilot.named(name, env, params)
+        pilot = scripted_pilot(name, env, params)
         record = suite == "imazu"
         (episodes,) = evaluation.evaluate_params(pilot, {"unused": jnp.zeros(1)}, env, params, n, record=record)
         evaluation.report([episodes], env, suite, dest, suffix=f"_{suite}")
@@ -259,7 +277,15 @@ def write_table(pieces, args):
             "`scripted colreg_pilot`: the rule-based pilot of `usv_jax.agents.colreg_pilot` on the",
             "same observation (deterministic: one run, so no interval); `scripted colreg_pilot_rule17`:",
             "the same pilot standing on before it gives way (`rule17_first`, its deadlines picked on the",
-            "validation suites).",
+            "validation suites)"
+            + (
+                "; `scripted colreg_planner`: the planning pilot of `usv_jax.agents.colreg_planner`, which"
+                " predicts a family of starboard turns and speed changes and judges them by the compliance"
+                " checks (its settings picked on the validation suites by `colreg_planner_tune.py`), with"
+                " own heading against each encounter's entry added to the observation."
+                if (SCRIPTED, PLANNER) in PILOTS
+                else "."
+            ),
             "",
         ],
     )

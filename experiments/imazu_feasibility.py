@@ -83,7 +83,9 @@ class PlanPolicy:
 
 def sail(env, params, table, chunks: int = 1):
     """Per-episode summaries of every (plan, case) of ``table`` on ``env``'s scenarios,
-    episode ``p * cases + k`` = plan p in case k; in ``chunks`` calls (same program)."""
+    episode ``p * cases + k`` = plan p in case k; in ``chunks`` calls (same program).  Each
+    summary also has ``first_sighting_s``: the time [s] some target first came within the
+    classifier's ``range_max`` (the observation's range), inf if none did."""
     cases = env.num_scenarios
     policy_of = lambda t: PlanPolicy(t, params.dt, env.start_rps / float(params.vessel.n_max), cases)  # noqa: E731
     size = -(-len(table) // chunks)
@@ -92,7 +94,9 @@ def sail(env, params, table, chunks: int = 1):
         part = table[c * size : (c + 1) * size]
         part = part + [part[-1]] * (size - len(part))  # pad: one shape, one compilation
         (episodes,) = evaluate_params(policy_of(part), {"x": jnp.zeros((1,))}, env, params, cases * size)
-        out += summarise(episodes)["per_episode"]
+        in_sight = np.min(episodes["traffic_ranges"], axis=-1) < env.colreg_params.range_max  # [steps, episodes]
+        sighted = np.where(in_sight.any(0), np.argmax(in_sight, 0) * params.dt, np.inf)
+        out += [{**e, "first_sighting_s": float(t)} for e, t in zip(summarise(episodes)["per_episode"], sighted)]
     return out[: cases * len(table)]
 
 
@@ -143,12 +147,17 @@ def main():
         runs = [per_episode[p * cases + k] for p in range(len(table))]
         ok = [p for p, e in enumerate(runs) if e["passed"] and e["compliant"]]
         passed = [p for p, e in enumerate(runs) if e["passed"]]
+        # Until its turn a plan sails the straight run, so it sights the targets when that does.
+        sighted = runs[0]["first_sighting_s"]
+        ok_in_sight = [p for p in ok if table[p][0] >= sighted]
         rows.append(
             {
                 "case": k + 1,
                 "types": runs[0]["types"],
                 "plans_passed": len(passed),
                 "plans_passed_and_compliant": len(ok),
+                "first_sighting_s": sighted,
+                "plans_passed_and_compliant_turning_in_sight": len(ok_in_sight),
                 "example_plan": None if not ok else dict(zip(PLAN_FIELDS, table[ok[0]])),
                 "straight_passed": bool(runs[0]["passed"]),
                 "straight_min_distance": runs[0]["min_distance"],
@@ -156,7 +165,8 @@ def main():
         )
         print(
             f"case {k + 1:2d} {','.join(runs[0]['types']):40s} passed by {len(passed):3d} plans, "
-            f"passed and compliant by {len(ok):3d}"
+            f"passed and compliant by {len(ok):3d} ({len(ok_in_sight):3d} turning after the first target is in "
+            f"sight at {sighted:.1f} s)"
         )
     # The best single plan for all cases (a manoeuvre that ignores which case it is in).
     score = [
@@ -167,7 +177,11 @@ def main():
     print(f"best single plan {table[best]}: {score[best]} of {cases} cases passed and compliant")
     feasible = sum(c["plans_passed_and_compliant"] > 0 for c in rows)
     passable = sum(c["plans_passed"] > 0 for c in rows)
-    print(f"{len(table)} plans: {passable} of {cases} cases passed by some plan, {feasible} passed and compliant")
+    in_sight = sum(c["plans_passed_and_compliant_turning_in_sight"] > 0 for c in rows)
+    print(
+        f"{len(table)} plans: {passable} of {cases} cases passed by some plan, {feasible} passed and compliant, "
+        f"{in_sight} of them by a plan that turns once a target is in sight"
+    )
     extra = {}
     if args.pool:
         picks, kinds = teacher_plans(per_episode, table, cases)
@@ -189,6 +203,7 @@ def main():
                     "plans": len(table),
                     "cases_passed_by_some_plan": passable,
                     "cases_passed_and_compliant_by_some_plan": feasible,
+                    "cases_passed_and_compliant_turning_in_sight": in_sight,
                     "best_single_plan": dict(zip(PLAN_FIELDS, table[best])),
                     "best_single_plan_cases": score[best],
                     "cases": rows,

@@ -78,6 +78,19 @@ PILOTS = {
 }
 
 
+def read_targets(obs, offset: int, n_targets: int, block: int, range_max: float, design_speed: float):
+    """Per target slot of one ego observation whose target list (``block`` entries a slot)
+    starts at ``offset``: seen, range [m], relative position [m] and velocity over ground
+    [m/s] in the body frame (x ahead, y to starboard), the latched encounter type, and own
+    heading against the encounter's entry in units of ``min_alteration`` (the
+    ``"ais_encounter_heading"`` entry; zeros for a list without it)."""
+    t = obs[offset : offset + n_targets * block].reshape(n_targets, block)
+    p = t[:, 1:3] * range_max
+    kind = jnp.where(jnp.any(t[:, 7:12] > 0.5, -1), jnp.argmax(t[:, 7:12], -1) + 1, colreg.NONE)
+    turned = t[:, 12] if block > 12 else jnp.zeros((n_targets,), obs.dtype)
+    return t[:, 0] > 0.5, jnp.linalg.norm(p, axis=-1), p, t[:, 3:5] * design_speed, kind, turned
+
+
 def _cpa_ahead(p_rel, v_rel):
     """:func:`usv_jax.world.colreg.cpa`, with the range itself as the DCPA of a target
     whose CPA is already behind (it only opens from here)."""
@@ -183,13 +196,8 @@ class ColregPilot:
         return PilotCarry(z, z, z, z, jnp.zeros((n,), jnp.int32))
 
     def targets(self, obs):
-        """Per target slot of one observation: seen, range [m], relative position [m] and
-        velocity over ground [m/s] in the body frame (x ahead, y to starboard), and the
-        latched encounter type."""
-        t = obs[self.offset : self.offset + self.n_targets * self.block].reshape(self.n_targets, self.block)
-        p = t[:, 1:3] * self.range_max
-        kind = jnp.where(jnp.any(t[:, 7:12] > 0.5, -1), jnp.argmax(t[:, 7:12], -1) + 1, colreg.NONE)
-        return t[:, 0] > 0.5, jnp.linalg.norm(p, axis=-1), p, t[:, 3:5] * self.u0, kind
+        """:func:`read_targets` of one observation, without the heading entry."""
+        return read_targets(obs, self.offset, self.n_targets, self.block, self.range_max, self.u0)[:5]
 
     def _one(self, c: PilotCarry, obs):
         yaw = obs[5]  # r L / U0

@@ -1,0 +1,83 @@
+#!/usr/bin/env python
+"""The planning COLREG pilot's margin, chosen on the validation suites alone.
+
+Every variant of :class:`usv_jax.agents.colreg_planner.ColregPlanner` in :data:`VARIANTS`
+sails ``colreg_converging_val`` and ``colreg_mixed_val`` (50 scenarios each) with the
+traffic study's observation and the ``"ais_encounter_heading"`` target list
+(``colreg_study.pilot_eval_env``), judged by the evaluator's checks.  The pick rule, fixed
+before any variant was sailed, is ``colreg_pilot_tune.py``'s: the most episodes passed and
+compliant over both suites, among the variants whose success is at least
+``--min-success`` on both.  No test suite is sailed here.
+
+    python experiments/colreg_planner_tune.py --json experiments/results/colreg/planner_tuning.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+
+sys.path.insert(0, os.path.dirname(__file__))
+import colreg_study  # noqa: E402
+
+from usv_jax import evaluation  # noqa: E402
+from usv_jax.agents.colreg_planner import ColregPlanner  # noqa: E402
+from usv_jax.training.runs import write_json  # noqa: E402
+
+SUITES = ("colreg_converging_val", "colreg_mixed_val")
+METRICS = ("success_rate", "passed_rate", "compliance_rate", "compliance_stand_on")
+VARIANTS = [
+    {"margin_m": 5.0, "hard_margin_m": 5.0, "unsafe_weight": 2.0},
+    {"margin_m": 5.0, "hard_margin_m": 0.0, "unsafe_weight": 0.5},
+    {"margin_m": 5.0, "hard_margin_m": 2.0, "unsafe_weight": 0.5},
+    {"margin_m": 5.0, "hard_margin_m": 5.0, "unsafe_weight": 2.0, "stand_on_unsafe_weight": 0.5},
+    {"margin_m": 10.0, "hard_margin_m": 5.0, "unsafe_weight": 2.0},
+    {"margin_m": 10.0, "hard_margin_m": 2.0, "unsafe_weight": 1.0},
+]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--min-success", type=float, default=0.9)
+    ap.add_argument("--only", default=None, help="comma-separated indices into VARIANTS")
+    ap.add_argument("--episodes", type=int, default=50, help="scenarios per suite")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    envs = {suite: colreg_study.pilot_eval_env(suite, colreg_study.HEADING_OBS) for suite in SUITES}
+    variants = VARIANTS if args.only is None else [VARIANTS[int(i)] for i in args.only.split(",")]
+    rows = []
+    for options in variants:
+        row = {"options": options, "passed_and_compliant": 0}
+        t0 = time.perf_counter()
+        for suite, (env, params) in envs.items():
+            planner = ColregPlanner.for_env(env, params, **options)
+            (episodes,) = evaluation.evaluate_params(planner, {"unused": jnp.zeros(1)}, env, params, args.episodes)
+            m = evaluation.summarise(episodes)
+            row[suite] = {k: m[k] for k in METRICS} | {"passed_and_compliant": m["passed_and_compliant"]}
+            row["passed_and_compliant"] += m["passed_and_compliant"]
+        rows.append(row)
+        cells = " | ".join(
+            f"{row[s]['success_rate']:.2f} {row[s]['passed_rate']:.2f} {row[s]['compliance_rate']:.3f} "
+            f"{row[s]['compliance_stand_on']:.3f} {row[s]['passed_and_compliant']}"
+            for s in SUITES
+        )
+        print(
+            f"{json.dumps(options)} | {cells} | {row['passed_and_compliant']} ({time.perf_counter() - t0:.0f} s)",
+            flush=True,
+        )
+    eligible = [r for r in rows if all(r[s]["success_rate"] >= args.min_success for s in SUITES)]
+    print("columns per suite: success, passed, compliance, stand-on compliance, passed and compliant")
+    pick = max(eligible, key=lambda r: r["passed_and_compliant"]) if eligible else None
+    print(f"pick (success >= {args.min_success} on both): {json.dumps(pick and pick['options'])}")
+    if args.json:
+        write_json(args.json, {"suites": SUITES, "rows": rows, "pick": pick, "jax": jax.__version__})
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,108 @@
+"""The planning COLREG pilot: own ship's response tables, and picks judged by the rules."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from usv_jax.world import colreg as C
+
+PLANS = [(1.0, 8.0, 0.0), (0.6, 8.0, 10.0), (0.0, 8.0, 0.0, -1.0)]
+
+
+@pytest.fixture(scope="module")
+def planner():
+    from usv_jax import USVEnv
+    from usv_jax.agents.colreg_planner import ColregPlanner
+
+    env = USVEnv("colreg_crossing", pool_size=2, n_rays=4, ray_velocity=True, target_obs="ais_encounter_heading")
+    return ColregPlanner.for_env(env, env.default_params, plans=PLANS, waits=(0.0, 4.0, 8.0, 16.0), horizon_s=60.0)
+
+
+def _obs(planner, goal_deg=0.0, target=None, kind=C.NONE):
+    """An ego observation of own ship at her design speed, the goal 100 m off at
+    ``goal_deg``, with one target ``(x ahead, y to starboard, vx, vy)`` [m, m/s relative]
+    latched as ``kind`` at her present heading."""
+    obs = np.zeros(planner.offset + planner.n_targets * planner.block, np.float32)
+    obs[:8] = [0.5, np.cos(np.radians(goal_deg)), np.sin(np.radians(goal_deg)), 1.0, 0.0, 0.0, 0.7, 0.0]
+    if target is not None:
+        x, y, vx, vy = target
+        r, u0 = planner.range_max, planner.u0
+        obs[planner.offset : planner.offset + 7] = [1.0, x / r, y / r, vx / u0, vy / u0, 1.0, 0.0]
+        if kind != C.NONE:
+            obs[planner.offset + 7 + kind - 1] = 1.0
+    return jnp.asarray(obs)
+
+
+def test_the_response_tables_run_straight_turn_to_starboard_and_slow_down(planner):
+    from usv_jax.agents.colreg_planner import GOAL_BEARINGS
+
+    seek, table = np.asarray(planner.seek), np.asarray(planner.table)
+    u0 = seek[0, 0, 0, 3]
+    ahead = seek[-1, GOAL_BEARINGS.index(0.0)]
+    assert np.abs(ahead[:, 1]).max() < 0.5 and np.abs(ahead[:, 2]).max() < 0.01  # goal dead ahead: straight
+    assert ahead[-1, 0] == pytest.approx(u0 * 60.0, rel=0.05)
+    hard, _, astern = table[-1]
+    assert hard[8, 2] > np.radians(15.0) and hard[8, 1] > 0.0  # full starboard rudder for 8 s
+    assert astern[8, 3] < 0.8 * u0 and abs(astern[8, 2]) < 0.01  # full astern, rudder amidships
+
+
+def test_the_planner_gives_way_to_starboard_now_and_stands_on_for_a_target_passing_ahead(planner):
+    n_plans = len(PLANS)
+    # No target, goal 20 deg to starboard: steer for it at the cruise propeller, no plan.
+    carry, action = planner.act(None, planner.init_carry(1), _obs(planner, 20.0)[None], jnp.array([True]))
+    assert (
+        int(carry.mode[0]) == 0 and float(action[0, 1]) > 0.5 and float(action[0, 0]) == pytest.approx(planner.cruise)
+    )
+    # Crossing from starboard on a collision course (they meet in 30 s): holding on is
+    # predicted unsafe and, with no apparent turn, against Rule 16; the pick is a starboard
+    # turn predicted safe and compliant, and once the target is 30 m off it starts now.
+    for r in (60.0, 30.0):
+        give_way = _obs(planner, 0.0, (r, r, -2.0, -2.0), C.GIVE_WAY)
+        unsafe, broken, _, _ = planner.score(give_way)
+        assert float(unsafe[-1]) > 0 and int(broken[-1]) == 1
+        best, now = planner.pick(give_way)
+        assert int(best) < len(unsafe) - 1 and float(planner.plans[int(best) % n_plans, 0]) > 0.0
+        assert float(unsafe[best]) == 0 and int(broken[best]) == 0
+    assert bool(now)
+    carry, action = planner.act(None, planner.init_carry(1), give_way[None], jnp.array([True]))
+    assert int(carry.mode[0]) == 1 and float(action[0, 1]) > 0.5
+    # Crossing from port, passing 30 m ahead: holding on is safe and compliant (Rule 17),
+    # and any turn now breaks the course held: she holds on.
+    stand_on = _obs(planner, 0.0, (60.0, -30.0, -2.0, 2.0), C.STAND_ON)
+    unsafe, broken, _, _ = planner.score(stand_on)
+    assert float(unsafe[-1]) == 0 and int(broken[-1]) == 0
+    assert np.all(np.asarray(broken[:n_plans]) == 1)  # every plan started now
+    best, now = planner.pick(stand_on)
+    assert not bool(now)
+    carry, action = planner.act(None, planner.init_carry(1), stand_on[None], jnp.array([True]))
+    assert int(carry.mode[0]) == 0 and abs(float(action[0, 1])) < 0.05
+
+
+def test_bad_planner_settings_name_the_field(planner):
+    from usv_jax import USVEnv
+    from usv_jax.agents.colreg_planner import ColregPlanner
+
+    with pytest.raises(ValueError, match=r"ColregPlanner needs env obs_mode='ego', target_obs='ais_encounter_heading'"):
+        env = USVEnv("colreg_crossing", pool_size=2, n_rays=4, target_obs="ais")
+        ColregPlanner.for_env(env, env.default_params)
+    with pytest.raises(ValueError, match=r"ColregPlanner.waits=\(0.5,\) is invalid"):
+        ColregPlanner(
+            4, True, 2, 120.0, 2.0, 4.0, 0.5, C.ColregParams(), planner.seek, planner.table, PLANS, 1.0, (0.5,)
+        )
+    with pytest.raises(ValueError, match=r"ColregPlanner.margin_m=-1.0 is invalid"):
+        ColregPlanner(
+            4,
+            True,
+            2,
+            120.0,
+            2.0,
+            4.0,
+            0.5,
+            C.ColregParams(),
+            planner.seek,
+            planner.table,
+            PLANS,
+            1.0,
+            (0.0,),
+            margin_m=-1.0,
+        )

@@ -1,0 +1,335 @@
+"""A planning COLREG pilot: it chooses, every control period, a whole manoeuvre for the set
+of targets in sight, predicted ahead and judged by the compliance checks themselves.
+
+:class:`usv_jax.agents.colreg_pilot.ColregPilot` decides one course at a time, so it cannot
+hold course for a stand-on target *and then* turn in time for a give-way one.  The planner
+searches the manoeuvre family of ``experiments/imazu_feasibility.py``
+(:mod:`usv_jax.agents.plan_teacher`), widened by a speed change: steer for the goal for
+``w`` seconds, then hold a starboard rudder for ``turn_s`` seconds, damp the yaw for
+``hold_s`` seconds, with the propeller at cruise or at the plan's ``throttle`` (stopped, or
+full astern: Rule 17(b) lets a stand-on vessel in extremis act by her speed too), then
+steer for the goal again at cruise (:func:`default_plans`).  Each candidate (``w`` in
+``waits``, one of ``plans``, and the candidate that never manoeuvres) is predicted over
+``horizon_s`` seconds from lookup tables of own ship's response, sailed once, at
+construction, with the env's own MMG model from straight running at the start speed
+(:func:`response_tables`), and every target in sight is predicted on its present velocity.
+A candidate is judged per target, on the predicted track, by the checks of
+:func:`usv_jax.world.colreg.compliance` (the encounter types the env latched, own heading
+against each encounter's entry from the ``"ais_encounter_heading"`` target list): the
+predicted minimum distance at least ``safe_distance + hard_margin_m`` (else unsafe); for
+head-on and give-way a starboard alteration of at least ``min_alteration`` before the
+closest approach and no port swing as large; for stand-on and overtaken heading and speed
+held until the target is within ``extremis_range``, and no port turn after it.  The pick
+minimises, in this order, the targets passed unsafe (each weighted ``unsafe_weight``, or
+``stand_on_unsafe_weight`` for a target own ship stands on for) plus those whose rule is
+broken; the metres short of ``safe_distance + margin_m``, summed over targets; and the
+mean predicted distance to the goal.  When the pick starts now (``w`` = 0) the planner
+commits to it and sails it open-loop to its end, then plans again; otherwise it steers for
+the goal (which also holds her course when the goal lies ahead).  Among candidates equally
+clean it takes the one that keeps nearest the goal, so it acts as late as the margins
+allow.
+
+It reads only the observation (ego, with the ``"ais_encounter_heading"`` target list), is
+pure and jittable, and has the evaluator's policy interface (``init_carry``, ``act``), so
+it is judged by the same checks as a trained policy.  Its prediction knows neither the yaw
+rate nor the speed lost in a previous turn (the tables start from straight running) nor
+any target manoeuvre; the margins pay for that.  It sees a target only from the
+classifier's range (120 m), when the encounter is already latched, so it cannot avoid an
+encounter by turning before it begins, as ``imazu_feasibility.py``'s foresighted search
+may.  Its settings were compared on the validation suites (``colreg_*_val``) alone
+(``experiments/colreg_planner_tune.py``).
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from usv_jax.agents.colreg_pilot import read_targets
+from usv_jax.dynamics.disturbances import Disturbance
+from usv_jax.dynamics.integrate import VesselState, vessel_step
+from usv_jax.env.observation import GOAL_SCALE, target_block_size
+from usv_jax.world import colreg
+
+_DEG = np.pi / 180.0
+_SEEK_GAIN = 2.0  # rudder per rad of goal bearing (plan_teacher.plan_action's)
+_YAW_DAMPING = 1.0  # rudder per unit of r L / U0
+# Goal distances [m] and bearings [deg] the steer-for-the-goal tables are sailed for.
+GOAL_DISTANCES = (50.0, 100.0, 150.0, 200.0, 300.0)
+GOAL_BEARINGS = tuple(float(b) for b in range(-90, 91, 10))
+
+
+def default_plans():
+    """(rudder, turn_s [s], hold_s [s], throttle) of the manoeuvres searched:
+    imazu_feasibility's starboard turns at the cruise propeller (``throttle`` NaN), and
+    turns of up to 16 s with the propeller stopped (0) or full astern (-1), the speed change
+    Rule 17(b) also allows a stand-on vessel in extremis."""
+    at_cruise = itertools.product((0.3, 0.6, 1.0), (4.0, 8.0, 12.0, 16.0, 24.0), (0.0, 10.0, 20.0), (np.nan,))
+    slowing = itertools.product((0.0, 0.6, 1.0), (4.0, 8.0, 16.0), (0.0,), (0.0, -1.0))
+    return [tuple(float(v) for v in p) for p in itertools.chain(at_cruise, slowing)]
+
+
+def as_plans(plans) -> np.ndarray:
+    """``plans`` as float32 [P, 4] of (rudder, turn_s, hold_s, throttle), a missing throttle
+    NaN (the cruise propeller)."""
+    return np.asarray([tuple(float(v) for v in (*p, np.nan)[:4]) for p in plans], np.float32).reshape(-1, 4)
+
+
+def response_tables(vessel, dt, substeps, start_speed, start_rps, plans, horizon_s, sample_s):
+    """Own ship's response, from straight running at ``start_speed`` [m/s] with the propeller
+    at ``start_rps`` [rev/s] and no disturbance, every ``sample_s`` seconds over ``horizon_s``:
+    ``(seek [G, B, T, 4], plan [G, P, T, 4])`` of (x ahead, y to starboard [m], heading [rad],
+    speed [m/s]) in the start's body frame.  ``seek``: steering for a goal at distance
+    :data:`GOAL_DISTANCES` [g] and bearing :data:`GOAL_BEARINGS` [b]; ``plan``: plan p
+    (rudder, turn_s, hold_s) from the start, then steering for a goal dead ahead at
+    ``GOAL_DISTANCES[g]``."""
+    every = int(round(sample_s / dt))
+    steps = int(round(horizon_s / dt))
+    throttle = start_rps / float(vessel.n_max)
+    calm = Disturbance()
+
+    def sail(goal, plan):
+        rudder, turn_s, hold_s = plan[0], plan[1], plan[2]
+        manoeuvre_throttle = jnp.where(jnp.isnan(plan[3]), throttle, plan[3])
+
+        def body(s, i):
+            t = i * dt
+            bearing = colreg.wrap(jnp.arctan2(goal[1] - s.y, goal[0] - s.x) - s.psi)
+            yaw = s.r * vessel.L / vessel.design_speed
+            seek = jnp.clip(_SEEK_GAIN * bearing - _YAW_DAMPING * yaw, -1.0, 1.0)
+            damp = jnp.clip(-_YAW_DAMPING * yaw, -1.0, 1.0)
+            cmd = jnp.where(t < turn_s, rudder, jnp.where(t < turn_s + hold_s, damp, seek))
+            prop = jnp.where(t < turn_s + hold_s, manoeuvre_throttle, throttle)
+            nxt = vessel_step(s, jnp.stack([prop, cmd]), vessel, calm, dt, substeps)
+            return nxt, jnp.stack([s.x, s.y, s.psi, jnp.hypot(s.u, s.v)])
+
+        s0 = VesselState.create(u=start_speed, n=start_rps)
+        _, out = jax.lax.scan(body, s0, jnp.arange(steps + 1))
+        return out[::every]
+
+    many = jax.jit(jax.vmap(sail))
+    g = np.asarray(GOAL_DISTANCES, np.float32)
+    b = np.asarray(GOAL_BEARINGS, np.float32) * _DEG
+    gg, bb = np.meshgrid(g, b, indexing="ij")
+    goals = np.stack([gg * np.cos(bb), gg * np.sin(bb)], -1).reshape(-1, 2)
+    seek = many(jnp.asarray(goals), jnp.zeros((len(goals), 4)))
+    p = as_plans(plans)
+    goals_ahead = np.repeat(np.stack([g, 0.0 * g], -1), len(p), 0)
+    plan = many(jnp.asarray(goals_ahead), jnp.asarray(np.tile(p, (len(g), 1))))
+    return seek.reshape(len(g), len(b), -1, 4), plan.reshape(len(g), len(p), -1, 4)
+
+
+@struct.dataclass
+class PlannerCarry:
+    mode: jax.Array  # [n] int32: 0 planning (steering for the goal), 1 sailing a committed plan
+    t: jax.Array  # [n] time since the committed plan began [s]
+    plan: jax.Array  # [n, 4] the committed plan's (rudder, turn_s [s], hold_s [s], throttle)
+
+
+class ColregPlanner:
+    """See the module docstring.  ``n_rays``, ``ray_velocity`` and ``n_targets`` give the
+    observation layout, ``range_max`` [m] and ``design_speed`` [m/s] its scales, ``length``
+    [m] the hull's, ``dt`` the control period [s], ``colreg_params`` the checks' thresholds,
+    ``seek_table`` and ``plan_table`` :func:`response_tables`' output for ``plans``,
+    ``waits`` the start times searched [s] (multiples of ``sample_s``)."""
+
+    def __init__(
+        self,
+        n_rays,
+        ray_velocity,
+        n_targets,
+        range_max,
+        design_speed,
+        length,
+        dt,
+        colreg_params,
+        seek_table,
+        plan_table,
+        plans,
+        sample_s,
+        waits,
+        margin_m: float = 5.0,
+        hard_margin_m: float = 5.0,
+        unsafe_weight: float = 2.0,
+        stand_on_unsafe_weight: float | None = None,
+        cruise_throttle: float = 1.0,
+    ):
+        self.offset = 8 + n_rays * (2 if ray_velocity else 1)
+        self.n_targets = n_targets
+        self.block = target_block_size("ais_encounter_heading")
+        self.range_max, self.u0, self.length, self.dt = float(range_max), float(design_speed), float(length), float(dt)
+        self.cp = colreg_params
+        self.seek, self.table = jnp.asarray(seek_table), jnp.asarray(plan_table)
+        self.plans = jnp.asarray(as_plans(plans))
+        self.sample_s = float(sample_s)
+        w = np.asarray(waits, np.float64) / self.sample_s
+        if w.size == 0 or np.any(np.abs(w - np.round(w)) > 1e-6) or w.min() < 0 or w.max() >= self.seek.shape[2]:
+            raise ValueError(
+                f"ColregPlanner.waits={tuple(waits)!r} is invalid: start times [s], multiples of "
+                f"sample_s={self.sample_s:g} within the horizon"
+            )
+        self.wait_idx = np.round(w).astype(np.int32)
+        if not margin_m >= 0.0:
+            raise ValueError(f"ColregPlanner.margin_m={margin_m!r} is invalid: metres >= 0 beyond the safe distance")
+        if not 0.0 <= hard_margin_m <= margin_m:
+            raise ValueError(
+                f"ColregPlanner.hard_margin_m={hard_margin_m!r} is invalid: metres in [0, margin_m={margin_m!r}]"
+            )
+        self.margin, self.hard_margin, self.cruise = float(margin_m), float(hard_margin_m), float(cruise_throttle)
+        self.unsafe_weight = float(unsafe_weight)
+        self.stand_on_unsafe_weight = (
+            self.unsafe_weight if stand_on_unsafe_weight is None else float(stand_on_unsafe_weight)
+        )
+
+    @classmethod
+    def for_env(
+        cls,
+        env,
+        params,
+        plans=None,
+        waits=tuple(float(w) for w in range(0, 61, 2)),
+        horizon_s: float = 100.0,
+        sample_s: float = 1.0,
+        **kw,
+    ):
+        """The planner for ``env`` (ego observation with the ``"ais_encounter_heading"``
+        target list, rudder steering, under way at the start)."""
+        if env.obs_mode != "ego" or env.target_obs != "ais_encounter_heading" or env.steering != "rudder":
+            raise ValueError(
+                "ColregPlanner needs env obs_mode='ego', target_obs='ais_encounter_heading' and "
+                f"steering='rudder' (here obs_mode={env.obs_mode!r}, target_obs={env.target_obs!r}, "
+                f"steering={env.steering!r})"
+            )
+        if env.start_speed <= 0.0:
+            raise ValueError("ColregPlanner needs env start_speed > 0 (its tables start under way)")
+        plans = default_plans() if plans is None else plans
+        v = params.vessel
+        seek, table = response_tables(
+            v, params.dt, params.substeps, env.start_speed, env.start_rps, plans, horizon_s, sample_s
+        )
+        return cls(
+            env.lidar.n_rays,
+            env.ray_velocity,
+            env.pool.n_polygons,
+            env.colreg_params.range_max,
+            v.design_speed,
+            v.L,
+            params.dt,
+            env.colreg_params,
+            seek,
+            table,
+            plans,
+            sample_s,
+            waits,
+            **{"cruise_throttle": env.start_rps / float(v.n_max), **kw},
+        )
+
+    def init_carry(self, n: int) -> PlannerCarry:
+        return PlannerCarry(jnp.zeros((n,), jnp.int32), jnp.zeros((n,), jnp.float32), jnp.zeros((n, 4), jnp.float32))
+
+    def candidates(self, obs):
+        """Own ship's predicted track per candidate, ``[C, T, 4]`` (x, y [m], heading [rad],
+        speed [m/s], body frame of now): every (wait, plan) pair, wait-major, then the
+        candidate that never manoeuvres; and the goal (x, y) [m] in the same frame."""
+        dist = obs[0] * GOAL_SCALE
+        bearing = jnp.arctan2(obs[2], obs[1])
+        gi = jnp.argmin(jnp.abs(dist - jnp.asarray(GOAL_DISTANCES)))
+        bi = jnp.argmin(jnp.abs(colreg.wrap(bearing - jnp.asarray(GOAL_BEARINGS) * _DEG)))
+        seek, table = self.seek[gi, bi], self.table[gi]  # [T, 4], [P, T, 4]
+        n_t = seek.shape[0]
+        tau = np.arange(n_t)
+        after = tau[None, :] - self.wait_idx[:, None]  # [W, T] samples since the plan began
+        pose = seek[self.wait_idx]  # [W, 4] where each wait leaves her
+        pl = table[:, np.clip(after, 0, None)]  # [P, W, T, 4]
+        c, s = jnp.cos(pose[:, 2])[None, :, None], jnp.sin(pose[:, 2])[None, :, None]
+        x = pose[None, :, None, 0] + c * pl[..., 0] - s * pl[..., 1]
+        y = pose[None, :, None, 1] + s * pl[..., 0] + c * pl[..., 1]
+        composed = jnp.stack([x, y, pose[None, :, None, 2] + pl[..., 2], pl[..., 3]], -1)
+        track = jnp.where((after < 0)[None, :, :, None], seek[None, None], composed)  # [P, W, T, 4]
+        track = jnp.swapaxes(track, 0, 1).reshape(-1, n_t, 4)
+        return jnp.concatenate([track, seek[None]], 0), dist * jnp.stack([jnp.cos(bearing), jnp.sin(bearing)])
+
+    def score(self, obs):
+        """Per candidate of :meth:`candidates`: (targets unsafe, targets whose rule is broken,
+        metres short of the safe distance summed over targets, mean distance to the goal [m])."""
+        track, goal = self.candidates(obs)
+        cp = self.cp
+        seen, _, p, v_rel, kind, turned = read_targets(
+            obs, self.offset, self.n_targets, self.block, self.range_max, self.u0
+        )
+        turned = turned * cp.min_alteration
+        own_v = obs[3:5] * self.u0
+        t = jnp.arange(track.shape[1]) * self.sample_s
+        tgt = p[:, None, :] + (v_rel + own_v)[:, None, :] * t[None, :, None]  # [K, T, 2]
+        rel = tgt[None] - track[:, None, :, :2]  # [C, K, T, 2]
+        d = jnp.linalg.norm(rel, axis=-1)  # [C, K, T]
+        cpa = jnp.argmin(d, -1)  # [C, K]
+        d_min = jnp.min(d, -1)
+        idx = jnp.arange(d.shape[-1])
+        to_cpa = idx[None, None] <= cpa[..., None]  # [C, K, T]
+        h = turned[None, :, None] + track[:, None, :, 2]  # heading against each entry [C, K, T]
+        big = cp.min_alteration
+        # Head-on and give-way: the first apparent change is to starboard, no port swing.
+        apparent = (jnp.abs(h) >= big) & to_cpa
+        first = jnp.argmax(apparent, -1)
+        h_first = jnp.take_along_axis(h, first[..., None], -1)[..., 0]
+        give_way_ok = jnp.any(apparent, -1) & (h_first > 0) & ~jnp.any((h <= -big) & to_cpa, -1)
+        # Stand-on and overtaken: course and speed held until extremis, then no port turn.
+        free = (d < cp.extremis_range) & to_cpa
+        end = jnp.where(jnp.any(free, -1), jnp.argmax(free, -1), cpa + 1)
+        held = idx[None, None] < end[..., None]
+        speed = track[:, None, :, 3] / jnp.maximum(self.seek[0, 0, 0, 3], 1e-6)
+        kept = ~jnp.any(held & ((jnp.abs(h) > cp.stand_on_tolerance) | (jnp.abs(speed - 1.0) > cp.speed_tolerance)), -1)
+        late_port = jnp.any(~held & to_cpa & (h <= -big), -1)
+        stand_on_ok = kept & ~((kind == colreg.STAND_ON)[None] & late_port)
+        rule_ok = jnp.where(
+            ((kind == colreg.HEAD_ON) | (kind == colreg.GIVE_WAY))[None],
+            give_way_ok,
+            jnp.where(((kind == colreg.STAND_ON) | (kind == colreg.OVERTAKEN))[None], stand_on_ok, True),
+        )
+        need = cp.safe_distance + self.margin
+        weight = jnp.where(kind == colreg.STAND_ON, self.stand_on_unsafe_weight, self.unsafe_weight)
+        unsafe = jnp.sum(weight * (seen[None] & (d_min < cp.safe_distance + self.hard_margin)), -1)
+        broken = jnp.sum(seen[None] & (kind != colreg.NONE)[None] & ~rule_ok, -1)
+        short = jnp.sum(jnp.where(seen[None], jnp.maximum(need - d_min, 0.0), 0.0), -1)
+        to_goal = jnp.mean(jnp.linalg.norm(goal[None, None] - track[..., :2], axis=-1), -1)
+        return unsafe, broken, short, to_goal
+
+    def pick(self, obs):
+        """(index of the candidate chosen, whether it starts now)."""
+        unsafe, broken, short, to_goal = self.score(obs)
+        best = jnp.argmin(1e6 * (unsafe + broken) + 1e2 * short + to_goal / 1e3)
+        n_plans = self.plans.shape[0]
+        return best, (best < n_plans) & (
+            jnp.asarray(self.wait_idx)[jnp.minimum(best // n_plans, len(self.wait_idx) - 1)] == 0
+        )
+
+    def _one(self, c: PlannerCarry, obs):
+        best, now = self.pick(obs)
+        plan = self.plans[best % self.plans.shape[0]]
+        commit = (c.mode == 0) & now
+        mode = jnp.where(commit, 1, c.mode)
+        t = jnp.where(commit, 0.0, c.t)
+        plan = jnp.where(commit, plan, c.plan)
+        rudder, turn_s, hold_s = plan[0], plan[1], plan[2]
+        prop = jnp.where(jnp.isnan(plan[3]), self.cruise, plan[3])
+        yaw = obs[5]
+        bearing = jnp.arctan2(obs[2], obs[1])
+        seek = jnp.clip(_SEEK_GAIN * bearing - _YAW_DAMPING * yaw, -1.0, 1.0)
+        damp = jnp.clip(-_YAW_DAMPING * yaw, -1.0, 1.0)
+        sailing = (mode == 1) & (t < turn_s + hold_s)
+        cmd = jnp.where(sailing & (t < turn_s), rudder, jnp.where(sailing, damp, seek))
+        nxt = PlannerCarry(jnp.where(sailing, 1, 0).astype(jnp.int32), jnp.where(sailing, t + self.dt, 0.0), plan)
+        return nxt, jnp.stack([jnp.where(sailing, prop, self.cruise).astype(jnp.float32), cmd])
+
+    def act(self, params, carry: PlannerCarry, obs, reset, env_state=None):
+        """(carry, action [n, 2]) for observations ``obs`` [n, D]; ``reset`` [n] marks the
+        first step of an episode.  ``params`` and ``env_state`` are unused."""
+        del params, env_state
+        zero = self.init_carry(obs.shape[0])
+        carry = jax.tree.map(lambda z, x: jnp.where(reset.reshape((-1,) + (1,) * (x.ndim - 1)), z, x), zero, carry)
+        return jax.vmap(self._one)(carry, obs)
