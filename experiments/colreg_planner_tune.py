@@ -4,7 +4,13 @@
 Every variant of :class:`usv_jax.agents.colreg_planner.ColregPlanner` in :data:`VARIANTS`
 sails ``colreg_converging_val`` and ``colreg_mixed_val`` (50 scenarios each) with the
 traffic study's observation and the ``"ais_encounter_heading"`` target list
-(``colreg_study.pilot_eval_env``), judged by the evaluator's checks.  The pick rule, fixed
+(``colreg_study.pilot_eval_env``), judged by the evaluator's checks.  The variants: the
+default (a target predicted within 15 m counts as passed unsafe, twice as bad as a broken
+rule); unsafe only within 10 m and half as bad as a broken rule (a stand-on vessel holds
+on even when the prediction, which knows no target manoeuvre, says the give-way ship will
+not keep clear); the same for stand-on targets only; and a 20 m comfort distance (the
+classifier's ``dcpa_max``: the planner prefers a pass with no risk of collision left,
+hence earlier action) with unsafe within 15 or 12 m.  The pick rule, fixed
 before any variant was sailed, is ``colreg_pilot_tune.py``'s: the most episodes passed and
 compliant over both suites, among the variants whose success is at least
 ``--min-success`` on both.  No test suite is sailed here.
@@ -35,7 +41,6 @@ METRICS = ("success_rate", "passed_rate", "compliance_rate", "compliance_stand_o
 VARIANTS = [
     {"margin_m": 5.0, "hard_margin_m": 5.0, "unsafe_weight": 2.0},
     {"margin_m": 5.0, "hard_margin_m": 0.0, "unsafe_weight": 0.5},
-    {"margin_m": 5.0, "hard_margin_m": 2.0, "unsafe_weight": 0.5},
     {"margin_m": 5.0, "hard_margin_m": 5.0, "unsafe_weight": 2.0, "stand_on_unsafe_weight": 0.5},
     {"margin_m": 10.0, "hard_margin_m": 5.0, "unsafe_weight": 2.0},
     {"margin_m": 10.0, "hard_margin_m": 2.0, "unsafe_weight": 1.0},
