@@ -16,6 +16,8 @@ compliant over both suites, among the variants whose success is at least
 ``--min-success`` on both.  No test suite is sailed here.
 
     python experiments/colreg_planner_tune.py --json experiments/results/colreg/planner_tuning.json
+    python experiments/colreg_planner_tune.py --only 0 --env target_range=200 \
+        --json experiments/results/colreg/planner_target_range_200.json
 """
 
 from __future__ import annotations
@@ -52,9 +54,13 @@ def main():
     ap.add_argument("--min-success", type=float, default=0.9)
     ap.add_argument("--only", default=None, help="comma-separated indices into VARIANTS")
     ap.add_argument("--episodes", type=int, default=50, help="scenarios per suite")
+    ap.add_argument(
+        "--env", default="", help="comma-separated env overrides (x=y) of every suite, e.g. target_range=200"
+    )
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    envs = {suite: colreg_study.pilot_eval_env(suite, colreg_study.HEADING_OBS) for suite in SUITES}
+    extra = (*colreg_study.HEADING_OBS, *(f"env.{o}" for o in args.env.split(",") if o))
+    envs = {suite: colreg_study.pilot_eval_env(suite, extra) for suite in SUITES}
     variants = VARIANTS if args.only is None else [VARIANTS[int(i)] for i in args.only.split(",")]
     rows = []
     for options in variants:
@@ -81,7 +87,7 @@ def main():
     pick = max(eligible, key=lambda r: r["passed_and_compliant"]) if eligible else None
     print(f"pick (success >= {args.min_success} on both): {json.dumps(pick and pick['options'])}")
     if args.json:
-        write_json(args.json, {"suites": SUITES, "rows": rows, "pick": pick, "jax": jax.__version__})
+        write_json(args.json, {"suites": SUITES, "env": extra, "rows": rows, "pick": pick, "jax": jax.__version__})
 
 
 if __name__ == "__main__":

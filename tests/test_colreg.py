@@ -540,6 +540,29 @@ def test_target_observation_lists_seen_targets_nearest_first_in_the_body_frame()
         O.encode_targets("ais_encounter_heading", *args)
 
 
+def test_target_range_lists_targets_beyond_the_encounter_range_on_its_own_scale():
+    """``USVEnv(target_range=...)``: an AIS receiver that reaches beyond the classifier's
+    120 m lists a target before its encounter can begin, positions scaled by that range;
+    the default lists it from 120 m; a bad range names the field."""
+    from usv_jax import USVEnv
+    from usv_jax.world import imazu
+    from usv_jax.world.scenarios import EVAL_SEED_BASE
+
+    case_1 = dict(scenario_seeds=(EVAL_SEED_BASE + 1,), allow_eval_seeds=True, n_rays=4, target_obs="ais")
+    near = USVEnv("imazu", **case_1)
+    far = USVEnv("imazu", **case_1, target_range=250.0)
+    assert near.target_range == P.range_max and far.target_range == 250.0
+    c = imazu.case(1)  # head-on: the target starts 200 m dead ahead
+    start = float(np.hypot(*(c["ts_start"][0, :2] - c["os_start"][:2])))
+    assert start > P.range_max
+    at = 8 + 4  # after the ego entries and the rays
+    (obs_near, _), (obs_far, _) = near.reset_to(0), far.reset_to(0)
+    assert float(obs_near[at]) == 0.0  # out of the encounter range: not listed
+    assert float(obs_far[at]) == 1.0 and float(obs_far[at + 1]) == pytest.approx(start / 250.0, rel=1e-4)
+    with pytest.raises(ValueError, match=r"USVEnv.target_range=0.0 is invalid: metres > 0"):
+        USVEnv("colreg_headon", pool_size=2, n_rays=4, target_obs="ais", target_range=0.0)
+
+
 def test_the_env_appends_the_target_list_with_the_encounter_types_it_latched():
     """``target_obs="ais_encounter"``: the observation grows by one block per target slot,
     and after a few steps the nearest target's one-hot type is the env's latched one;

@@ -110,7 +110,7 @@ class PilotCarry:
 class ColregPilot:
     """See the module docstring.  ``n_rays``, ``ray_velocity`` and ``n_targets`` give the
     observation layout; ``range_max`` [m] and ``design_speed`` [m/s] its scales (the env's
-    ``colreg_params.range_max`` and ``vessel.design_speed``), ``length`` [m] the hull's, ``dt``
+    ``target_range`` and ``vessel.design_speed``), ``length`` [m] the hull's, ``dt``
     the control period [s]."""
 
     def __init__(
@@ -179,7 +179,7 @@ class ColregPilot:
             env.lidar.n_rays,
             env.ray_velocity,
             env.pool.n_polygons,
-            env.colreg_params.range_max,
+            env.target_range,
             v.design_speed,
             v.L,
             params.dt,

@@ -215,7 +215,7 @@ class ColregPlanner:
             env.lidar.n_rays,
             env.ray_velocity,
             env.pool.n_polygons,
-            env.colreg_params.range_max,
+            env.target_range,
             v.design_speed,
             v.L,
             params.dt,

@@ -141,6 +141,11 @@ class USVEnv(BatchAPI):
             the ego observation (relative position, velocity and course; with the latched
             COLREG encounter type; and with own heading change since that encounter's
             entry), see :mod:`usv_jax.env.observation`.
+        target_range: how far [m] the target list reaches (an AIS receiver's range), and
+            its position scale.  None (default): the classifier's encounter range
+            (``ColregParams.range_max``, 120 m), so a target is listed once its encounter
+            can begin; a longer range shows it before, when own ship is still free to
+            manoeuvre so that no encounter arises (Rules 8 and 16: early action).
         target_yield: probability that a target vessel the rules ask to manoeuvre makes
             her own avoiding manoeuvre (a head-on target and one overtaking own ship
             alter course, a give-way target passes astern; see
@@ -211,6 +216,7 @@ class USVEnv(BatchAPI):
         obs_mode: str = "ego",
         ray_velocity: bool = False,
         target_obs: str = "none",
+        target_range: float | None = None,
         target_yield: float = 0.0,
         n_rays: int = 180,
         fov_deg: float = 180.0,
@@ -288,6 +294,11 @@ class USVEnv(BatchAPI):
                 f"(here obs_mode={obs_mode!r}, scenario={scenario!r})"
             )
         self.target_obs = target_obs
+        if target_range is None:
+            target_range = self.colreg_params.range_max
+        if not (isinstance(target_range, (int, float)) and target_range > 0.0):
+            raise ValueError(f"USVEnv.target_range={target_range!r} is invalid: metres > 0, or None")
+        self.target_range = float(target_range)
         if not (isinstance(target_yield, (int, float)) and 0.0 <= target_yield <= 1.0) or (
             target_yield > 0.0 and not self.has_traffic
         ):
@@ -366,7 +377,7 @@ class USVEnv(BatchAPI):
             jnp.stack(ground),
             obstacles,
             encounter,
-            self.colreg_params.range_max,
+            self.target_range,
             params.vessel.design_speed,
             entry_heading,
             self.colreg_params.min_alteration,
