@@ -23,6 +23,7 @@ import argparse
 import json
 import os
 import sys
+import time
 
 import jax
 import jax.numpy as jnp
@@ -48,6 +49,42 @@ VARIANTS = [
 ]
 
 
+def sail_variants(make_pilot, variants, envs, episodes: int = 50) -> list:
+    """One row per options dict of ``variants``: :data:`METRICS` and the episodes passed and
+    compliant on each suite of ``envs`` (suite -> (env, params), ``episodes`` scenarios
+    each) of the pilot ``make_pilot(env, params, **options)``, and their sum over the
+    suites; each row printed as it comes, with its seconds."""
+    rows = []
+    for options in variants:
+        row = {"options": options, "passed_and_compliant": 0}
+        t0 = time.perf_counter()
+        for suite, (env, params) in envs.items():
+            pilot = make_pilot(env, params, **options)
+            (episodes_,) = evaluation.evaluate_params(pilot, {"unused": jnp.zeros(1)}, env, params, episodes)
+            m = evaluation.summarise(episodes_)
+            row[suite] = {k: m[k] for k in METRICS} | {"passed_and_compliant": m["passed_and_compliant"]}
+            row["passed_and_compliant"] += m["passed_and_compliant"]
+        rows.append(row)
+        cells = " | ".join(
+            f"{row[s]['success_rate']:.2f} {row[s]['passed_rate']:.2f} {row[s]['compliance_rate']:.3f} "
+            f"{row[s]['compliance_stand_on']:.3f} {row[s]['passed_and_compliant']}"
+            for s in envs
+        )
+        print(
+            f"{json.dumps(options)} | {cells} | {row['passed_and_compliant']} ({time.perf_counter() - t0:.0f} s)",
+            flush=True,
+        )
+    return rows
+
+
+def best_eligible(rows, suites, min_success: float):
+    """The pick rule: the row of :func:`sail_variants` with the most episodes passed and
+    compliant over ``suites``, among those whose success is at least ``min_success`` on
+    every one (the first of equals); None if no row is eligible."""
+    eligible = [r for r in rows if all(r[s]["success_rate"] >= min_success for s in suites)]
+    return max(eligible, key=lambda r: r["passed_and_compliant"]) if eligible else None
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--min-success", type=float, default=0.9)
@@ -57,24 +94,8 @@ def main():
     args = ap.parse_args()
     envs = {suite: colreg_study.pilot_eval_env(suite, (f"env.steering={args.steering}",)) for suite in SUITES}
     variants = VARIANTS if args.only is None else [VARIANTS[int(i)] for i in args.only.split(",")]
-    rows = []
-    for options in variants:
-        row = {"options": options, "passed_and_compliant": 0}
-        for suite, (env, params) in envs.items():
-            pilot = ColregPilot.for_env(env, params, **options)
-            (episodes,) = evaluation.evaluate_params(pilot, {"unused": jnp.zeros(1)}, env, params, 50)
-            m = evaluation.summarise(episodes)
-            row[suite] = {k: m[k] for k in METRICS} | {"passed_and_compliant": m["passed_and_compliant"]}
-            row["passed_and_compliant"] += m["passed_and_compliant"]
-        rows.append(row)
-        cells = " | ".join(
-            f"{row[s]['success_rate']:.2f} {row[s]['passed_rate']:.2f} {row[s]['compliance_rate']:.3f} "
-            f"{row[s]['compliance_stand_on']:.3f} {row[s]['passed_and_compliant']}"
-            for s in SUITES
-        )
-        print(f"{json.dumps(options)} | {cells} | {row['passed_and_compliant']}", flush=True)
-    eligible = [r for r in rows if all(r[s]["success_rate"] >= args.min_success for s in SUITES)]
-    pick = max(eligible, key=lambda r: r["passed_and_compliant"])
+    rows = sail_variants(ColregPilot.for_env, variants, envs)
+    pick = best_eligible(rows, SUITES, args.min_success)
     print("columns per suite: success, passed, compliance, stand-on compliance, passed and compliant")
     print(f"pick (success >= {args.min_success} on both): {json.dumps(pick['options'])}")
     if args.json:

@@ -26,20 +26,17 @@ import argparse
 import json
 import os
 import sys
-import time
 
 import jax
-import jax.numpy as jnp
 
 sys.path.insert(0, os.path.dirname(__file__))
+import colreg_pilot_tune  # noqa: E402
 import colreg_study  # noqa: E402
 
-from usv_jax import evaluation  # noqa: E402
 from usv_jax.agents.colreg_planner import ColregPlanner  # noqa: E402
 from usv_jax.training.runs import write_json  # noqa: E402
 
-SUITES = ("colreg_converging_val", "colreg_mixed_val")
-METRICS = ("success_rate", "passed_rate", "compliance_rate", "compliance_stand_on")
+SUITES = colreg_pilot_tune.SUITES
 VARIANTS = [
     {"margin_m": 5.0, "hard_margin_m": 5.0, "unsafe_weight": 2.0},
     {"margin_m": 5.0, "hard_margin_m": 0.0, "unsafe_weight": 0.5},
@@ -62,29 +59,9 @@ def main():
     extra = (*colreg_study.HEADING_OBS, *(f"env.{o}" for o in args.env.split(",") if o))
     envs = {suite: colreg_study.pilot_eval_env(suite, extra) for suite in SUITES}
     variants = VARIANTS if args.only is None else [VARIANTS[int(i)] for i in args.only.split(",")]
-    rows = []
-    for options in variants:
-        row = {"options": options, "passed_and_compliant": 0}
-        t0 = time.perf_counter()
-        for suite, (env, params) in envs.items():
-            planner = ColregPlanner.for_env(env, params, **options)
-            (episodes,) = evaluation.evaluate_params(planner, {"unused": jnp.zeros(1)}, env, params, args.episodes)
-            m = evaluation.summarise(episodes)
-            row[suite] = {k: m[k] for k in METRICS} | {"passed_and_compliant": m["passed_and_compliant"]}
-            row["passed_and_compliant"] += m["passed_and_compliant"]
-        rows.append(row)
-        cells = " | ".join(
-            f"{row[s]['success_rate']:.2f} {row[s]['passed_rate']:.2f} {row[s]['compliance_rate']:.3f} "
-            f"{row[s]['compliance_stand_on']:.3f} {row[s]['passed_and_compliant']}"
-            for s in SUITES
-        )
-        print(
-            f"{json.dumps(options)} | {cells} | {row['passed_and_compliant']} ({time.perf_counter() - t0:.0f} s)",
-            flush=True,
-        )
-    eligible = [r for r in rows if all(r[s]["success_rate"] >= args.min_success for s in SUITES)]
+    rows = colreg_pilot_tune.sail_variants(ColregPlanner.for_env, variants, envs, args.episodes)
     print("columns per suite: success, passed, compliance, stand-on compliance, passed and compliant")
-    pick = max(eligible, key=lambda r: r["passed_and_compliant"]) if eligible else None
+    pick = colreg_pilot_tune.best_eligible(rows, SUITES, args.min_success)
     print(f"pick (success >= {args.min_success} on both): {json.dumps(pick and pick['options'])}")
     if args.json:
         write_json(args.json, {"suites": SUITES, "env": extra, "rows": rows, "pick": pick, "jax": jax.__version__})

@@ -194,11 +194,12 @@ SCRIPTED = "scripted"  # the table's "reward" of the scripted pilots' rows
 # encounter's entry, so its suites carry that target entry.
 PLANNER = "colreg_planner"
 PLANNER_TUNING = os.path.join(RESULTS, "planner_tuning.json")
+PLANNER_PICK = read_json(PLANNER_TUNING)["pick"] if os.path.exists(PLANNER_TUNING) else None
 HEADING_OBS = ("env.target_obs=ais_encounter_heading",)
 # The table's (reward, algorithm) cells of the scripted pilots: every named one, and the
 # planner once it has been tuned.
 PILOTS = tuple((SCRIPTED, name) for name in colreg_pilot.PILOTS) + (
-    ((SCRIPTED, PLANNER),) if os.path.exists(PLANNER_TUNING) and read_json(PLANNER_TUNING)["pick"] else ()
+    ((SCRIPTED, PLANNER),) if PLANNER_PICK else ()
 )
 
 
@@ -217,7 +218,7 @@ def scripted_pilot(name: str, env, params):
     if name == PLANNER:
         from usv_jax.agents.colreg_planner import ColregPlanner
 
-        return ColregPlanner.for_env(env, params, **read_json(PLANNER_TUNING)["pick"]["options"])
+        return ColregPlanner.for_env(env, params, **PLANNER_PICK["options"])
     return colreg_pilot.ColregPilot.named(name, env, params)
 
 

@@ -85,24 +85,8 @@ def test_bad_planner_settings_name_the_field(planner):
     with pytest.raises(ValueError, match=r"ColregPlanner needs env obs_mode='ego', target_obs='ais_encounter_heading'"):
         env = USVEnv("colreg_crossing", pool_size=2, n_rays=4, target_obs="ais")
         ColregPlanner.for_env(env, env.default_params)
+    layout = (4, True, 2, 120.0, 2.0, 4.0, 0.5, C.ColregParams(), planner.seek, planner.table, PLANS, 1.0)
     with pytest.raises(ValueError, match=r"ColregPlanner.waits=\(0.5,\) is invalid"):
-        ColregPlanner(
-            4, True, 2, 120.0, 2.0, 4.0, 0.5, C.ColregParams(), planner.seek, planner.table, PLANS, 1.0, (0.5,)
-        )
+        ColregPlanner(*layout, (0.5,))
     with pytest.raises(ValueError, match=r"ColregPlanner.margin_m=-1.0 is invalid"):
-        ColregPlanner(
-            4,
-            True,
-            2,
-            120.0,
-            2.0,
-            4.0,
-            0.5,
-            C.ColregParams(),
-            planner.seek,
-            planner.table,
-            PLANS,
-            1.0,
-            (0.0,),
-            margin_m=-1.0,
-        )
+        ColregPlanner(*layout, (0.0,), margin_m=-1.0)

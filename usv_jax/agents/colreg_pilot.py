@@ -53,13 +53,12 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from usv_jax.agents.plan_teacher import SEEK_GAIN, YAW_DAMPING  # the gains of the scripted plans
 from usv_jax.env import observation as obs_lib
 from usv_jax.env.usv_env import COURSE_RANGE, STEERING
 from usv_jax.world import colreg
 
 _DEG = np.pi / 180.0
-_SEEK_GAIN = 2.0  # rudder per rad of goal bearing (imazu_feasibility's goal-seeking plans)
-_YAW_DAMPING = 1.0  # rudder per unit of r L / U0
 # Speeds a stand-on pilot may choose, as fractions of the cruise propeller speed, within
 # Rule 17's band (the checks allow 20%).
 STAND_ON_SPEEDS = (1.0, 0.85, 1.15)
@@ -76,6 +75,14 @@ PILOTS = {
     "colreg_pilot": {},
     "colreg_pilot_rule17": {"rule17_first": True, "deadline_m": 20.0, "give_way_deadline_m": 35.0},
 }
+
+
+def pilot_layout(env, params) -> tuple:
+    """The first arguments of the scripted pilots for ``env`` (and its ``params``): the ego
+    observation's layout (rays, ray velocity, target slots) and scales (the target list's
+    range [m], the design speed [m/s]), the hull length [m] and the control period [s]."""
+    v = params.vessel
+    return env.lidar.n_rays, env.ray_velocity, env.pool.n_polygons, env.target_range, v.design_speed, v.L, params.dt
 
 
 def read_targets(obs, offset: int, n_targets: int, block: int, range_max: float, design_speed: float):
@@ -176,13 +183,7 @@ class ColregPilot:
             )
         v = params.vessel
         return cls(
-            env.lidar.n_rays,
-            env.ray_velocity,
-            env.pool.n_polygons,
-            env.target_range,
-            v.design_speed,
-            v.L,
-            params.dt,
+            *pilot_layout(env, params),
             **{
                 "cruise_throttle": env.start_rps / float(v.n_max),
                 "steering": env.steering,
@@ -287,7 +288,7 @@ class ColregPilot:
         if self.steering == "course":  # the set course, from the goal's bearing (psi + goal)
             steer = jnp.clip(colreg.wrap(set_course - psi - goal) / COURSE_RANGE, -1.0, 1.0)
         else:
-            steer = jnp.clip(_SEEK_GAIN * colreg.wrap(set_course - psi) - _YAW_DAMPING * yaw, -1.0, 1.0)
+            steer = jnp.clip(SEEK_GAIN * colreg.wrap(set_course - psi) - YAW_DAMPING * yaw, -1.0, 1.0)
         return PilotCarry(psi, yaw, set_course, origin, mode.astype(jnp.int32)), jnp.stack([throttle, steer])
 
     def act(self, params, carry: PilotCarry, obs, reset, env_state=None):

@@ -49,15 +49,14 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from usv_jax.agents.colreg_pilot import read_targets
+from usv_jax.agents.colreg_pilot import pilot_layout, read_targets
+from usv_jax.agents.plan_teacher import seek_and_damp
 from usv_jax.dynamics.disturbances import Disturbance
 from usv_jax.dynamics.integrate import VesselState, vessel_step
 from usv_jax.env.observation import GOAL_SCALE, target_block_size
 from usv_jax.world import colreg
 
 _DEG = np.pi / 180.0
-_SEEK_GAIN = 2.0  # rudder per rad of goal bearing (plan_teacher.plan_action's)
-_YAW_DAMPING = 1.0  # rudder per unit of r L / U0
 # Goal distances [m] and bearings [deg] the steer-for-the-goal tables are sailed for.
 GOAL_DISTANCES = (50.0, 100.0, 150.0, 200.0, 300.0)
 GOAL_BEARINGS = tuple(float(b) for b in range(-90, 91, 10))
@@ -99,9 +98,7 @@ def response_tables(vessel, dt, substeps, start_speed, start_rps, plans, horizon
         def body(s, i):
             t = i * dt
             bearing = colreg.wrap(jnp.arctan2(goal[1] - s.y, goal[0] - s.x) - s.psi)
-            yaw = s.r * vessel.L / vessel.design_speed
-            seek = jnp.clip(_SEEK_GAIN * bearing - _YAW_DAMPING * yaw, -1.0, 1.0)
-            damp = jnp.clip(-_YAW_DAMPING * yaw, -1.0, 1.0)
+            seek, damp = seek_and_damp(bearing, s.r * vessel.L / vessel.design_speed)
             cmd = jnp.where(t < turn_s, rudder, jnp.where(t < turn_s + hold_s, damp, seek))
             prop = jnp.where(t < turn_s + hold_s, manoeuvre_throttle, throttle)
             nxt = vessel_step(s, jnp.stack([prop, cmd]), vessel, calm, dt, substeps)
@@ -212,13 +209,7 @@ class ColregPlanner:
             v, params.dt, params.substeps, env.start_speed, env.start_rps, plans, horizon_s, sample_s
         )
         return cls(
-            env.lidar.n_rays,
-            env.ray_velocity,
-            env.pool.n_polygons,
-            env.target_range,
-            v.design_speed,
-            v.L,
-            params.dt,
+            *pilot_layout(env, params),
             env.colreg_params,
             seek,
             table,
@@ -254,7 +245,7 @@ class ColregPlanner:
         return jnp.concatenate([track, seek[None]], 0), dist * jnp.stack([jnp.cos(bearing), jnp.sin(bearing)])
 
     def score(self, obs):
-        """Per candidate of :meth:`candidates`: (targets unsafe, targets whose rule is broken,
+        """Per candidate of :meth:`candidates`: (targets unsafe, weighted, targets whose rule is broken,
         metres short of the safe distance summed over targets, mean distance to the goal [m])."""
         track, goal = self.candidates(obs)
         cp = self.cp
@@ -303,10 +294,8 @@ class ColregPlanner:
         """(index of the candidate chosen, whether it starts now)."""
         unsafe, broken, short, to_goal = self.score(obs)
         best = jnp.argmin(1e6 * (unsafe + broken) + 1e2 * short + to_goal / 1e3)
-        n_plans = self.plans.shape[0]
-        return best, (best < n_plans) & (
-            jnp.asarray(self.wait_idx)[jnp.minimum(best // n_plans, len(self.wait_idx) - 1)] == 0
-        )
+        # Candidates are wait-major: the first len(plans) start at waits[0].
+        return best, (best < self.plans.shape[0]) & bool(self.wait_idx[0] == 0)
 
     def _one(self, c: PlannerCarry, obs):
         best, now = self.pick(obs)
@@ -317,10 +306,7 @@ class ColregPlanner:
         plan = jnp.where(commit, plan, c.plan)
         rudder, turn_s, hold_s = plan[0], plan[1], plan[2]
         prop = jnp.where(jnp.isnan(plan[3]), self.cruise, plan[3])
-        yaw = obs[5]
-        bearing = jnp.arctan2(obs[2], obs[1])
-        seek = jnp.clip(_SEEK_GAIN * bearing - _YAW_DAMPING * yaw, -1.0, 1.0)
-        damp = jnp.clip(-_YAW_DAMPING * yaw, -1.0, 1.0)
+        seek, damp = seek_and_damp(jnp.arctan2(obs[2], obs[1]), obs[5])  # obs[5]: r L / U0
         sailing = (mode == 1) & (t < turn_s + hold_s)
         cmd = jnp.where(sailing & (t < turn_s), rudder, jnp.where(sailing, damp, seek))
         nxt = PlannerCarry(jnp.where(sailing, 1, 0).astype(jnp.int32), jnp.where(sailing, t + self.dt, 0.0), plan)

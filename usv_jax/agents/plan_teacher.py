@@ -27,8 +27,15 @@ import numpy as np
 from flax import struct
 
 PLAN_FIELDS = ("t_turn_s", "rudder", "turn_s", "hold_s")
-_SEEK_GAIN = 2.0  # rudder per rad of goal bearing
-_YAW_DAMPING = 1.0  # rudder per unit of r L / U0
+SEEK_GAIN = 2.0  # rudder per rad of goal bearing
+YAW_DAMPING = 1.0  # rudder per unit of r L / U0
+
+
+def seek_and_damp(bearing, yaw):
+    """(steer for the goal, damp the yaw): a plan's rudder commands outside its turn, from
+    the goal bearing [rad] (+ = starboard) and the yaw rate r L / U0."""
+    seek = jnp.clip(SEEK_GAIN * bearing - YAW_DAMPING * yaw, -1.0, 1.0)
+    return seek, jnp.clip(-YAW_DAMPING * yaw, -1.0, 1.0)
 
 
 def plan_action(plan, t, obs, throttle):
@@ -36,9 +43,7 @@ def plan_action(plan, t, obs, throttle):
     observations ``obs`` [n, D]; ``throttle``: the propeller command (a fraction of n_max)."""
     t_turn, rudder, turn_s, hold_s = (plan[:, i] for i in range(4))
     bearing = jnp.arctan2(obs[:, 2], obs[:, 1])  # goal bearing in the body frame, + = starboard
-    yaw = obs[:, 5]  # r L / U0
-    seek = jnp.clip(_SEEK_GAIN * bearing - _YAW_DAMPING * yaw, -1.0, 1.0)
-    damp = jnp.clip(-_YAW_DAMPING * yaw, -1.0, 1.0)
+    seek, damp = seek_and_damp(bearing, obs[:, 5])  # obs[5]: r L / U0
     turning = (t >= t_turn) & (t < t_turn + turn_s)
     holding = (t >= t_turn + turn_s) & (t < t_turn + turn_s + hold_s)
     rudder_cmd = jnp.where(turning, rudder, jnp.where(holding, damp, seek))
