@@ -198,9 +198,7 @@ PLANNER_PICK = read_json(PLANNER_TUNING)["pick"] if os.path.exists(PLANNER_TUNIN
 HEADING_OBS = ("env.target_obs=ais_encounter_heading",)
 # The table's (reward, algorithm) cells of the scripted pilots: every named one, and the
 # planner once it has been tuned.
-PILOTS = tuple((SCRIPTED, name) for name in colreg_pilot.PILOTS) + (
-    ((SCRIPTED, PLANNER),) if PLANNER_PICK else ()
-)
+PILOTS = tuple((SCRIPTED, name) for name in colreg_pilot.PILOTS) + (((SCRIPTED, PLANNER),) if PLANNER_PICK else ())
 
 
 def pilot_eval_env(suite: str, extra=()):
