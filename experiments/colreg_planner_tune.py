@@ -6,11 +6,16 @@ sails ``colreg_converging_val`` and ``colreg_mixed_val`` (50 scenarios each) wit
 traffic study's observation and the ``"ais_encounter_heading"`` target list
 (``colreg_study.pilot_eval_env``), judged by the evaluator's checks.  The variants: the
 default (a target predicted within 15 m counts as passed unsafe, twice as bad as a broken
-rule); unsafe only within 10 m and half as bad as a broken rule (a stand-on vessel holds
-on even when the prediction, which knows no target manoeuvre, says the give-way ship will
-not keep clear); the same for stand-on targets only; and a 20 m comfort distance (the
-classifier's ``dcpa_max``: the planner prefers a pass with no risk of collision left,
-hence earlier action) with unsafe within 15 or 12 m.  The pick rule, fixed
+rule); unsafe only within 10 m (the near-miss distance) or 12 m, still twice as bad as a
+broken rule, the metres short of 15 m ranked below a broken rule (a stand-on vessel that
+holds on to the extremis range and then turns may pass at 10-15 m: with the default she
+breaks Rule 17 instead, turning early); and unsafe within 10 m with a 20 m comfort
+distance (the classifier's ``dcpa_max``).  The first round (before the planner's tracks
+ended at the goal, its seek tables covered goals abaft the beam and it manoeuvred only
+when that was predicted cleaner than steering for the goal) picked the default at 44 of
+100 (unsafe within 10 m at half the weight of a broken rule: 46, with success 0.88 on
+``colreg_mixed_val``; the stand-on-only half weight 44; the 20 m comfort distance 34, 35);
+this file's numbers are the second round's, with those fixes.  The pick rule, fixed
 before any variant was sailed, is ``colreg_pilot_tune.py``'s: the most episodes passed and
 compliant over both suites, among the variants whose success is at least
 ``--min-success`` on both.  No test suite is sailed here.
@@ -38,11 +43,10 @@ from usv_jax.training.runs import write_json  # noqa: E402
 
 SUITES = colreg_pilot_tune.SUITES
 VARIANTS = [
+    {"margin_m": 5.0, "hard_margin_m": 0.0, "unsafe_weight": 2.0},
+    {"margin_m": 5.0, "hard_margin_m": 0.0, "unsafe_weight": 2.0, "defer_breaking": False},
     {"margin_m": 5.0, "hard_margin_m": 5.0, "unsafe_weight": 2.0},
-    {"margin_m": 5.0, "hard_margin_m": 0.0, "unsafe_weight": 0.5},
-    {"margin_m": 5.0, "hard_margin_m": 5.0, "unsafe_weight": 2.0, "stand_on_unsafe_weight": 0.5},
-    {"margin_m": 10.0, "hard_margin_m": 5.0, "unsafe_weight": 2.0},
-    {"margin_m": 10.0, "hard_margin_m": 2.0, "unsafe_weight": 1.0},
+    {"margin_m": 5.0, "hard_margin_m": 2.0, "unsafe_weight": 2.0},
 ]
 
 

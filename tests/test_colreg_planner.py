@@ -78,6 +78,42 @@ def test_the_planner_gives_way_to_starboard_now_and_stands_on_for_a_target_passi
     assert int(carry.mode[0]) == 0 and abs(float(action[0, 1])) < 0.05
 
 
+def test_the_planner_steers_for_a_goal_astern_and_stops_counting_at_the_goal(planner):
+    from usv_jax.agents.colreg_planner import GOAL_BEARINGS
+
+    # The goal 150 deg to starboard: the seek table for it turns her round to starboard,
+    # and with nothing in sight she steers for it without a plan.
+    round_ = np.asarray(planner.seek)[1, GOAL_BEARINGS.index(150.0)]
+    assert np.degrees(round_[-1, 2]) > 120.0
+    carry, action = planner.act(None, planner.init_carry(1), _obs(planner, 150.0)[None], jnp.array([True]))
+    assert int(carry.mode[0]) == 0 and float(action[0, 1]) > 0.9
+    # A target meeting her head-on 30 m ahead in 15 s: unsafe if the goal is 100 m off, not
+    # if she reaches a goal 20 m off first (the episode ends there).
+    head_on = (60.0, 0.0, -4.0, 0.0)
+    far = _obs(planner, 0.0, head_on, C.HEAD_ON)
+    near = far.at[0].set(far[0] * 0.2)
+    assert float(planner.score(far)[0][-1]) > 0
+    unsafe, _, short, _ = planner.score(near)
+    assert float(unsafe[-1]) == 0 and float(short[-1]) == 0
+
+
+def test_a_stand_on_vessel_defers_a_turn_that_breaks_rule_17_while_a_later_one_is_as_safe(planner):
+    import copy
+
+    # A target from the port bow on a collision course, 85 m off (they meet in 30 s):
+    # holding on is predicted unsafe, every turn before the extremis range breaks Rule 17,
+    # and one 4 s later is as safe as one now: she holds on and looks again.  Without
+    # defer_breaking she turns now.
+    stand_on = _obs(planner, 0.0, (60.0, -60.0, -2.0, 2.0), C.STAND_ON)
+    unsafe, broken, _, _ = planner.score(stand_on)
+    assert float(unsafe[-1]) > 0 and int(broken[-1]) == 0
+    best, now = planner.pick(stand_on)
+    assert float(unsafe[best]) == 0 and int(broken[best]) == 1 and not bool(now)
+    eager = copy.copy(planner)
+    eager.defer_breaking = False
+    assert bool(eager.pick(stand_on)[1])
+
+
 def test_bad_planner_settings_name_the_field(planner):
     from usv_jax import USVEnv
     from usv_jax.agents.colreg_planner import ColregPlanner

@@ -19,15 +19,25 @@ against each encounter's entry from the ``"ais_encounter_heading"`` target list)
 predicted minimum distance at least ``safe_distance + hard_margin_m`` (else unsafe); for
 head-on and give-way a starboard alteration of at least ``min_alteration`` before the
 closest approach and no port swing as large; for stand-on and overtaken heading and speed
-held until the target is within ``extremis_range``, and no port turn after it.  The pick
+held until the target is within ``extremis_range`` (also at the crossing of that range,
+interpolated between samples: the env checks every control period, and a turn begun just
+before the crossing shows there first), and no port turn after it.  The pick
 minimises, in this order, the targets passed unsafe (each weighted ``unsafe_weight``, or
 ``stand_on_unsafe_weight`` for a target own ship stands on for) plus those whose rule is
 broken; the metres short of ``safe_distance + margin_m``, summed over targets; and the
-mean predicted distance to the goal.  When the pick starts now (``w`` = 0) the planner
-commits to it and sails it open-loop to its end, then plans again; otherwise it steers for
-the goal (which also holds her course when the goal lies ahead).  Among candidates equally
-clean it takes the one that keeps nearest the goal, so it acts as late as the margins
-allow.
+mean predicted distance to the goal.  A predicted track ends where it reaches the goal
+(``success_radius``, the env's): the episode ends there, and nothing met after it counts.
+When the pick starts now (``w`` = 0) and is predicted cleaner than steering for the goal
+(fewer targets unsafe or rules broken, or fewer metres short), the planner commits to it
+and sails it open-loop to its end, then plans again; otherwise it steers for the goal
+(which also holds her course when the goal lies ahead): it never manoeuvres for the goal
+distance alone, which the tables predict less well than the env sails it.  Among
+candidates equally clean it takes the one that keeps nearest the goal, so it acts as late
+as the margins allow.  With ``defer_breaking`` a pick that still breaks a rule or passes
+unsafe is not begun while a later start is predicted no worse: the prediction improves as
+the target nears, and a rule broken now cannot be mended (a stand-on vessel that turns
+early has broken Rule 17 for good).  The waits are 1 s apart for the first 10 s and 2 s
+apart after, so that the last moment before the extremis range can be found.
 
 It reads only the observation (ego, with the ``"ais_encounter_heading"`` target list), is
 pure and jittable, and has the evaluator's policy interface (``init_carry``, ``act``), so
@@ -59,7 +69,8 @@ from usv_jax.world import colreg
 _DEG = np.pi / 180.0
 # Goal distances [m] and bearings [deg] the steer-for-the-goal tables are sailed for.
 GOAL_DISTANCES = (50.0, 100.0, 150.0, 200.0, 300.0)
-GOAL_BEARINGS = tuple(float(b) for b in range(-90, 91, 10))
+# All round: after a turn the goal may lie abaft the beam or astern.
+GOAL_BEARINGS = tuple(float(b) for b in range(-170, 181, 10))
 
 
 def default_plans():
@@ -132,7 +143,8 @@ class ColregPlanner:
     observation layout, ``range_max`` [m] and ``design_speed`` [m/s] its scales, ``length``
     [m] the hull's, ``dt`` the control period [s], ``colreg_params`` the checks' thresholds,
     ``seek_table`` and ``plan_table`` :func:`response_tables`' output for ``plans``,
-    ``waits`` the start times searched [s] (multiples of ``sample_s``)."""
+    ``waits`` the start times searched [s] (multiples of ``sample_s``), ``success_radius``
+    [m] the env's goal radius (0: a predicted track never ends at the goal)."""
 
     def __init__(
         self,
@@ -150,10 +162,12 @@ class ColregPlanner:
         sample_s,
         waits,
         margin_m: float = 5.0,
-        hard_margin_m: float = 5.0,
+        hard_margin_m: float = 0.0,
         unsafe_weight: float = 2.0,
         stand_on_unsafe_weight: float | None = None,
         cruise_throttle: float = 1.0,
+        success_radius: float = 0.0,
+        defer_breaking: bool = True,
     ):
         self.offset = 8 + n_rays * (2 if ray_velocity else 1)
         self.n_targets = n_targets
@@ -178,6 +192,8 @@ class ColregPlanner:
             )
         self.margin, self.hard_margin, self.cruise = float(margin_m), float(hard_margin_m), float(cruise_throttle)
         self.unsafe_weight = float(unsafe_weight)
+        self.success_radius = float(success_radius)
+        self.defer_breaking = bool(defer_breaking)
         self.stand_on_unsafe_weight = (
             self.unsafe_weight if stand_on_unsafe_weight is None else float(stand_on_unsafe_weight)
         )
@@ -188,7 +204,7 @@ class ColregPlanner:
         env,
         params,
         plans=None,
-        waits=tuple(float(w) for w in range(0, 61, 2)),
+        waits=tuple(float(w) for w in (*range(0, 10), *range(10, 61, 2))),
         horizon_s: float = 100.0,
         sample_s: float = 1.0,
         **kw,
@@ -216,7 +232,7 @@ class ColregPlanner:
             plans,
             sample_s,
             waits,
-            **{"cruise_throttle": env.start_rps / float(v.n_max), **kw},
+            **{"cruise_throttle": env.start_rps / float(v.n_max), "success_radius": float(params.success_radius), **kw},
         )
 
     def init_carry(self, n: int) -> PlannerCarry:
@@ -257,7 +273,11 @@ class ColregPlanner:
         t = jnp.arange(track.shape[1]) * self.sample_s
         tgt = p[:, None, :] + (v_rel + own_v)[:, None, :] * t[None, :, None]  # [K, T, 2]
         rel = tgt[None] - track[:, None, :, :2]  # [C, K, T, 2]
-        d = jnp.linalg.norm(rel, axis=-1)  # [C, K, T]
+        # The episode ends at the goal: nothing after a track's arrival counts (the tables
+        # would otherwise circle the goal and meet targets that will never be met).
+        goal_d = jnp.linalg.norm(goal[None, None] - track[..., :2], axis=-1)  # [C, T]
+        live = jnp.cumsum(goal_d <= self.success_radius, -1) == 0
+        d = jnp.where(live[:, None], jnp.linalg.norm(rel, axis=-1), jnp.inf)  # [C, K, T]
         cpa = jnp.argmin(d, -1)  # [C, K]
         d_min = jnp.min(d, -1)
         idx = jnp.arange(d.shape[-1])
@@ -271,10 +291,19 @@ class ColregPlanner:
         give_way_ok = jnp.any(apparent, -1) & (h_first > 0) & ~jnp.any((h <= -big) & to_cpa, -1)
         # Stand-on and overtaken: course and speed held until extremis, then no port turn.
         free = (d < cp.extremis_range) & to_cpa
-        end = jnp.where(jnp.any(free, -1), jnp.argmax(free, -1), cpa + 1)
+        reach = jnp.any(free, -1)
+        end = jnp.where(reach, jnp.argmax(free, -1), cpa + 1)
         held = idx[None, None] < end[..., None]
         speed = track[:, None, :, 3] / jnp.maximum(self.seek[0, 0, 0, 3], 1e-6)
         kept = ~jnp.any(held & ((jnp.abs(h) > cp.stand_on_tolerance) | (jnp.abs(speed - 1.0) > cp.speed_tolerance)), -1)
+        # ... and at the moment the range crosses the extremis range, between two samples
+        # (the env checks every control period: a turn begun just before the crossing shows
+        # there first), linearly interpolated.
+        e0 = jnp.maximum(end - 1, 0)[..., None]
+        d0, d1 = jnp.take_along_axis(d, e0, -1)[..., 0], jnp.take_along_axis(d, e0 + 1, -1)[..., 0]
+        h0, h1 = jnp.take_along_axis(h, e0, -1)[..., 0], jnp.take_along_axis(h, e0 + 1, -1)[..., 0]
+        frac = jnp.clip((d0 - cp.extremis_range) / jnp.maximum(d0 - d1, 1e-6), 0.0, 1.0)
+        kept = kept & ~(reach & (end > 0) & (jnp.abs(h0 + frac * (h1 - h0)) > cp.stand_on_tolerance))
         late_port = jnp.any(~held & to_cpa & (h <= -big), -1)
         stand_on_ok = kept & ~((kind == colreg.STAND_ON)[None] & late_port)
         rule_ok = jnp.where(
@@ -287,15 +316,27 @@ class ColregPlanner:
         unsafe = jnp.sum(weight * (seen[None] & (d_min < cp.safe_distance + self.hard_margin)), -1)
         broken = jnp.sum(seen[None] & (kind != colreg.NONE)[None] & ~rule_ok, -1)
         short = jnp.sum(jnp.where(seen[None], jnp.maximum(need - d_min, 0.0), 0.0), -1)
-        to_goal = jnp.mean(jnp.linalg.norm(goal[None, None] - track[..., :2], axis=-1), -1)
+        to_goal = jnp.mean(jnp.where(live, goal_d, 0.0), -1)
         return unsafe, broken, short, to_goal
 
     def pick(self, obs):
-        """(index of the candidate chosen, whether it starts now)."""
+        """(index of the candidate chosen, whether it starts now: a manoeuvre is begun only
+        when it is predicted cleaner than steering for the goal, never for the goal
+        distance alone, which the tables predict less well than the env sails it)."""
         unsafe, broken, short, to_goal = self.score(obs)
-        best = jnp.argmin(1e6 * (unsafe + broken) + 1e2 * short + to_goal / 1e3)
+        penalty = 1e6 * (unsafe + broken) + 1e2 * short
+        best = jnp.argmin(penalty + to_goal / 1e3)
         # Candidates are wait-major: the first len(plans) start at waits[0].
-        return best, (best < self.plans.shape[0]) & bool(self.wait_idx[0] == 0)
+        n_now = self.plans.shape[0]
+        now = (best < n_now) & bool(self.wait_idx[0] == 0) & (penalty[best] < penalty[-1])
+        if self.defer_breaking:
+            # A pick that breaks a rule or passes unsafe waits while a later start is
+            # predicted no worse: the prediction is better nearer the target, and a rule
+            # broken now cannot be mended later.
+            core = unsafe + broken
+            later = jnp.min(core[n_now:])
+            now = now & ((core[best] == 0) | (later > core[best]))
+        return best, now
 
     def _one(self, c: PlannerCarry, obs):
         best, now = self.pick(obs)
