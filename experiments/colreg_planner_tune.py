@@ -4,18 +4,17 @@
 Every variant of :class:`usv_jax.agents.colreg_planner.ColregPlanner` in :data:`VARIANTS`
 sails ``colreg_converging_val`` and ``colreg_mixed_val`` (50 scenarios each) with the
 traffic study's observation and the ``"ais_encounter_heading"`` target list
-(``colreg_study.pilot_eval_env``), judged by the evaluator's checks.  The variants: the
-default (a target predicted within 15 m counts as passed unsafe, twice as bad as a broken
-rule); unsafe only within 10 m (the near-miss distance) or 12 m, still twice as bad as a
-broken rule, the metres short of 15 m ranked below a broken rule (a stand-on vessel that
-holds on to the extremis range and then turns may pass at 10-15 m: with the default she
-breaks Rule 17 instead, turning early); and unsafe within 10 m with a 20 m comfort
-distance (the classifier's ``dcpa_max``).  The first round (before the planner's tracks
-ended at the goal, its seek tables covered goals abaft the beam and it manoeuvred only
-when that was predicted cleaner than steering for the goal) picked the default at 44 of
-100 (unsafe within 10 m at half the weight of a broken rule: 46, with success 0.88 on
-``colreg_mixed_val``; the stand-on-only half weight 44; the 20 m comfort distance 34, 35);
-this file's numbers are the second round's, with those fixes.  The pick rule, fixed
+(``colreg_study.pilot_eval_env``), judged by the evaluator's checks.  The variants (the second
+round): the default (a target predicted within 10 m, the near-miss distance, counts as
+passed unsafe, twice as bad as a broken rule; the metres short of 15 m rank below a broken
+rule; ``defer_breaking``); the same without ``defer_breaking``; unsafe within 15 m (the
+first round's pick); unsafe within 12 m.  The first round (at commit 330524f, before the
+planner's tracks ended at the goal, its seek tables covered goals abaft the beam, it
+manoeuvred only when that was predicted cleaner than steering for the goal, the extremis
+crossing was interpolated, breaking a rule was deferred and the first waits were 1 s
+apart; ``results/colreg/planner_tuning_round1.json``) picked unsafe within 15 m at 44 of
+100.  Second round, 2026-12-22, 2-core AMD EPYC: 55, 52, 45, 52: the default is the pick.
+The pick rule, fixed
 before any variant was sailed, is ``colreg_pilot_tune.py``'s: the most episodes passed and
 compliant over both suites, among the variants whose success is at least
 ``--min-success`` on both.  No test suite is sailed here.
