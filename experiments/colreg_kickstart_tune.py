@@ -25,6 +25,12 @@ The plan teacher in place of the pilot (``--setting colreg_kickstart_plans_conve
 13.0 (success 0.67 / 0.71, collisions 0.33 / 0.29).
 ``--field env.target_obs --values ais_encounter_heading`` (files in
 ``tuning_kickstart_converging/target_obs_heading/``): 38.0 (stand-on 0.04 / 0.00).
+``--field agent.teacher_coef --values 50`` (imitation dominating; files in
+``tuning_kickstart_converging/coef_50/``, 2026-12-22): 36.0 (18.5 + 17.5; stand-on 0.03 /
+0.00); ``--field agent.teacher --values colreg_pilot_rule17`` (the stand-on-first pilot,
+51 where the default pilot has 44; files in ``tuning_kickstart_converging/teacher_rule17/``):
+37.5 (19.5 + 18.0; success 0.78 / 0.92; stand-on 0.01 / 0.00, where that teacher has 0.22 /
+0.22): neither the weight nor the better teacher teaches the student to stand on.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
