@@ -30,7 +30,11 @@ The plan teacher in place of the pilot (``--setting colreg_kickstart_plans_conve
 0.00); ``--field agent.teacher --values colreg_pilot_rule17`` (the stand-on-first pilot,
 51 where the default pilot has 44; files in ``tuning_kickstart_converging/teacher_rule17/``):
 37.5 (19.5 + 18.0; success 0.78 / 0.92; stand-on 0.01 / 0.00, where that teacher has 0.22 /
-0.22): neither the weight nor the better teacher teaches the student to stand on.
+0.22); both (``--setting colreg_kickstart_held_converging_rule17 --field
+agent.teacher_coef --values 50``; files in ``tuning_kickstart_converging/rule17_coef_50/``):
+37.5 (19.5 + 18.0; stand-on 0.04 / 0.00): neither the weight nor the better teacher
+teaches the student to stand on (the imitation loss is still falling at the end of the
+run: README, Rules of the road).
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 

@@ -101,10 +101,13 @@ REWARDS = {
     # colreg_converging_val + colreg_mixed_val, seeds 100-101: colreg_kickstart_tune.py).
     "colreg_kickstart_held_converging_course": COLREG_REWARD + KICKSTART_HELD + ("env.steering=course",),
     "colreg_kickstart_plans_converging": COLREG_REWARD + KICKSTART_PLANS_HELD,
+    # The held imitation of the stand-on-first pilot (colreg_pilot_rule17) instead.
+    "colreg_kickstart_held_converging_rule17": COLREG_REWARD
+    + ("agent.teacher=colreg_pilot_rule17", "agent.teacher_anneal=100"),
 }
 # Settings probed on the validation suites and not picked (colreg_kickstart_tune.py): never
 # trained as study pieces by default (``--rewards`` names them to train one anyway).
-VALIDATION_ONLY = ("colreg_kickstart_plans_converging",)
+VALIDATION_ONLY = ("colreg_kickstart_plans_converging", "colreg_kickstart_held_converging_rule17")
 # What each setting beyond the two rewards adds, for the table's header.
 SETTING_NOTES = {
     "colreg_kickstart": "the COLREG terms and the imitation of the scripted COLREG pilot "
@@ -116,6 +119,8 @@ SETTING_NOTES = {
     "(`env.steering=course`, the pilot's too)",
     "colreg_kickstart_plans_converging": "the held imitation on `colreg_converging` of a scripted plan per training "
     "scenario (`agent.teacher=colreg_plans`: the manoeuvre a search found to pass that scenario by the rules)",
+    "colreg_kickstart_held_converging_rule17": "the held imitation on `colreg_converging` of the stand-on-first "
+    "pilot (`agent.teacher=colreg_pilot_rule17`)",
 }
 # Pieces trained on another family than SCENARIO: ``colreg_converging`` (1-3 targets that
 # all meet own ship at one point at one time, in random directions: the construction of
@@ -125,6 +130,7 @@ PIECE_SCENARIO = {
     "colreg_kickstart_held_converging": "colreg_converging",
     "colreg_kickstart_held_converging_course": "colreg_converging",
     "colreg_kickstart_plans_converging": "colreg_converging",
+    "colreg_kickstart_held_converging_rule17": "colreg_converging",
 }
 
 
