@@ -79,7 +79,9 @@ COLREG_REWARD = () if PICK is None or not PICK.get("weights") else reward_overri
 KICKSTART = ("agent.teacher=colreg_pilot",)
 # The same imitation with its weight held (it falls by 1% over the run): chosen over the
 # falling weight on colreg_mixed_val with seeds 100-101 (README, Rules of the road).
-KICKSTART_HELD = (*KICKSTART, "agent.teacher_anneal=100")
+# The imitation weight held: it falls by 1% over the run.
+HELD_WEIGHT = ("agent.teacher_anneal=100",)
+KICKSTART_HELD = (*KICKSTART, *HELD_WEIGHT)
 KICKSTART_ALGOS = ("ppo", "lstm_ppo")
 # The held imitation of a plan per training scenario (``usv_jax.agents.plan_teacher``: the
 # scripted manoeuvre that ``imazu_feasibility.py --pool colreg_converging`` found to pass
@@ -90,7 +92,7 @@ KICKSTART_ALGOS = ("ppo", "lstm_ppo")
 PLAN_TEACHER = os.path.relpath(
     os.path.join(os.path.dirname(__file__), "results", "colreg", "plan_teacher_colreg_converging.json")
 )
-KICKSTART_PLANS_HELD = ("agent.teacher=colreg_plans", f"agent.teacher_plans={PLAN_TEACHER}", "agent.teacher_anneal=100")
+KICKSTART_PLANS_HELD = ("agent.teacher=colreg_plans", f"agent.teacher_plans={PLAN_TEACHER}", *HELD_WEIGHT)
 REWARDS = {
     "paper": (),
     "colreg": COLREG_REWARD,
@@ -102,8 +104,7 @@ REWARDS = {
     "colreg_kickstart_held_converging_course": COLREG_REWARD + KICKSTART_HELD + ("env.steering=course",),
     "colreg_kickstart_plans_converging": COLREG_REWARD + KICKSTART_PLANS_HELD,
     # The held imitation of the stand-on-first pilot (colreg_pilot_rule17) instead.
-    "colreg_kickstart_held_converging_rule17": COLREG_REWARD
-    + ("agent.teacher=colreg_pilot_rule17", "agent.teacher_anneal=100"),
+    "colreg_kickstart_held_converging_rule17": COLREG_REWARD + ("agent.teacher=colreg_pilot_rule17", *HELD_WEIGHT),
 }
 # Settings probed on the validation suites and not picked (colreg_kickstart_tune.py): never
 # trained as study pieces by default (``--rewards`` names them to train one anyway).

@@ -26,13 +26,13 @@ from usv_jax.agents.colreg_pilot import ColregPilot
 from usv_jax.training import runs
 from usv_jax.world import colreg
 
-BEFORE_STEPS = 10  # the window before the heading leaves the tolerance [control periods]
+BEFORE_S = 5.0  # the window before the heading leaves the tolerance [s]
 
 
-def sail(run_dir: str, suite: str, teacher_name: str, episodes: int = 50) -> list:
-    """Per step, while any episode runs: (alive [n], encounter types [n, K], own heading
-    off each encounter's entry [n, K] deg, student rudder [n], teacher rudder [n], range to
-    each target's centre [n, K] m)."""
+def sail(run_dir: str, suite: str, teacher_name: str, episodes: int = 50) -> tuple:
+    """(records, control period [s]): per step, while any episode runs, (alive [n],
+    encounter types [n, K], own heading off each encounter's entry [n, K] deg, student
+    rudder [n], teacher rudder [n], range to each target's centre [n, K] m)."""
     cfg, algo, state = runs.load_run(run_dir)
     params = jax.tree.map(lambda x: x[0], algo.params_of(state))
     env, env_params = cfg.env.make_eval(suite)
@@ -60,7 +60,7 @@ def sail(run_dir: str, suite: str, teacher_name: str, episodes: int = 50) -> lis
         records.append((alive.copy(), *(np.asarray(x) for x in out)))
         alive &= ~np.asarray(done)
         reset = jnp.zeros((episodes,), bool)
-    return records
+    return records, float(env_params.dt)
 
 
 def main():
@@ -73,7 +73,8 @@ def main():
         ap.error(f"suite={args.suite!r}: validation suites (*_val) only")
     rules = colreg.ColregParams()
     tolerance = np.degrees(rules.stand_on_tolerance)
-    records = sail(args.run_dir, args.suite, args.teacher)
+    records, dt = sail(args.run_dir, args.suite, args.teacher)
+    before = int(round(BEFORE_S / dt))
     n, k = records[0][1].shape
     breaks, gaps, encounters = [], [], 0
     for i in range(n):
@@ -90,15 +91,15 @@ def main():
             if held:
                 gaps.append(np.mean([abs(records[t][3][i] - records[t][4][i]) for t in held]))
             if off:
-                window = range(max(on[0], off[0] - BEFORE_STEPS), off[0]) or range(off[0], off[0] + 1)
+                window = range(max(on[0], off[0] - before), off[0]) or range(off[0], off[0] + 1)
                 student = np.mean([records[t][3][i] for t in window])
                 teacher = np.mean([records[t][4][i] for t in window])
-                breaks.append((i, j, (off[0] - on[0]) * 0.5, student, teacher))
+                breaks.append((i, j, (off[0] - on[0]) * dt, student, teacher))
     print(f"stand-on encounters {encounters}; heading off by more than {tolerance:.0f} deg in {len(breaks)}")
     if breaks:
         print(f"seconds after entry at the break: median {np.median([b[2] for b in breaks]):.1f}")
         print(
-            f"mean rudder over the 5 s before it: student {np.mean([b[3] for b in breaks]):.3f}, "
+            f"mean rudder over the {BEFORE_S:g} s before it: student {np.mean([b[3] for b in breaks]):.3f}, "
             f"teacher {np.mean([b[4] for b in breaks]):.3f}"
         )
     if gaps:
