@@ -1,0 +1,173 @@
+"""Imitation of a scripted pilot from demonstrations labelled once: behaviour cloning and
+DAgger (Ross, Gordon & Bagnell 2011, AISTATS) for a recurrent policy.
+
+Kickstarting (``PPOConfig.teacher``) asks the teacher for a label at every step of every
+rollout, which a costly teacher cannot afford: the planning pilot
+(:class:`usv_jax.agents.colreg_planner.ColregPlanner`) labels about 67 boat-steps/s on a
+2-core CPU, against tens of thousands for the env (``experiments/bench_teachers.py``).
+Here the teacher labels each pool scenario once per round instead:
+
+- :func:`label_episodes` sails one episode from each of the given pool scenarios
+  (``env.reset_to``) and records every observation with the teacher's action on it.  In
+  round 0 the teacher sails (its own demonstrations); in a DAgger round the student sails
+  (its deterministic action) while the teacher, run alongside on the same observations,
+  labels what it would do there, so the data covers the states the student reaches.
+- :func:`fit` fits the policy's deterministic action (``pi.mode()``, the action the
+  evaluator sails) to the labels by squared error, over whole episodes from their first
+  step (the recurrent carry starts at zero, as in the env), steps after an episode's end
+  masked out, with Adam behind a clipped gradient norm.
+
+The policy is any :class:`usv_jax.agents.networks.Policy` (the LSTM-PPO network here), so
+what comes out is that algorithm's policy parameters: it sails in the evaluator as a
+trained run's would.  The value heads get no gradient.  The teacher is an object with the
+evaluator's pilot interface (``init_carry(n)``, ``act(params, carry, obs, reset,
+env_state) -> (carry, action)``).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from flax import struct
+
+
+@struct.dataclass
+class Demonstrations:
+    """Labelled episodes, time-major: ``obs`` [T, N, D]; ``reset`` [T, N] (True at each
+    episode's first step); ``action`` [T, N, A] the teacher's label on each observation;
+    ``valid`` [T, N] the step lies within the episode (its last step included)."""
+
+    obs: jax.Array
+    reset: jax.Array
+    action: jax.Array
+    valid: jax.Array
+
+    @property
+    def steps(self) -> int:
+        """Labelled steps (within episodes)."""
+        return int(np.asarray(self.valid).sum())
+
+    def concatenate(self, other: Demonstrations) -> Demonstrations:
+        """Both sets of episodes side by side (the shorter padded with invalid steps)."""
+        T = max(self.obs.shape[0], other.obs.shape[0])
+
+        def pad(x, value):
+            x = np.asarray(x)
+            return np.concatenate([x, np.full((T - x.shape[0], *x.shape[1:]), value, x.dtype)], 0)
+
+        return Demonstrations(
+            *(
+                np.concatenate([pad(a, v), pad(b, v)], 1)
+                for a, b, v in zip(
+                    (self.obs, self.reset, self.action, self.valid),
+                    (other.obs, other.reset, other.action, other.valid),
+                    (0.0, False, 0.0, False),
+                )
+            )
+        )
+
+
+def make_labeller(env, env_params, teacher, n_boats: int, student_act=None):
+    """Jitted ``label(indices [n_boats] int, student_params, key) -> Demonstrations`` of one
+    episode from each pool scenario ``indices``, at most ``env_params.max_steps`` steps
+    (the loop stops once every episode has ended).  ``student_act`` (``act(params, carry,
+    obs, reset) -> (carry, action)``, with ``init_carry``-compatible carry from
+    ``student_carry``) sails instead of the teacher when given as ``(act, init_carry)``;
+    ``student_params`` is then its parameters (ignored otherwise)."""
+    steps = int(env_params.max_steps)
+
+    @jax.jit
+    def label(indices, student_params, key):
+        obs, state = jax.vmap(env.reset_to, in_axes=(0, None))(indices, env_params)
+        t_carry = teacher.init_carry(n_boats)
+        s_carry = None if student_act is None else student_act[1](n_boats)
+        reset = jnp.ones((n_boats,), bool)
+        alive = jnp.ones((n_boats,), bool)
+        example = jnp.zeros((steps, *obs.shape), obs.dtype)
+        rec = Demonstrations(
+            example,
+            jnp.zeros((steps, n_boats), bool),
+            jnp.zeros((steps, n_boats, env.action_size), jnp.float32),
+            jnp.zeros((steps, n_boats), bool),
+        )
+
+        def more(loop):
+            t, c, _ = loop
+            return (t < steps) & jnp.any(c[5])
+
+        def advance(loop):
+            t, (obs, state, t_carry, s_carry, reset, alive, key), rec = loop
+            key, k_env = jax.random.split(key)
+            t_carry, label_action = teacher.act(None, t_carry, obs, reset, state)
+            action = label_action
+            if student_act is not None:
+                s_carry, action = student_act[0](student_params, s_carry, obs, reset)
+            obs_next, state, _, _, _, info = env.step_batch(k_env, state, action, env_params)
+            rec = Demonstrations(
+                rec.obs.at[t].set(obs),
+                rec.reset.at[t].set(reset),
+                rec.action.at[t].set(label_action),
+                rec.valid.at[t].set(alive),
+            )
+            c = (obs_next, state, t_carry, s_carry, info["done"], alive & ~info["done"], key)
+            return t + 1, c, rec
+
+        init = (obs, state, t_carry, s_carry, reset, alive, key)
+        _, _, rec = jax.lax.while_loop(more, advance, (jnp.int32(0), init, rec))
+        return rec
+
+    return label
+
+
+def label_episodes(env, env_params, teacher, indices, key, chunk: int = 64, student=None, student_params=None):
+    """:func:`make_labeller` over ``indices`` (pool scenario indices) in chunks of
+    ``chunk`` boats (the last padded by repeating, the padding dropped); ``student`` an
+    ``(act, init_carry)`` pair that sails instead of the teacher.  Returns numpy
+    :class:`Demonstrations` trimmed to the longest episode."""
+    indices = np.asarray(indices, np.int32)
+    chunk = min(chunk, indices.size)
+    label = make_labeller(env, env_params, teacher, chunk, student)
+    parts = []
+    for start in range(0, indices.size, chunk):
+        idx = indices[start : start + chunk]
+        padded = np.resize(idx, chunk)
+        key, k = jax.random.split(key)
+        d = jax.tree.map(np.asarray, label(jnp.asarray(padded), student_params, k))
+        parts.append(jax.tree.map(lambda x, n=idx.size: x[:, :n], d))
+    out = parts[0]
+    for p in parts[1:]:
+        out = out.concatenate(p)
+    last = int(np.flatnonzero(out.valid.any(1)).max()) + 1
+    return jax.tree.map(lambda x: x[:last], out)
+
+
+def fit(policy, params, demos: Demonstrations, key, updates: int, batch: int = 32, lr: float = 1e-3, max_grad_norm=1.0):
+    """``updates`` Adam steps on the squared error between the policy's deterministic
+    action and the labels, each on ``batch`` episodes drawn at random from ``demos``
+    (whole episodes from their first step).  Returns (params, per-update loss [updates])."""
+    demos = jax.tree.map(jnp.asarray, demos)
+    n = demos.obs.shape[1]
+    tx = optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.adam(lr))
+
+    def loss_fn(p, d):
+        pi, _ = policy.sequence(p, policy.initial_carry(d.obs.shape[1]), d.obs, d.reset)
+        err = jnp.sum((pi.mode() - d.action) ** 2, -1)
+        w = d.valid.astype(jnp.float32)
+        return jnp.sum(err * w) / jnp.maximum(jnp.sum(w), 1.0)
+
+    @jax.jit
+    def run(params, demos, key):
+        def step(c, k):
+            params, opt = c
+            cols = jax.random.choice(k, n, (batch,), replace=n < batch)
+            d = jax.tree.map(lambda x: x[:, cols], demos)
+            loss, grads = jax.value_and_grad(loss_fn)(params, d)
+            upd, opt = tx.update(grads, opt, params)
+            return (optax.apply_updates(params, upd), opt), loss
+
+        (params, _), losses = jax.lax.scan(step, (params, tx.init(params)), jax.random.split(key, updates))
+        return params, losses
+
+    return run(params, demos, key)
