@@ -26,7 +26,21 @@ go to ``--out``/dagger.json; demonstrations and parameters are kept per round in
 run: the most passed-and-compliant episodes over both suites (mean over seeds), as in the
 pilot and kickstart tuning; nothing here is evaluated on a test suite.
 
-    python experiments/colreg_dagger.py --out runs/dagger --json experiments/results/colreg/dagger.json
+One in 8 episodes of every labelled set is held out, and each fit keeps the parameters that
+erred least on those (early stopping; ``--stand-on-weight`` weighs the steps where own ship
+stands on for a target beyond the extremis range).
+
+Result (2026-12-22, 2-core AMD EPYC, 45 min; README, Rules of the road): passed and
+compliant of 100 after rounds 0, 1, 2: 20.5, 18.0, 11.0 (without early stopping, at commit
+99df378: 19.5, 24.5, 16.0; round 0 with ``--stand-on-weight 10``: 18.0), stand-on
+compliance 0.00-0.08, against 36-38.5 for the kickstarted students and 55 for the planner:
+128 demonstrations are memorised, and the planner's labels on the student's states are
+those of the plan it committed to on its own track, so DAgger rounds make it worse.
+
+    python experiments/colreg_dagger.py --out runs/dagger_es --updates 1000 \
+        --json experiments/results/colreg/dagger.json
+    python experiments/colreg_dagger.py --out runs/dagger_w10 --rounds 0 --updates 1000 --stand-on-weight 10 \
+        --json experiments/results/colreg/dagger_stand_on_weight_10.json
 """
 
 from __future__ import annotations
@@ -39,6 +53,7 @@ import sys
 import time
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
@@ -55,6 +70,7 @@ from usv_jax.training.runs import write_json  # noqa: E402
 
 SETTING = "colreg_kickstart_held_converging"  # the study setting whose env and network the student has
 SUITES = ("colreg_converging_val", "colreg_mixed_val")
+HOLDOUT_EVERY = 8  # one episode in 8 of every labelled set is held out for early stopping
 FIGURES = ("success_rate", "collision_rate", "near_miss_rate", "compliance_rate", "compliance_stand_on")
 
 
@@ -85,6 +101,34 @@ def cached(path, make):
     return out
 
 
+def split(demos, every: int = HOLDOUT_EVERY):
+    """(episodes fitted, episodes held out): every ``every``-th episode is held out, for
+    early stopping (training-pool scenarios all; the validation suites are never used)."""
+    n = demos.obs.shape[1]
+    held = np.arange(n) % every == every - 1
+    part = lambda cols: jax.tree.map(lambda x: x[:, cols], demos)  # noqa: E731
+    return part(~held), part(held)
+
+
+def weigh_stand_on(demos, planner, weight: float):
+    """``demos`` with each step weighted ``weight`` where some target in sight is latched
+    stand-on or overtaken and still beyond the extremis range (where Rule 17(a) asks own
+    ship to hold course and speed), 1 elsewhere; read from the observation, as the planner
+    reads it."""
+    from usv_jax.agents.colreg_pilot import read_targets
+    from usv_jax.world import colreg
+
+    def standing_on(obs):
+        seen, ranges, _, _, kind, _ = read_targets(
+            obs, planner.offset, planner.n_targets, planner.block, planner.range_max, planner.u0
+        )
+        stand = (kind == colreg.STAND_ON) | (kind == colreg.OVERTAKEN)
+        return jnp.any(seen & stand & (ranges >= planner.cp.extremis_range))
+
+    mask = np.asarray(jax.jit(jax.vmap(jax.vmap(standing_on)))(jnp.asarray(demos.obs)))
+    return demos.replace(weight=np.where(mask, weight, 1.0).astype(np.float32))
+
+
 def evaluate(algo, params, cfg) -> dict:
     out = {}
     for suite in SUITES:
@@ -110,9 +154,16 @@ def main():
     ap.add_argument("--demos", type=int, default=128, help="pool scenarios the planner sails in round 0")
     ap.add_argument("--dagger", type=int, default=64, help="pool scenarios per student per DAgger round")
     ap.add_argument("--rounds", type=int, default=2, help="DAgger rounds after round 0")
-    ap.add_argument("--updates", type=int, default=2000, help="Adam steps per round")
+    ap.add_argument("--updates", type=int, default=1000, help="Adam steps per round (at most, with early stopping)")
     ap.add_argument("--batch", type=int, default=32, help="episodes per Adam step")
     ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument(
+        "--stand-on-weight",
+        type=float,
+        default=1.0,
+        help="weight in the fit of the steps where own ship stands on for a target beyond the extremis range",
+    )
+    ap.add_argument("--eval-every", type=int, default=50, help="Adam steps between held-out measurements")
     ap.add_argument("--seeds", default="100,101", help="network seeds (validation seeds, as the kickstart probes)")
     args = ap.parse_args()
     if args.demos + args.rounds * args.dagger * len(args.seeds.split(",")) > args.pool_size:
@@ -129,14 +180,25 @@ def main():
 
     def label(name, indices, student=None, student_params=None):
         print(f"{name}: labelling {len(indices)} episodes ...", flush=True)
-        return cached(
+        demos = cached(
             os.path.join(args.out, f"{name}.pkl"),
             lambda: imitation.label_episodes(
                 env, env_params, planner, indices, jax.random.key(0), student=student, student_params=student_params
             ),
         )
+        return demos if args.stand_on_weight == 1.0 else weigh_stand_on(demos, planner, args.stand_on_weight)
 
     demos = label("demos_round0", np.arange(args.demos))
+    # The planner's own demonstrations of the first validation suite, labelled once: the
+    # students' imitation error on scenarios never fitted (reported, never used to pick).
+    val_env, val_params = cfg.env.make_eval(SUITES[0])
+    val_planner = ColregPlanner.for_env(val_env, val_params, **colreg_study.PLANNER_PICK["options"])
+    print(f"{SUITES[0]}: labelling the planner's 50 episodes ...", flush=True)
+    val_demos = cached(
+        os.path.join(args.out, "val_demos.pkl"),
+        lambda: imitation.label_episodes(val_env, val_params, val_planner, np.arange(50), jax.random.key(0), chunk=50),
+    )
+    val_error = jax.jit(lambda p: imitation.error(policy, p, jax.tree.map(jax.numpy.asarray, val_demos)))
     data = [demos for _ in seeds]
     params = [policy.init(jax.random.key(s), env.observation_size) for s in seeds]
     next_index = args.demos
@@ -149,10 +211,19 @@ def main():
                 data[i] = data[i].concatenate(more)
 
         def fitted(i, start, r=r):
-            p, losses = imitation.fit(
-                policy, start, data[i], jax.random.key(seeds[i] + 1000 * r), args.updates, args.batch, args.lr
+            fit_part, held_part = split(data[i])
+            p, losses, curve = imitation.fit(
+                policy,
+                start,
+                fit_part,
+                jax.random.key(seeds[i] + 1000 * r),
+                args.updates,
+                args.batch,
+                args.lr,
+                holdout=held_part,
+                eval_every=args.eval_every,
             )
-            return jax.tree.map(np.asarray, p), np.asarray(losses)
+            return jax.tree.map(np.asarray, p), np.asarray(losses), curve
 
         out = [
             cached(
@@ -160,11 +231,15 @@ def main():
             )
             for i, s in enumerate(seeds)
         ]
-        params = [p for p, _ in out]
+        out = [o if len(o) == 3 else (*o, []) for o in out]  # (a run before early stopping kept no curve)
+        params = [p for p, _, _ in out]
         row = {
             "round": r,
             "labelled_steps": [d.steps for d in data],
-            "loss_last_100": [round(float(np.mean(losses[-100:])), 5) for _, losses in out],
+            "loss_last_100": [round(float(np.mean(losses[-100:])), 5) for _, losses, _ in out],
+            # (steps, held-out error) of the parameters kept: the least error on held-out episodes
+            "held_out_best": [min(curve, key=lambda c: c[1]) if curve else None for _, _, curve in out],
+            f"{SUITES[0]}_planner_demo_error": [round(float(val_error(p)), 4) for p in params],
             **evaluate(algo, params, cfg),
             "elapsed_s": round(time.time() - t0, 1),
         }

@@ -13,9 +13,10 @@ Here the teacher labels each pool scenario once per round instead:
   (its deterministic action) while the teacher, run alongside on the same observations,
   labels what it would do there, so the data covers the states the student reaches.
 - :func:`fit` fits the policy's deterministic action (``pi.mode()``, the action the
-  evaluator sails) to the labels by squared error, over whole episodes from their first
-  step (the recurrent carry starts at zero, as in the env), steps after an episode's end
-  masked out, with Adam behind a clipped gradient norm.
+  evaluator sails) to the labels by squared error (:func:`error`), over whole episodes
+  from their first step (the recurrent carry starts at zero, as in the env), steps after
+  an episode's end masked out, with Adam behind a clipped gradient norm, stopping early
+  on held-out episodes when given them.
 
 The policy is any :class:`usv_jax.agents.networks.Policy` (the LSTM-PPO network here), so
 what comes out is that algorithm's policy parameters: it sails in the evaluator as a
@@ -37,12 +38,14 @@ from flax import struct
 class Demonstrations:
     """Labelled episodes, time-major: ``obs`` [T, N, D]; ``reset`` [T, N] (True at each
     episode's first step); ``action`` [T, N, A] the teacher's label on each observation;
-    ``valid`` [T, N] the step lies within the episode (its last step included)."""
+    ``valid`` [T, N] the step lies within the episode (its last step included); ``weight``
+    [T, N] (optional) how much each step counts in the fit (1 where None)."""
 
     obs: jax.Array
     reset: jax.Array
     action: jax.Array
     valid: jax.Array
+    weight: jax.Array = None
 
     @property
     def steps(self) -> int:
@@ -57,16 +60,14 @@ class Demonstrations:
             x = np.asarray(x)
             return np.concatenate([x, np.full((T - x.shape[0], *x.shape[1:]), value, x.dtype)], 0)
 
-        return Demonstrations(
-            *(
-                np.concatenate([pad(a, v), pad(b, v)], 1)
-                for a, b, v in zip(
-                    (self.obs, self.reset, self.action, self.valid),
-                    (other.obs, other.reset, other.action, other.valid),
-                    (0.0, False, 0.0, False),
-                )
-            )
-        )
+        if (self.weight is None) != (other.weight is None):
+            raise ValueError("Demonstrations.concatenate: both sets need a weight, or neither")
+        fields = ("obs", "reset", "action", "valid") + (() if self.weight is None else ("weight",))
+        fill = {"obs": 0.0, "reset": False, "action": 0.0, "valid": False, "weight": 0.0}
+        joined = {
+            f: np.concatenate([pad(getattr(self, f), fill[f]), pad(getattr(other, f), fill[f])], 1) for f in fields
+        }
+        return Demonstrations(**joined)
 
 
 def make_labeller(env, env_params, teacher, n_boats: int, student_act=None):
@@ -143,31 +144,65 @@ def label_episodes(env, env_params, teacher, indices, key, chunk: int = 64, stud
     return jax.tree.map(lambda x: x[:last], out)
 
 
-def fit(policy, params, demos: Demonstrations, key, updates: int, batch: int = 32, lr: float = 1e-3, max_grad_norm=1.0):
-    """``updates`` Adam steps on the squared error between the policy's deterministic
-    action and the labels, each on ``batch`` episodes drawn at random from ``demos``
-    (whole episodes from their first step).  Returns (params, per-update loss [updates])."""
+def error(policy, params, demos: Demonstrations):
+    """Mean over the steps within episodes (weighted by ``demos.weight`` where given) of the
+    squared error between the policy's deterministic action and the label (summed over the
+    action's entries), the carry run through each episode from its first step."""
+    pi, _ = policy.sequence(params, policy.initial_carry(demos.obs.shape[1]), demos.obs, demos.reset)
+    err = jnp.sum((pi.mode() - demos.action) ** 2, -1)
+    w = demos.valid.astype(jnp.float32)
+    if demos.weight is not None:
+        w = w * demos.weight
+    return jnp.sum(err * w) / jnp.maximum(jnp.sum(w), 1.0)
+
+
+def fit(
+    policy,
+    params,
+    demos: Demonstrations,
+    key,
+    updates: int,
+    batch: int = 32,
+    lr: float = 1e-3,
+    max_grad_norm: float = 1.0,
+    holdout: Demonstrations | None = None,
+    eval_every: int = 50,
+):
+    """``updates`` Adam steps on :func:`error`, each on ``batch`` episodes drawn at random
+    from ``demos`` (whole episodes from their first step).  With ``holdout`` (episodes
+    never fitted), its error is measured before the first step and every ``eval_every``
+    steps, and the parameters with the lowest are returned (early stopping: with a few
+    hundred episodes a recurrent policy memorises its labels long before its error on new
+    ones stops falling).  Returns (params, per-step loss [updates], held-out errors
+    [(steps done, error)], empty without ``holdout``)."""
     demos = jax.tree.map(jnp.asarray, demos)
     n = demos.obs.shape[1]
     tx = optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.adam(lr))
-
-    def loss_fn(p, d):
-        pi, _ = policy.sequence(p, policy.initial_carry(d.obs.shape[1]), d.obs, d.reset)
-        err = jnp.sum((pi.mode() - d.action) ** 2, -1)
-        w = d.valid.astype(jnp.float32)
-        return jnp.sum(err * w) / jnp.maximum(jnp.sum(w), 1.0)
+    chunk = eval_every if holdout is not None else updates
 
     @jax.jit
-    def run(params, demos, key):
+    def run(params, opt, demos, key):
         def step(c, k):
             params, opt = c
             cols = jax.random.choice(k, n, (batch,), replace=n < batch)
             d = jax.tree.map(lambda x: x[:, cols], demos)
-            loss, grads = jax.value_and_grad(loss_fn)(params, d)
+            loss, grads = jax.value_and_grad(lambda p: error(policy, p, d))(params)
             upd, opt = tx.update(grads, opt, params)
             return (optax.apply_updates(params, upd), opt), loss
 
-        (params, _), losses = jax.lax.scan(step, (params, tx.init(params)), jax.random.split(key, updates))
-        return params, losses
+        return jax.lax.scan(step, (params, opt), jax.random.split(key, chunk))
 
-    return run(params, demos, key)
+    held_error = None if holdout is None else jax.jit(lambda p: error(policy, p, jax.tree.map(jnp.asarray, holdout)))
+    opt, losses, held = tx.init(params), [], []
+    best = params
+    if holdout is not None:
+        held.append((0, float(held_error(params))))
+    for done in range(0, updates, chunk):
+        key, k = jax.random.split(key)
+        (params, opt), loss = run(params, opt, demos, k)
+        losses.append(np.asarray(loss))
+        if holdout is not None:
+            held.append((done + chunk, float(held_error(params))))
+            if held[-1][1] <= min(e for _, e in held):
+                best = params
+    return (best if holdout is not None else params), np.concatenate(losses)[:updates], held
