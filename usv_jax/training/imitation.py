@@ -73,10 +73,10 @@ class Demonstrations:
 def make_labeller(env, env_params, teacher, n_boats: int, student_act=None):
     """Jitted ``label(indices [n_boats] int, student_params, key) -> Demonstrations`` of one
     episode from each pool scenario ``indices``, at most ``env_params.max_steps`` steps
-    (the loop stops once every episode has ended).  ``student_act`` (``act(params, carry,
-    obs, reset) -> (carry, action)``, with ``init_carry``-compatible carry from
-    ``student_carry``) sails instead of the teacher when given as ``(act, init_carry)``;
-    ``student_params`` is then its parameters (ignored otherwise)."""
+    (the loop stops once every episode has ended).  ``student_act``, an ``(act,
+    init_carry)`` pair with an algorithm's ``act(params, carry, obs, reset) -> (carry,
+    action)``, sails instead of the teacher (which still labels every observation);
+    ``student_params`` are its parameters (ignored without a student)."""
     steps = int(env_params.max_steps)
 
     @jax.jit
@@ -96,7 +96,7 @@ def make_labeller(env, env_params, teacher, n_boats: int, student_act=None):
 
         def more(loop):
             t, c, _ = loop
-            return (t < steps) & jnp.any(c[5])
+            return (t < steps) & jnp.any(c[5])  # c[5]: alive
 
         def advance(loop):
             t, (obs, state, t_carry, s_carry, reset, alive, key), rec = loop
