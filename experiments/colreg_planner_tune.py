@@ -46,7 +46,13 @@ VARIANTS = [
     {"margin_m": 5.0, "hard_margin_m": 0.0, "unsafe_weight": 2.0, "defer_breaking": False},
     {"margin_m": 5.0, "hard_margin_m": 5.0, "unsafe_weight": 2.0},
     {"margin_m": 5.0, "hard_margin_m": 2.0, "unsafe_weight": 2.0},
+    # (Variants from index TUNED on are probes, run with --only, never part of the pick.)
+    # The pick re-planning every step (a receding horizon; a candidate DAgger expert, its
+    # action a function of the observation): run apart, --only 4, not part of the pick.
+    {"margin_m": 5.0, "hard_margin_m": 0.0, "unsafe_weight": 2.0, "commit": False},
 ]
+
+TUNED = 4  # the variants the pick is chosen among (the default run)
 
 
 def main():
@@ -61,7 +67,7 @@ def main():
     args = ap.parse_args()
     extra = (*colreg_study.HEADING_OBS, *(f"env.{o}" for o in args.env.split(",") if o))
     envs = {suite: colreg_study.pilot_eval_env(suite, extra) for suite in SUITES}
-    variants = VARIANTS if args.only is None else [VARIANTS[int(i)] for i in args.only.split(",")]
+    variants = VARIANTS[:TUNED] if args.only is None else [VARIANTS[int(i)] for i in args.only.split(",")]
     rows = colreg_pilot_tune.sail_variants(ColregPlanner.for_env, variants, envs, args.episodes)
     print("columns per suite: success, passed, compliance, stand-on compliance, passed and compliant")
     pick = colreg_pilot_tune.best_eligible(rows, SUITES, args.min_success)

@@ -126,3 +126,25 @@ def test_bad_planner_settings_name_the_field(planner):
         ColregPlanner(*layout, (0.5,))
     with pytest.raises(ValueError, match=r"ColregPlanner.margin_m=-1.0 is invalid"):
         ColregPlanner(*layout, (0.0,), margin_m=-1.0)
+
+
+def test_without_commit_the_planner_plans_afresh_every_step(planner):
+    import copy
+
+    # Giving way 30 m off: the pick starts now, and the committing planner then sails its
+    # plan whatever it sees next (here: the target gone); the receding one acts on what
+    # it sees, as a fresh planner would.
+    give_way = _obs(planner, 0.0, (30.0, 30.0, -2.0, -2.0), C.GIVE_WAY)
+    clear = _obs(planner, 0.0)
+    receding = copy.copy(planner)
+    receding.commit = False
+    first = jnp.array([True])
+    for p in (planner, receding):
+        carry, action = p.act(None, p.init_carry(1), give_way[None], first)
+        assert float(action[0, 1]) > 0.5  # the turn to starboard begins
+        carry, action = p.act(None, carry, clear[None], jnp.array([False]))
+        _, fresh = p.act(None, p.init_carry(1), clear[None], first)
+        if p is planner:
+            assert float(action[0, 1]) > 0.5 and abs(float(fresh[0, 1])) < 0.05  # still turning
+        else:
+            np.testing.assert_array_equal(np.asarray(action), np.asarray(fresh))

@@ -144,7 +144,10 @@ class ColregPlanner:
     [m] the hull's, ``dt`` the control period [s], ``colreg_params`` the checks' thresholds,
     ``seek_table`` and ``plan_table`` :func:`response_tables`' output for ``plans``,
     ``waits`` the start times searched [s] (multiples of ``sample_s``), ``success_radius``
-    [m] the env's goal radius (0: a predicted track never ends at the goal)."""
+    [m] the env's goal radius (0: a predicted track never ends at the goal).  ``commit=False``
+    plans afresh every step and sails only the first command of its pick (a receding
+    horizon: its action is then a function of the observation alone, as a DAgger expert's
+    must be; its tables still start from straight running)."""
 
     def __init__(
         self,
@@ -168,6 +171,7 @@ class ColregPlanner:
         cruise_throttle: float = 1.0,
         success_radius: float = 0.0,
         defer_breaking: bool = True,
+        commit: bool = True,
     ):
         self.offset = 8 + n_rays * (2 if ray_velocity else 1)
         self.n_targets = n_targets
@@ -194,6 +198,7 @@ class ColregPlanner:
         self.unsafe_weight = float(unsafe_weight)
         self.success_radius = float(success_radius)
         self.defer_breaking = bool(defer_breaking)
+        self.commit = bool(commit)
         self.stand_on_unsafe_weight = (
             self.unsafe_weight if stand_on_unsafe_weight is None else float(stand_on_unsafe_weight)
         )
@@ -339,6 +344,8 @@ class ColregPlanner:
         return best, now
 
     def _one(self, c: PlannerCarry, obs):
+        if not self.commit:  # receding horizon: every step plans afresh from the state
+            c = PlannerCarry(jnp.zeros_like(c.mode), jnp.zeros_like(c.t), c.plan)
         best, now = self.pick(obs)
         plan = self.plans[best % self.plans.shape[0]]
         commit = (c.mode == 0) & now
