@@ -17,11 +17,15 @@ apart; ``results/colreg/planner_tuning_round1.json``) picked unsafe within 15 m 
 The pick rule, fixed
 before any variant was sailed, is ``colreg_pilot_tune.py``'s: the most episodes passed and
 compliant over both suites, among the variants whose success is at least
-``--min-success`` on both.  No test suite is sailed here.
+``--min-success`` on both.  No test suite is sailed here.  Variants from index ``TUNED``
+on are probes, sailed only when ``--only`` names them: 4, the pick planning afresh every
+step (``commit=False``, a candidate DAgger expert), gave 50 (success 0.62 and 0.74;
+2026-12-22, ``results/colreg/planner_receding.json``).
 
     python experiments/colreg_planner_tune.py --json experiments/results/colreg/planner_tuning.json
     python experiments/colreg_planner_tune.py --only 0 --env target_range=200 \
         --json experiments/results/colreg/planner_target_range_200.json
+    python experiments/colreg_planner_tune.py --only 4 --json experiments/results/colreg/planner_receding.json
 """
 
 from __future__ import annotations
