@@ -104,10 +104,8 @@ def cached(path, make):
 def split(demos, every: int = HOLDOUT_EVERY):
     """(episodes fitted, episodes held out): every ``every``-th episode is held out, for
     early stopping (training-pool scenarios all; the validation suites are never used)."""
-    n = demos.obs.shape[1]
-    held = np.arange(n) % every == every - 1
-    part = lambda cols: jax.tree.map(lambda x: x[:, cols], demos)  # noqa: E731
-    return part(~held), part(held)
+    held = np.arange(demos.obs.shape[1]) % every == every - 1
+    return demos.episodes(~held), demos.episodes(held)
 
 
 def weigh_stand_on(demos, planner, weight: float):
@@ -198,7 +196,8 @@ def main():
         os.path.join(args.out, "val_demos.pkl"),
         lambda: imitation.label_episodes(val_env, val_params, val_planner, np.arange(50), jax.random.key(0), chunk=50),
     )
-    val_error = jax.jit(lambda p: imitation.error(policy, p, jax.tree.map(jax.numpy.asarray, val_demos)))
+    val_demos = jax.tree.map(jnp.asarray, val_demos)
+    val_error = jax.jit(lambda p, d: imitation.error(policy, p, d))
     data = [demos for _ in seeds]
     params = [policy.init(jax.random.key(s), env.observation_size) for s in seeds]
     next_index = args.demos
@@ -239,7 +238,7 @@ def main():
             "loss_last_100": [round(float(np.mean(losses[-100:])), 5) for _, losses, _ in out],
             # (steps, held-out error) of the parameters kept: the least error on held-out episodes
             "held_out_best": [min(curve, key=lambda c: c[1]) if curve else None for _, _, curve in out],
-            f"{SUITES[0]}_planner_demo_error": [round(float(val_error(p)), 4) for p in params],
+            f"{SUITES[0]}_planner_demo_error": [round(float(val_error(p, val_demos)), 4) for p in params],
             **evaluate(algo, params, cfg),
             "elapsed_s": round(time.time() - t0, 1),
         }

@@ -135,8 +135,7 @@ def test_with_held_out_episodes_the_fit_returns_the_parameters_that_erred_least_
 
     env, _ = setting
     policy = policy_of(build_actor_critic("lstm", env.action_size, env.observation_size, (32,), 1, 32, 16, 4, -0.5))
-    part = lambda d, cols: jax.tree.map(lambda x: x[:, cols], d)  # noqa: E731
-    fitted, held_out = part(demos, slice(0, 3)), part(demos, slice(3, 4))
+    fitted, held_out = demos.episodes(slice(0, 3)), demos.episodes(slice(3, 4))
     p0 = policy.init(jax.random.key(0), env.observation_size)
     p, losses, curve = imitation.fit(
         policy, p0, fitted, jax.random.key(1), 200, 3, 3e-3, holdout=held_out, eval_every=25

@@ -52,6 +52,10 @@ class Demonstrations:
         """Labelled steps (within episodes)."""
         return int(np.asarray(self.valid).sum())
 
+    def episodes(self, cols) -> Demonstrations:
+        """The episodes ``cols`` (indices, a slice or a boolean mask over N)."""
+        return jax.tree.map(lambda x: x[:, cols], self)
+
     def concatenate(self, other: Demonstrations) -> Demonstrations:
         """Both sets of episodes side by side (the shorter padded with invalid steps)."""
         T = max(self.obs.shape[0], other.obs.shape[0])
@@ -136,7 +140,7 @@ def label_episodes(env, env_params, teacher, indices, key, chunk: int = 64, stud
         padded = np.resize(idx, chunk)
         key, k = jax.random.split(key)
         d = jax.tree.map(np.asarray, label(jnp.asarray(padded), student_params, k))
-        parts.append(jax.tree.map(lambda x, n=idx.size: x[:, :n], d))
+        parts.append(d.episodes(slice(idx.size)))
     out = parts[0]
     for p in parts[1:]:
         out = out.concatenate(p)
@@ -185,24 +189,26 @@ def fit(
         def step(c, k):
             params, opt = c
             cols = jax.random.choice(k, n, (batch,), replace=n < batch)
-            d = jax.tree.map(lambda x: x[:, cols], demos)
+            d = demos.episodes(cols)
             loss, grads = jax.value_and_grad(lambda p: error(policy, p, d))(params)
             upd, opt = tx.update(grads, opt, params)
             return (optax.apply_updates(params, upd), opt), loss
 
         return jax.lax.scan(step, (params, opt), jax.random.split(key, chunk))
 
-    held_error = None if holdout is None else jax.jit(lambda p: error(policy, p, jax.tree.map(jnp.asarray, holdout)))
+    # The held-out episodes are an argument, not a constant folded into the program.
+    held_error = jax.jit(lambda p, d: error(policy, p, d))
+    holdout = None if holdout is None else jax.tree.map(jnp.asarray, holdout)
     opt, losses, held = tx.init(params), [], []
     best = params
     if holdout is not None:
-        held.append((0, float(held_error(params))))
+        held.append((0, float(held_error(params, holdout))))
     for done in range(0, updates, chunk):
         key, k = jax.random.split(key)
         (params, opt), loss = run(params, opt, demos, k)
         losses.append(np.asarray(loss))
         if holdout is not None:
-            held.append((done + chunk, float(held_error(params))))
+            held.append((done + chunk, float(held_error(params, holdout))))
             if held[-1][1] <= min(e for _, e in held):
                 best = params
     return (best if holdout is not None else params), np.concatenate(losses)[:updates], held
