@@ -26,6 +26,7 @@ step (``commit=False``, a candidate DAgger expert), gave 50 (success 0.62 and 0.
     python experiments/colreg_planner_tune.py --only 0 --env target_range=200 \
         --json experiments/results/colreg/planner_target_range_200.json
     python experiments/colreg_planner_tune.py --only 4 --json experiments/results/colreg/planner_receding.json
+    python experiments/colreg_planner_tune.py --round 3 --json experiments/results/colreg/planner_tuning_round3.json
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ import colreg_pilot_tune  # noqa: E402
 import colreg_study  # noqa: E402
 
 from usv_jax.agents.colreg_planner import ColregPlanner  # noqa: E402
-from usv_jax.training.runs import write_json  # noqa: E402
+from usv_jax.training.runs import read_json, write_json  # noqa: E402
 
 SUITES = colreg_pilot_tune.SUITES
 VARIANTS = [
@@ -58,6 +59,19 @@ VARIANTS = [
 
 TUNED = 4  # the variants the pick is chosen among (the default run)
 
+# Third round (``--round 3``, into ``results/colreg/planner_tuning_round3.json``): the
+# second round's pick against the same with response tables from the present state
+# (``from_present_state``), with the damp-first plans too (``damp_first``), and those
+# re-planned every step (``commit=False``).  The second round's pick is not sailed again:
+# its row is read from ``planner_tuning.json`` (the planner is deterministic and its
+# default path unchanged by those options).  Same pick rule, fixed before the round ran.
+PICK_2 = VARIANTS[0]
+ROUND_3 = [
+    {**PICK_2, "from_present_state": True},
+    {**PICK_2, "from_present_state": True, "damp_first": True},
+    {**PICK_2, "from_present_state": True, "damp_first": True, "commit": False},
+]
+
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -67,12 +81,17 @@ def main():
     ap.add_argument(
         "--env", default="", help="comma-separated env overrides (x=y) of every suite, e.g. target_range=200"
     )
+    ap.add_argument("--round", type=int, default=2, choices=(2, 3), help="the round of variants (module docstring)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     extra = (*colreg_study.HEADING_OBS, *(f"env.{o}" for o in args.env.split(",") if o))
     envs = {suite: colreg_study.pilot_eval_env(suite, extra) for suite in SUITES}
-    variants = VARIANTS[:TUNED] if args.only is None else [VARIANTS[int(i)] for i in args.only.split(",")]
-    rows = colreg_pilot_tune.sail_variants(ColregPlanner.for_env, variants, envs, args.episodes)
+    if args.round == 3:
+        prior = [r for r in read_json(colreg_study.PLANNER_TUNING_2)["rows"] if r["options"] == PICK_2]
+        rows = prior + colreg_pilot_tune.sail_variants(ColregPlanner.for_env, ROUND_3, envs, args.episodes)
+    else:
+        variants = VARIANTS[:TUNED] if args.only is None else [VARIANTS[int(i)] for i in args.only.split(",")]
+        rows = colreg_pilot_tune.sail_variants(ColregPlanner.for_env, variants, envs, args.episodes)
     print("columns per suite: success, passed, compliance, stand-on compliance, passed and compliant")
     pick = colreg_pilot_tune.best_eligible(rows, SUITES, args.min_success)
     print(f"pick (success >= {args.min_success} on both): {json.dumps(pick and pick['options'])}")

@@ -7,6 +7,8 @@ import pytest
 from usv_jax.world import colreg as C
 
 PLANS = [(1.0, 8.0, 0.0), (0.6, 8.0, 10.0), (0.0, 8.0, 0.0, -1.0)]
+# Start states of the response tables: straight running, and the end of 8 s of hard starboard.
+FAMILY = [(0.0, 0.0, 0.0, np.nan), (1.0, 8.0, 0.0, np.nan)]
 
 
 @pytest.fixture(scope="module")
@@ -15,7 +17,15 @@ def planner():
     from usv_jax.agents.colreg_planner import ColregPlanner
 
     env = USVEnv("colreg_crossing", pool_size=2, n_rays=4, ray_velocity=True, target_obs="ais_encounter_heading")
-    return ColregPlanner.for_env(env, env.default_params, plans=PLANS, waits=(0.0, 4.0, 8.0, 16.0), horizon_s=60.0)
+    return ColregPlanner.for_env(
+        env,
+        env.default_params,
+        plans=PLANS,
+        waits=(0.0, 4.0, 8.0, 16.0),
+        horizon_s=60.0,
+        from_present_state=True,
+        start_family=FAMILY,
+    )
 
 
 def _obs(planner, goal_deg=0.0, target=None, kind=C.NONE):
@@ -36,7 +46,7 @@ def _obs(planner, goal_deg=0.0, target=None, kind=C.NONE):
 def test_the_response_tables_run_straight_turn_to_starboard_and_slow_down(planner):
     from usv_jax.agents.colreg_planner import GOAL_BEARINGS
 
-    seek, table = np.asarray(planner.seek), np.asarray(planner.table)
+    seek, table = np.asarray(planner.seek)[0], np.asarray(planner.table)[0]  # the one start: straight running
     u0 = seek[0, 0, 0, 3]
     ahead = seek[-1, GOAL_BEARINGS.index(0.0)]
     assert np.abs(ahead[:, 1]).max() < 0.5 and np.abs(ahead[:, 2]).max() < 0.01  # goal dead ahead: straight
@@ -83,7 +93,7 @@ def test_the_planner_steers_for_a_goal_astern_and_stops_counting_at_the_goal(pla
 
     # The goal 150 deg to starboard: the seek table for it turns her round to starboard,
     # and with nothing in sight she steers for it without a plan.
-    round_ = np.asarray(planner.seek)[1, GOAL_BEARINGS.index(150.0)]
+    round_ = np.asarray(planner.seek)[0, 1, GOAL_BEARINGS.index(150.0)]
     assert np.degrees(round_[-1, 2]) > 120.0
     carry, action = planner.act(None, planner.init_carry(1), _obs(planner, 150.0)[None], jnp.array([True]))
     assert int(carry.mode[0]) == 0 and float(action[0, 1]) > 0.9
@@ -121,11 +131,16 @@ def test_bad_planner_settings_name_the_field(planner):
     with pytest.raises(ValueError, match=r"ColregPlanner needs env obs_mode='ego', target_obs='ais_encounter_heading'"):
         env = USVEnv("colreg_crossing", pool_size=2, n_rays=4, target_obs="ais")
         ColregPlanner.for_env(env, env.default_params)
-    layout = (4, True, 2, 120.0, 2.0, 4.0, 0.5, C.ColregParams(), planner.seek, planner.table, PLANS, 1.0)
+    layout = (4, True, 2, 120.0, 2.0, 4.0, 0.5, C.ColregParams(), planner.seek[:1], planner.table[:1], PLANS, 1.0)
     with pytest.raises(ValueError, match=r"ColregPlanner.waits=\(0.5,\) is invalid"):
         ColregPlanner(*layout, (0.5,))
     with pytest.raises(ValueError, match=r"ColregPlanner.margin_m=-1.0 is invalid"):
         ColregPlanner(*layout, (0.0,), margin_m=-1.0)
+    both = (*layout[:8], planner.seek, planner.table, *layout[10:])
+    with pytest.raises(
+        ValueError, match=r"ColregPlanner.start_features and seek_features are required with tables from 2"
+    ):
+        ColregPlanner(*both, (0.0,))
 
 
 def test_without_commit_the_planner_plans_afresh_every_step(planner):
@@ -148,3 +163,31 @@ def test_without_commit_the_planner_plans_afresh_every_step(planner):
             assert float(action[0, 1]) > 0.5 and abs(float(fresh[0, 1])) < 0.05  # still turning
         else:
             np.testing.assert_array_equal(np.asarray(action), np.asarray(fresh))
+
+
+def test_tables_from_the_present_state_predict_the_rest_of_a_turn(planner):
+    from usv_jax import USVEnv
+    from usv_jax.agents import colreg_planner as CP
+
+    env = USVEnv("colreg_crossing", pool_size=2, n_rays=4, ray_velocity=True, target_obs="ais_encounter_heading")
+    p = env.default_params
+    starts = CP.start_states(p.vessel, p.dt, p.substeps, env.start_speed, env.start_rps, FAMILY)
+    np.testing.assert_allclose(starts[0], [env.start_speed, 0.0, 0.0, env.start_rps, 0.0], atol=1e-6)
+    assert starts[1, 2] > 0.1 and starts[1, 0] < 0.9 * env.start_speed  # turning to starboard, slowed
+    np.testing.assert_allclose(planner.start_features[1], starts[1] / CP.state_scale(p.vessel), rtol=1e-5)
+    layout = (4, True, 2, 120.0, 2.0, 4.0, 0.5, C.ColregParams())
+    straight_only = CP.ColregPlanner(*layout, planner.seek[:1], planner.table[:1], PLANS, 1.0, (0.0, 4.0, 8.0, 16.0))
+    straight = _obs(planner, 0.0)
+    turning = straight.at[3:8].set(jnp.asarray(planner.start_features[1]))
+    # Mid-turn, goal dead ahead: the straight-running tables predict her running straight;
+    # those from the present state predict the turn going on before she steers back.
+    # (The candidate that never manoeuvres, over 40 s: the goal, 100 m off, is reached
+    # after ~50 s.)
+    for who, obs, turns in ((planner, straight, False), (planner, turning, True), (straight_only, turning, False)):
+        heading = np.degrees(np.asarray(who.candidates(obs)[0][-1])[:40, 2])
+        assert heading.max() > 10.0 if turns else np.abs(heading).max() < 0.5
+    # A plan begun after a wait starts from where the wait leaves her: from straight
+    # running with the goal ahead, straight running; mid-turn, at first the turn.
+    ahead = CP.GOAL_BEARINGS.index(0.0)
+    assert np.all(np.asarray(planner.after_wait[0, -1, ahead]) == 0)
+    assert int(planner.after_wait[1, -1, ahead, 0]) == 1

@@ -43,7 +43,10 @@ It reads only the observation (ego, with the ``"ais_encounter_heading"`` target 
 pure and jittable, and has the evaluator's policy interface (``init_carry``, ``act``), so
 it is judged by the same checks as a trained policy.  Its prediction knows neither the yaw
 rate nor the speed lost in a previous turn (the tables start from straight running) nor
-any target manoeuvre; the margins pay for that.  It sees a target only from the
+any target manoeuvre; the margins pay for that.  With ``from_present_state`` its tables
+start from the state nearest the present one among the end states of a family of turns
+(:func:`start_manoeuvres`), so a planner that re-plans mid-turn predicts the rest of it.
+It sees a target only from the
 classifier's range (120 m), when the encounter is already latched, so it cannot avoid an
 encounter by turning before it begins, as ``imazu_feasibility.py``'s foresighted search
 may.  Its settings were compared on the validation suites (``colreg_*_val``) alone
@@ -83,26 +86,33 @@ def default_plans():
     return [tuple(float(v) for v in p) for p in itertools.chain(at_cruise, slowing)]
 
 
+# Plans with no turn: the yaw damped from now for hold_s, then steering for the goal.
+DAMP_FIRST = tuple((0.0, 0.0, hold_s, float("nan")) for hold_s in (5.0, 10.0, 20.0))
+
+
 def as_plans(plans) -> np.ndarray:
     """``plans`` as float32 [P, 4] of (rudder, turn_s, hold_s, throttle), a missing throttle
     NaN (the cruise propeller)."""
     return np.asarray([tuple(float(v) for v in (*p, np.nan)[:4]) for p in plans], np.float32).reshape(-1, 4)
 
 
-def response_tables(vessel, dt, substeps, start_speed, start_rps, plans, horizon_s, sample_s):
-    """Own ship's response, from straight running at ``start_speed`` [m/s] with the propeller
-    at ``start_rps`` [rev/s] and no disturbance, every ``sample_s`` seconds over ``horizon_s``:
-    ``(seek [G, B, T, 4], plan [G, P, T, 4])`` of (x ahead, y to starboard [m], heading [rad],
-    speed [m/s]) in the start's body frame.  ``seek``: steering for a goal at distance
-    :data:`GOAL_DISTANCES` [g] and bearing :data:`GOAL_BEARINGS` [b]; ``plan``: plan p
-    (rudder, turn_s, hold_s) from the start, then steering for a goal dead ahead at
-    ``GOAL_DISTANCES[g]``."""
-    every = int(round(sample_s / dt))
-    steps = int(round(horizon_s / dt))
-    throttle = start_rps / float(vessel.n_max)
+def start_manoeuvres():
+    """(rudder, turn_s [s], damp_s [s], throttle) of the manoeuvres whose end states
+    :func:`start_states` tabulates: straight running first, then a hold of either rudder for
+    3-16 s, with or without 10 s of yaw damping after it, and 8 or 16 s with the propeller
+    stopped (``throttle`` NaN: the cruise propeller)."""
+    turns = itertools.product((-1.0, -0.5, 0.5, 1.0), (3.0, 8.0, 16.0), (0.0, 10.0), (np.nan,))
+    stopped = ((0.0, 8.0, 0.0, 0.0), (0.0, 16.0, 0.0, 0.0))
+    return [(0.0, 0.0, 0.0, np.nan), *turns, *stopped]
+
+
+def _sail(vessel, dt, substeps, throttle, steps):
+    """``sail(start, goal, plan) -> [steps + 1, 9]`` of (x, y, heading, speed, u, v, r, n,
+    delta) from ``start`` (u, v, r, n, delta) at the origin heading 0: plan (rudder,
+    turn_s, hold_s, throttle) from the start, then steering for ``goal`` (x, y) [m]."""
     calm = Disturbance()
 
-    def sail(goal, plan):
+    def sail(start, goal, plan):
         rudder, turn_s, hold_s = plan[0], plan[1], plan[2]
         manoeuvre_throttle = jnp.where(jnp.isnan(plan[3]), throttle, plan[3])
 
@@ -113,22 +123,68 @@ def response_tables(vessel, dt, substeps, start_speed, start_rps, plans, horizon
             cmd = jnp.where(t < turn_s, rudder, jnp.where(t < turn_s + hold_s, damp, seek))
             prop = jnp.where(t < turn_s + hold_s, manoeuvre_throttle, throttle)
             nxt = vessel_step(s, jnp.stack([prop, cmd]), vessel, calm, dt, substeps)
-            return nxt, jnp.stack([s.x, s.y, s.psi, jnp.hypot(s.u, s.v)])
+            return nxt, jnp.stack([s.x, s.y, s.psi, jnp.hypot(s.u, s.v), s.u, s.v, s.r, s.n, s.delta])
 
-        s0 = VesselState.create(u=start_speed, n=start_rps)
-        _, out = jax.lax.scan(body, s0, jnp.arange(steps + 1))
-        return out[::every]
+        s0 = VesselState.create(u=start[0], v=start[1], r=start[2], n=start[3], delta=start[4])
+        return jax.lax.scan(body, s0, jnp.arange(steps + 1))[1]
 
-    many = jax.jit(jax.vmap(sail))
+    return sail
+
+
+def state_scale(vessel) -> np.ndarray:
+    """The ego observation's scales of (u, v, r, n, delta): U0, U0, U0 / L, n_max, delta_max."""
+    v = vessel
+    return np.asarray([v.design_speed, v.design_speed, v.design_speed / v.L, v.n_max, v.delta_max], np.float32)
+
+
+def start_states(vessel, dt, substeps, start_speed, start_rps, manoeuvres) -> np.ndarray:
+    """[S, 5] (u, v [m/s], r [rad/s], n [rev/s], delta [rad]) at the end of each of
+    ``manoeuvres`` (:func:`start_manoeuvres`' form: the turn, then ``damp_s`` of yaw
+    damping), sailed from straight running at ``start_speed`` [m/s] with the propeller at
+    ``start_rps`` [rev/s]: the states the response tables start from."""
+    m = np.asarray(manoeuvres, np.float32).reshape(-1, 4)
+    ends = np.round((m[:, 1] + m[:, 2]) / dt).astype(np.int64)
+    sail = jax.jit(jax.vmap(_sail(vessel, dt, substeps, start_rps / float(vessel.n_max), int(ends.max()))))
+    start = np.tile(np.asarray([start_speed, 0.0, 0.0, start_rps, 0.0], np.float32), (len(m), 1))
+    far_ahead = np.tile(np.asarray([1e6, 0.0], np.float32), (len(m), 1))
+    out = np.asarray(sail(jnp.asarray(start), jnp.asarray(far_ahead), jnp.asarray(m)))
+    return out[np.arange(len(m)), ends, 4:]
+
+
+def response_tables(vessel, dt, substeps, start_speed, start_rps, plans, horizon_s, sample_s, starts=None):
+    """Own ship's response, from each of ``starts`` ([S, 5] of (u, v, r, n, delta), e.g.
+    :func:`start_states`; default: straight running at ``start_speed`` [m/s] with the
+    propeller at ``start_rps`` [rev/s]), the propeller at ``start_rps`` after any
+    manoeuvre, no disturbance, every ``sample_s`` seconds over ``horizon_s``: ``(seek [S, G,
+    B, T, 4], plan [S, G, P, T, 4], seek_state [S, G, B, T, 5])``, the first two of (x ahead,
+    y to starboard [m], heading [rad], speed [m/s]) in the start's body frame, the third of
+    (u, v, r, n, delta) along the seek tracks.  ``seek``: steering for a goal at distance
+    :data:`GOAL_DISTANCES` [g] and bearing :data:`GOAL_BEARINGS` [b]; ``plan``: plan p
+    (rudder, turn_s, hold_s, throttle) from the start, then steering for a goal dead ahead at
+    ``GOAL_DISTANCES[g]``."""
+    every = int(round(sample_s / dt))
+    steps = int(round(horizon_s / dt))
+    if starts is None:
+        starts = np.asarray([[start_speed, 0.0, 0.0, start_rps, 0.0]], np.float32)
+    starts = np.asarray(starts, np.float32).reshape(-1, 5)
+    many = jax.jit(jax.vmap(_sail(vessel, dt, substeps, start_rps / float(vessel.n_max), steps), in_axes=(None, 0, 0)))
     g = np.asarray(GOAL_DISTANCES, np.float32)
     b = np.asarray(GOAL_BEARINGS, np.float32) * _DEG
     gg, bb = np.meshgrid(g, b, indexing="ij")
     goals = np.stack([gg * np.cos(bb), gg * np.sin(bb)], -1).reshape(-1, 2)
-    seek = many(jnp.asarray(goals), jnp.zeros((len(goals), 4)))
     p = as_plans(plans)
     goals_ahead = np.repeat(np.stack([g, 0.0 * g], -1), len(p), 0)
-    plan = many(jnp.asarray(goals_ahead), jnp.asarray(np.tile(p, (len(g), 1))))
-    return seek.reshape(len(g), len(b), -1, 4), plan.reshape(len(g), len(p), -1, 4)
+    seek, plan = [], []
+    for start in starts:  # one start at a time: [G * P, steps + 1, 9] is the largest array
+        seek.append(np.asarray(many(jnp.asarray(start), jnp.asarray(goals), jnp.zeros((len(goals), 4)))[:, ::every]))
+        plan.append(
+            np.asarray(
+                many(jnp.asarray(start), jnp.asarray(goals_ahead), jnp.asarray(np.tile(p, (len(g), 1))))[:, ::every, :4]
+            )
+        )
+    seek = np.stack(seek).reshape(len(starts), len(g), len(b), -1, 9)
+    plan = np.stack(plan).reshape(len(starts), len(g), len(p), -1, 4)
+    return seek[..., :4], plan, seek[..., 4:]
 
 
 @struct.dataclass
@@ -142,7 +198,12 @@ class ColregPlanner:
     """See the module docstring.  ``n_rays``, ``ray_velocity`` and ``n_targets`` give the
     observation layout, ``range_max`` [m] and ``design_speed`` [m/s] its scales, ``length``
     [m] the hull's, ``dt`` the control period [s], ``colreg_params`` the checks' thresholds,
-    ``seek_table`` and ``plan_table`` :func:`response_tables`' output for ``plans``,
+    ``seek_table`` and ``plan_table`` :func:`response_tables`' output for ``plans``
+    (``[S, ...]``, one per start state; with S > 1, ``start_features`` [S, 5] are the start
+    states in the observation's units, ego entries 3-7: u / U0, v / U0, r L / U0, n / n_max,
+    delta / delta_max, and ``seek_features`` [S, G, B, T, 5] the same along the seek
+    tracks: the tables of the start nearest the present state are used, and a plan begun
+    after a wait uses those of the start nearest where the wait leaves her),
     ``waits`` the start times searched [s] (multiples of ``sample_s``), ``success_radius``
     [m] the env's goal radius (0: a predicted track never ends at the goal).  ``commit=False``
     plans afresh every step and sails only the first command of its pick (a receding
@@ -172,6 +233,8 @@ class ColregPlanner:
         success_radius: float = 0.0,
         defer_breaking: bool = True,
         commit: bool = True,
+        start_features=None,
+        seek_features=None,
     ):
         self.offset = 8 + n_rays * (2 if ray_velocity else 1)
         self.n_targets = n_targets
@@ -182,12 +245,27 @@ class ColregPlanner:
         self.plans = jnp.asarray(as_plans(plans))
         self.sample_s = float(sample_s)
         w = np.asarray(waits, np.float64) / self.sample_s
-        if w.size == 0 or np.any(np.abs(w - np.round(w)) > 1e-6) or w.min() < 0 or w.max() >= self.seek.shape[2]:
+        if w.size == 0 or np.any(np.abs(w - np.round(w)) > 1e-6) or w.min() < 0 or w.max() >= self.seek.shape[3]:
             raise ValueError(
                 f"ColregPlanner.waits={tuple(waits)!r} is invalid: start times [s], multiples of "
                 f"sample_s={self.sample_s:g} within the horizon"
             )
         self.wait_idx = np.round(w).astype(np.int32)
+        n_starts = self.seek.shape[0]
+        if n_starts == 1:
+            self.start_features = np.zeros((1, 5), np.float32)
+            self.after_wait = np.zeros((1, *self.seek.shape[1:3], len(self.wait_idx)), np.int32)
+        elif start_features is None or seek_features is None:
+            raise ValueError(
+                f"ColregPlanner.start_features and seek_features are required with tables from "
+                f"{n_starts} start states (here start_features={start_features!r})"
+            )
+        else:
+            # The start nearest each wait's end state, per (start, goal distance, bearing, wait).
+            self.start_features = np.asarray(start_features, np.float32).reshape(n_starts, 5)
+            ends = np.asarray(seek_features, np.float32)[:, :, :, self.wait_idx]  # [S, G, B, W, 5]
+            gap = np.linalg.norm(ends[..., None, :] - self.start_features, axis=-1)
+            self.after_wait = np.argmin(gap, -1).astype(np.int32)
         if not margin_m >= 0.0:
             raise ValueError(f"ColregPlanner.margin_m={margin_m!r} is invalid: metres >= 0 beyond the safe distance")
         if not 0.0 <= hard_margin_m <= margin_m:
@@ -212,10 +290,19 @@ class ColregPlanner:
         waits=tuple(float(w) for w in (*range(0, 10), *range(10, 61, 2))),
         horizon_s: float = 100.0,
         sample_s: float = 1.0,
+        from_present_state: bool = False,
+        damp_first: bool = False,
+        start_family=None,
         **kw,
     ):
         """The planner for ``env`` (ego observation with the ``"ais_encounter_heading"``
-        target list, rudder steering, under way at the start)."""
+        target list, rudder steering, under way at the start).  ``from_present_state``:
+        response tables from each of :func:`start_manoeuvres`' end states, the nearest to
+        the present one used (else from straight running alone; ``start_family`` replaces
+        that family, its first entry straight running).  ``damp_first`` adds
+        the plans that damp the yaw from now for 5, 10 or 20 s, then steer for the goal
+        (:data:`DAMP_FIRST`): a planner that plans afresh mid-turn can then end the turn
+        and hold her heading, where every other plan begins with a rudder held."""
         if env.obs_mode != "ego" or env.target_obs != "ais_encounter_heading" or env.steering != "rudder":
             raise ValueError(
                 "ColregPlanner needs env obs_mode='ego', target_obs='ais_encounter_heading' and "
@@ -225,10 +312,19 @@ class ColregPlanner:
         if env.start_speed <= 0.0:
             raise ValueError("ColregPlanner needs env start_speed > 0 (its tables start under way)")
         plans = default_plans() if plans is None else plans
+        if damp_first:
+            plans = [*plans, *DAMP_FIRST]
         v = params.vessel
-        seek, table = response_tables(
-            v, params.dt, params.substeps, env.start_speed, env.start_rps, plans, horizon_s, sample_s
+        starts = None
+        if from_present_state:
+            family = start_manoeuvres() if start_family is None else start_family
+            starts = start_states(v, params.dt, params.substeps, env.start_speed, env.start_rps, family)
+        seek, table, seek_state = response_tables(
+            v, params.dt, params.substeps, env.start_speed, env.start_rps, plans, horizon_s, sample_s, starts
         )
+        scale = state_scale(v)
+        if starts is not None:
+            kw = {"start_features": starts / scale, "seek_features": seek_state / scale, **kw}
         return cls(
             *pilot_layout(env, params),
             env.colreg_params,
@@ -251,12 +347,14 @@ class ColregPlanner:
         bearing = jnp.arctan2(obs[2], obs[1])
         gi = jnp.argmin(jnp.abs(dist - jnp.asarray(GOAL_DISTANCES)))
         bi = jnp.argmin(jnp.abs(colreg.wrap(bearing - jnp.asarray(GOAL_BEARINGS) * _DEG)))
-        seek, table = self.seek[gi, bi], self.table[gi]  # [T, 4], [P, T, 4]
+        si = jnp.argmin(jnp.sum(jnp.square(obs[3:8] - self.start_features), -1))
+        seek = self.seek[si, gi, bi]  # [T, 4]
+        table = self.table[jnp.asarray(self.after_wait)[si, gi, bi], gi]  # [W, P, T, 4]: from where each wait ends
         n_t = seek.shape[0]
         tau = np.arange(n_t)
         after = tau[None, :] - self.wait_idx[:, None]  # [W, T] samples since the plan began
         pose = seek[self.wait_idx]  # [W, 4] where each wait leaves her
-        pl = table[:, np.clip(after, 0, None)]  # [P, W, T, 4]
+        pl = jnp.swapaxes(jax.vmap(lambda tw, aw: tw[:, aw])(table, np.clip(after, 0, None)), 0, 1)  # [P, W, T, 4]
         c, s = jnp.cos(pose[:, 2])[None, :, None], jnp.sin(pose[:, 2])[None, :, None]
         x = pose[None, :, None, 0] + c * pl[..., 0] - s * pl[..., 1]
         y = pose[None, :, None, 1] + s * pl[..., 0] + c * pl[..., 1]
@@ -299,7 +397,7 @@ class ColregPlanner:
         reach = jnp.any(free, -1)
         end = jnp.where(reach, jnp.argmax(free, -1), cpa + 1)
         held = idx[None, None] < end[..., None]
-        speed = track[:, None, :, 3] / jnp.maximum(self.seek[0, 0, 0, 3], 1e-6)
+        speed = track[:, None, :, 3] / jnp.maximum(self.seek[0, 0, 0, 0, 3], 1e-6)  # start 0: straight running
         kept = ~jnp.any(held & ((jnp.abs(h) > cp.stand_on_tolerance) | (jnp.abs(speed - 1.0) > cp.speed_tolerance)), -1)
         # ... and at the moment the range crosses the extremis range, between two samples
         # (the env checks every control period: a turn begun just before the crossing shows
