@@ -163,13 +163,22 @@ def main():
     )
     ap.add_argument("--eval-every", type=int, default=50, help="Adam steps between held-out measurements")
     ap.add_argument("--seeds", default="100,101", help="network seeds (validation seeds, as the kickstart probes)")
+    ap.add_argument(
+        "--teacher",
+        default="{}",
+        help="JSON of ColregPlanner options over the tuned pick's, e.g. '{\"commit\": false}' (receding horizon)",
+    )
     args = ap.parse_args()
+    try:
+        teacher = {**colreg_study.PLANNER_PICK["options"], **json.loads(args.teacher)}
+    except (json.JSONDecodeError, TypeError) as e:
+        ap.error(f"--teacher={args.teacher!r} is invalid: a JSON object of ColregPlanner options ({e})")
     if args.demos + args.rounds * args.dagger * len(args.seeds.split(",")) > args.pool_size:
         raise SystemExit(f"--pool-size={args.pool_size} is too small for the scenarios the rounds sail")
     os.makedirs(args.out, exist_ok=True)
     cfg = config(args.pool_size)
     env, env_params = cfg.env.make()
-    planner = ColregPlanner.for_env(env, env_params, **colreg_study.PLANNER_PICK["options"])
+    planner = ColregPlanner.for_env(env, env_params, **teacher)
     policy = policy_of(ppo.actor_critic(cfg.agent, env.action_size, env.observation_size))
     algo = ppo.make_algorithm(cfg.agent, env, env_params)
     seeds = [int(s) for s in args.seeds.split(",")]
@@ -190,7 +199,7 @@ def main():
     # The planner's own demonstrations of the first validation suite, labelled once: the
     # students' imitation error on scenarios never fitted (reported, never used to pick).
     val_env, val_params = cfg.env.make_eval(SUITES[0])
-    val_planner = ColregPlanner.for_env(val_env, val_params, **colreg_study.PLANNER_PICK["options"])
+    val_planner = ColregPlanner.for_env(val_env, val_params, **teacher)
     print(f"{SUITES[0]}: labelling the planner's 50 episodes ...", flush=True)
     val_demos = cached(
         os.path.join(args.out, "val_demos.pkl"),
@@ -247,6 +256,7 @@ def main():
     best = max(rounds, key=lambda row: row["passed_and_compliant_mean"])
     result = {
         "args": vars(args),
+        "teacher": teacher,
         "suites": SUITES,
         "rounds": rounds,
         "pick_round": best["round"],

@@ -20,7 +20,11 @@ compliant over both suites, among the variants whose success is at least
 ``--min-success`` on both.  No test suite is sailed here.  Variants from index ``TUNED``
 on are probes, sailed only when ``--only`` names them: 4, the pick planning afresh every
 step (``commit=False``, a candidate DAgger expert), gave 50 (success 0.62 and 0.74;
-2026-12-22, ``results/colreg/planner_receding.json``).
+2026-12-22, ``results/colreg/planner_receding.json``).  Third round (``--round 3``,
+2026-12-22, 2-core AMD EPYC, 30 min): the second round's pick 55 (its stored row), with
+tables from the present state 59 (``colreg_mixed_val`` 25 -> 29, ``colreg_converging_val``
+30 as before), with the damp-first plans too 59 (the committing planner never picks them),
+re-planned every step 48 (success 0.82 / 0.78): the pick is tables from the present state.
 
     python experiments/colreg_planner_tune.py --json experiments/results/colreg/planner_tuning.json
     python experiments/colreg_planner_tune.py --only 0 --env target_range=200 \

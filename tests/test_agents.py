@@ -222,8 +222,29 @@ def test_vmapped_seeds_equal_lone_runs(open_water):
         np.testing.assert_allclose(a[1], b, rtol=2e-5, atol=2e-6)
 
 
-# The LSTM case is slow (75 s on 2 cores) and the raveling is the same code for both.
-@pytest.mark.parametrize("network", ["mlp", pytest.param("lstm", marks=pytest.mark.slow)])
+def test_the_raveled_optimiser_steps_as_the_per_leaf_one_does():
+    """Adam and the global-norm clip on all parameters raveled into one vector give the
+    per-leaf optimiser's updates, step after step, with the clip active and inactive, on a
+    pytree of mixed shapes (PPO learning the same with either: the slow test below)."""
+    k_p, k_g = jax.random.split(jax.random.key(0))
+    params = {"w": jax.random.normal(k_p, (5, 3)), "b": jnp.zeros(3), "head": {"k": jnp.ones((3, 1))}}
+    grads = [jax.tree.map(lambda x, k=k: jax.random.normal(k, x.shape), params) for k in jax.random.split(k_g, 4)]
+    for max_grad_norm in (1e-3, 1e3):
+        moved = []
+        for tx in (common.adam(1e-2, max_grad_norm), common.adam(1e-2, max_grad_norm, raveled=False)):
+            p, opt = params, tx.init(params)
+            for g in grads:
+                upd, opt = tx.update(g, opt, p)
+                p = jax.tree.map(lambda a, u: a + u, p, upd)
+            moved.append(jax.tree.map(lambda a, b: a - b, p, params))
+        assert max(float(jnp.max(jnp.abs(x))) for x in jax.tree.leaves(moved[0])) > 1e-5
+        for a, b in zip(jax.tree.leaves(moved[0]), jax.tree.leaves(moved[1]), strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-9)
+
+
+# Slow (50-75 s a case on 2 cores): the steps above are the unit, this is PPO end to end.
+@pytest.mark.slow
+@pytest.mark.parametrize("network", ["mlp", "lstm"])
 def test_the_raveled_optimiser_learns_what_the_per_leaf_one_does(open_water, network, monkeypatch):
     """Adam and the global-norm clip on all parameters raveled into one vector (the
     default, for speed) give the parameters of the per-leaf optimiser after two updates,
@@ -262,11 +283,11 @@ class _ConcatTwinCritic(nn.Module):
         return ensemble(self.hidden, 1, 1.0, "relu", self.layer_norm)(jnp.concatenate([obs, action], -1))[..., 0]
 
 
-def test_the_twin_critic_with_split_inputs_learns_what_the_concatenated_one_does(open_water, monkeypatch):
+def test_the_twin_critic_with_split_inputs_computes_what_the_concatenated_one_does():
     """The critic's first layer as one product per input (:class:`ConcatDense`, so the
     actor's dQ/d(action) does not form the observation columns) has the parameters of the
-    concatenated layer, its Q values and gradients, and SAC learns the same parameters
-    with it over 5 gradient steps."""
+    concatenated layer, its Q values and gradients (SAC learning the same with either:
+    the slow test below)."""
     k_o, k_a, k_p = jax.random.split(jax.random.key(0), 3)
     obs, action = jax.random.normal(k_o, (8, 5)), jax.random.normal(k_a, (8, 2))
     split, concat = TwinCritic((16, 16), layer_norm=True), _ConcatTwinCritic()
@@ -281,6 +302,11 @@ def test_the_twin_critic_with_split_inputs_learns_what_the_concatenated_one_does
         for a, b in zip(jax.tree.leaves(g_split), jax.tree.leaves(g_concat), strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
 
+
+@pytest.mark.slow  # 50 s on 2 cores; the values and gradients above are the unit
+def test_the_twin_critic_with_split_inputs_learns_what_the_concatenated_one_does(open_water, monkeypatch):
+    """SAC learns the same parameters with the split-input critic as with the
+    concatenated one over 5 gradient steps."""
     env, env_params = open_water
     cfg = sac.SACConfig(num_boats=16, batch_size=64, learning_starts=64, total_steps=16 * 40, hidden=(16, 16))
 
