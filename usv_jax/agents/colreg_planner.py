@@ -45,11 +45,11 @@ it is judged by the same checks as a trained policy.  Its prediction knows neith
 rate nor the speed lost in a previous turn (the tables start from straight running) nor
 any target manoeuvre; the margins pay for that.  With ``from_present_state`` its tables
 start from the state nearest the present one among the end states of a family of turns
-(:func:`start_manoeuvres`), so a planner that re-plans mid-turn predicts the rest of it.
-It sees a target only from the
-classifier's range (120 m), when the encounter is already latched, so it cannot avoid an
-encounter by turning before it begins, as ``imazu_feasibility.py``'s foresighted search
-may.  Its settings were compared on the validation suites (``colreg_*_val``) alone
+(:func:`start_manoeuvres`), so a planner that re-plans mid-turn predicts the rest of it
+(the pick of the third tuning round).  It sees a target only from the classifier's range
+(120 m), when the encounter is already latched, so it cannot avoid an encounter by
+turning before it begins, as ``imazu_feasibility.py``'s foresighted search may.  Its
+settings were compared on the validation suites (``colreg_*_val``) alone
 (``experiments/colreg_planner_tune.py``).
 """
 
