@@ -35,12 +35,20 @@ compliant of 100 after rounds 0, 1, 2: 20.5, 18.0, 11.0 (without early stopping,
 99df378: 19.5, 24.5, 16.0; round 0 with ``--stand-on-weight 10``: 18.0), stand-on
 compliance 0.00-0.08, against 36-38.5 for the kickstarted students and 55 for the planner:
 128 demonstrations are memorised, and the planner's labels on the student's states are
-those of the plan it committed to on its own track, so DAgger rounds make it worse.
+those of the plan it committed to on its own track, so DAgger rounds make it worse.  Three
+times the labels (``--demos 384 --rounds 0``, the third tuning round's planner as teacher,
+90,207 labelled steps, 43 min here; ``dagger_384_demos.json``): the imitation error falls
+(held-out 0.021-0.023, on the planner's validation episodes 0.032-0.036) but the students
+sail worse, 12.5 passed and compliant (success 0.74-0.78, near misses 0.46-0.66, stand-on
+compliance 0.00-0.03): a small error per step still drifts off the planner's states
+within an episode, so more of its own demonstrations do not close the gap.
 
     python experiments/colreg_dagger.py --out runs/dagger_es --updates 1000 \
         --json experiments/results/colreg/dagger.json
     python experiments/colreg_dagger.py --out runs/dagger_w10 --rounds 0 --updates 1000 --stand-on-weight 10 \
         --json experiments/results/colreg/dagger_stand_on_weight_10.json
+    python experiments/colreg_dagger.py --out runs/dagger_fps384 --pool-size 384 --demos 384 --rounds 0 \
+        --updates 1000 --json experiments/results/colreg/dagger_384_demos.json
 """
 
 from __future__ import annotations
