@@ -75,6 +75,17 @@ ROUND_3 = [
     {**PICK_2, "from_present_state": True, "damp_first": True},
     {**PICK_2, "from_present_state": True, "damp_first": True, "commit": False},
 ]
+# Fourth round (``--round 4``, into ``results/colreg/planner_tuning_round4.json``): every
+# violation of the third round's pick on the validation suites but one is a stand-on or
+# overtaken course not held (23 + 24 of 48), so the weight of a stand-on target passed
+# unsafe against a broken rule (2 in the pick, twice a broken rule): 1 and 0.5, and 1 with
+# the damp-first plans.  The third round's pick is its stored row; the same pick rule.
+PICK_3 = ROUND_3[0]
+ROUND_4 = [
+    {**PICK_3, "stand_on_unsafe_weight": 1.0},
+    {**PICK_3, "stand_on_unsafe_weight": 0.5},
+    {**PICK_3, "stand_on_unsafe_weight": 1.0, "damp_first": True},
+]
 
 
 def main():
@@ -85,14 +96,18 @@ def main():
     ap.add_argument(
         "--env", default="", help="comma-separated env overrides (x=y) of every suite, e.g. target_range=200"
     )
-    ap.add_argument("--round", type=int, default=2, choices=(2, 3), help="the round of variants (module docstring)")
+    ap.add_argument("--round", type=int, default=2, choices=(2, 3, 4), help="the round of variants (module docstring)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     extra = (*colreg_study.HEADING_OBS, *(f"env.{o}" for o in args.env.split(",") if o))
     envs = {suite: colreg_study.pilot_eval_env(suite, extra) for suite in SUITES}
-    if args.round == 3:
-        prior = [r for r in read_json(colreg_study.PLANNER_TUNING_2)["rows"] if r["options"] == PICK_2]
-        rows = prior + colreg_pilot_tune.sail_variants(ColregPlanner.for_env, ROUND_3, envs, args.episodes)
+    if args.round in (3, 4):
+        before, pick, variants = {
+            3: (colreg_study.PLANNER_TUNING_2, PICK_2, ROUND_3),
+            4: (colreg_study.PLANNER_TUNING_3, PICK_3, ROUND_4),
+        }[args.round]
+        prior = [r for r in read_json(before)["rows"] if r["options"] == pick]
+        rows = prior + colreg_pilot_tune.sail_variants(ColregPlanner.for_env, variants, envs, args.episodes)
     else:
         variants = VARIANTS[:TUNED] if args.only is None else [VARIANTS[int(i)] for i in args.only.split(",")]
         rows = colreg_pilot_tune.sail_variants(ColregPlanner.for_env, variants, envs, args.episodes)

@@ -201,9 +201,14 @@ SCRIPTED = "scripted"  # the table's "reward" of the scripted pilots' rows
 # encounter's entry, so its suites carry that target entry.
 PLANNER = "colreg_planner"
 PLANNER_TUNING_2 = os.path.join(RESULTS, "planner_tuning.json")
+PLANNER_TUNING_3 = os.path.join(RESULTS, "planner_tuning_round3.json")
 # The latest round of colreg_planner_tune.py that has run picks the planner's settings.
 PLANNER_TUNING = next(
-    (f for f in (os.path.join(RESULTS, "planner_tuning_round3.json"), PLANNER_TUNING_2) if os.path.exists(f)),
+    (
+        f
+        for f in (os.path.join(RESULTS, "planner_tuning_round4.json"), PLANNER_TUNING_3, PLANNER_TUNING_2)
+        if os.path.exists(f)
+    ),
     PLANNER_TUNING_2,
 )
 PLANNER_PICK = read_json(PLANNER_TUNING)["pick"] if os.path.exists(PLANNER_TUNING) else None
