@@ -80,6 +80,8 @@ ROUND_3 = [
 # overtaken course not held (23 + 24 of 48), so the weight of a stand-on target passed
 # unsafe against a broken rule (2 in the pick, twice a broken rule): 1 and 0.5, and 1 with
 # the damp-first plans.  The third round's pick is its stored row; the same pick rule.
+# Result (2026-12-22, 2-core AMD EPYC, 21 min): 59, 59, 59 with every compliance figure as
+# the pick's, success on colreg_converging_val 0.86, 0.84, 0.86: the pick stays.
 PICK_3 = ROUND_3[0]
 ROUND_4 = [
     {**PICK_3, "stand_on_unsafe_weight": 1.0},
