@@ -104,11 +104,8 @@ def main():
     extra = (*colreg_study.HEADING_OBS, *(f"env.{o}" for o in args.env.split(",") if o))
     envs = {suite: colreg_study.pilot_eval_env(suite, extra) for suite in SUITES}
     if args.round in (3, 4):
-        before, pick, variants = {
-            3: (colreg_study.PLANNER_TUNING_2, PICK_2, ROUND_3),
-            4: (colreg_study.PLANNER_TUNING_3, PICK_3, ROUND_4),
-        }[args.round]
-        prior = [r for r in read_json(before)["rows"] if r["options"] == pick]
+        pick, variants = {3: (PICK_2, ROUND_3), 4: (PICK_3, ROUND_4)}[args.round]
+        prior = [r for r in read_json(colreg_study.PLANNER_ROUNDS[args.round - 1])["rows"] if r["options"] == pick]
         rows = prior + colreg_pilot_tune.sail_variants(ColregPlanner.for_env, variants, envs, args.episodes)
     else:
         variants = VARIANTS[:TUNED] if args.only is None else [VARIANTS[int(i)] for i in args.only.split(",")]

@@ -200,16 +200,15 @@ SCRIPTED = "scripted"  # the table's "reward" of the scripted pilots' rows
 # colreg_planner_tune.py picked on the validation suites; it reads own heading against each
 # encounter's entry, so its suites carry that target entry.
 PLANNER = "colreg_planner"
-PLANNER_TUNING_2 = os.path.join(RESULTS, "planner_tuning.json")
-PLANNER_TUNING_3 = os.path.join(RESULTS, "planner_tuning_round3.json")
-# The latest round of colreg_planner_tune.py that has run picks the planner's settings.
+# The result file of each round of colreg_planner_tune.py from the second on (the first
+# round's, planner_tuning_round1.json, is superseded); the latest that has run picks.
+PLANNER_ROUNDS = {
+    2: os.path.join(RESULTS, "planner_tuning.json"),
+    **{r: os.path.join(RESULTS, f"planner_tuning_round{r}.json") for r in (3, 4)},
+}
 PLANNER_TUNING = next(
-    (
-        f
-        for f in (os.path.join(RESULTS, "planner_tuning_round4.json"), PLANNER_TUNING_3, PLANNER_TUNING_2)
-        if os.path.exists(f)
-    ),
-    PLANNER_TUNING_2,
+    (PLANNER_ROUNDS[r] for r in sorted(PLANNER_ROUNDS, reverse=True) if os.path.exists(PLANNER_ROUNDS[r])),
+    PLANNER_ROUNDS[2],
 )
 PLANNER_PICK = read_json(PLANNER_TUNING)["pick"] if os.path.exists(PLANNER_TUNING) else None
 HEADING_OBS = ("env.target_obs=ais_encounter_heading",)

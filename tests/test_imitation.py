@@ -145,3 +145,7 @@ def test_with_held_out_episodes_the_fit_returns_the_parameters_that_erred_least_
     best = min(e for _, e in curve)
     assert best < 0.5 * curve[0][1]
     assert float(imitation.error(policy, p, jax.tree.map(jnp.asarray, held_out))) == pytest.approx(best, rel=1e-5)
+    with pytest.raises(
+        ValueError, match=r"imitation.fit: eval_every=30 is invalid with holdout: a positive divisor of updates=200"
+    ):
+        imitation.fit(policy, p0, fitted, jax.random.key(1), 200, 3, 3e-3, holdout=held_out, eval_every=30)

@@ -322,8 +322,8 @@ class ColregPlanner:
         seek, table, seek_state = response_tables(
             v, params.dt, params.substeps, env.start_speed, env.start_rps, plans, horizon_s, sample_s, starts
         )
-        scale = state_scale(v)
         if starts is not None:
+            scale = state_scale(v)
             kw = {"start_features": starts / scale, "seek_features": seek_state / scale, **kw}
         return cls(
             *pilot_layout(env, params),

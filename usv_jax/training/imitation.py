@@ -179,6 +179,11 @@ def fit(
     hundred episodes a recurrent policy memorises its labels long before its error on new
     ones stops falling).  Returns (params, per-step loss [updates], held-out errors
     [(steps done, error)], empty without ``holdout``)."""
+    if holdout is not None and (eval_every < 1 or updates % eval_every):
+        raise ValueError(
+            f"imitation.fit: eval_every={eval_every!r} is invalid with holdout: a positive divisor of "
+            f"updates={updates!r} (the held-out error is measured every eval_every steps)"
+        )
     demos = jax.tree.map(jnp.asarray, demos)
     n = demos.obs.shape[1]
     tx = optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.adam(lr))
