@@ -82,7 +82,7 @@ HOLDOUT_EVERY = 8  # one episode in 8 of every labelled set is held out for earl
 FIGURES = ("success_rate", "collision_rate", "near_miss_rate", "compliance_rate", "compliance_stand_on")
 
 
-def config(pool_size: int) -> TrainConfig:
+def config(pool_size: int, steering: str = "rudder", course_range_deg: float = 90.0) -> TrainConfig:
     algo = "lstm_ppo"
     study = protocol.study_overrides((algo,)) + colreg_study.TRAFFIC_ENV + colreg_study.REWARDS[SETTING]
     sets = protocol.sweep_config(algos=(algo,), overrides=study).overrides_for(algo)
@@ -93,6 +93,8 @@ def config(pool_size: int) -> TrainConfig:
             *sets,
             *colreg_study.HEADING_OBS,
             f"env.pool_size={pool_size}",
+            f"env.steering={steering}",
+            f"env.course_range_deg={course_range_deg}",
             "agent.teacher=none",
         ],
     )
@@ -170,6 +172,15 @@ def main():
         help="weight in the fit of the steps where own ship stands on for a target beyond the extremis range",
     )
     ap.add_argument("--eval-every", type=int, default=50, help="Adam steps between held-out measurements")
+    ap.add_argument(
+        "--steering",
+        default="rudder",
+        choices=("rudder", "course"),
+        help="what the action's second entry commands, for the planner and the students alike (USVEnv steering)",
+    )
+    ap.add_argument(
+        "--course-range-deg", type=float, default=90.0, help="with --steering course: the set course of action +1"
+    )
     ap.add_argument("--seeds", default="100,101", help="network seeds (validation seeds, as the kickstart probes)")
     ap.add_argument(
         "--teacher",
@@ -184,7 +195,7 @@ def main():
     if args.demos + args.rounds * args.dagger * len(args.seeds.split(",")) > args.pool_size:
         raise SystemExit(f"--pool-size={args.pool_size} is too small for the scenarios the rounds sail")
     os.makedirs(args.out, exist_ok=True)
-    cfg = config(args.pool_size)
+    cfg = config(args.pool_size, args.steering, args.course_range_deg)
     env, env_params = cfg.env.make()
     planner = ColregPlanner.for_env(env, env_params, **teacher)
     policy = policy_of(ppo.actor_critic(cfg.agent, env.action_size, env.observation_size))

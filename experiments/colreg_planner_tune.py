@@ -99,11 +99,20 @@ def main():
         "--env", default="", help="comma-separated env overrides (x=y) of every suite, e.g. target_range=200"
     )
     ap.add_argument("--round", type=int, default=2, choices=(2, 3, 4), help="the round of variants (module docstring)")
+    ap.add_argument(
+        "--current-pick",
+        action="store_true",
+        help="sail the latest round's pick alone (colreg_study.PLANNER_PICK), e.g. with --env steering=course",
+    )
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     extra = (*colreg_study.HEADING_OBS, *(f"env.{o}" for o in args.env.split(",") if o))
     envs = {suite: colreg_study.pilot_eval_env(suite, extra) for suite in SUITES}
-    if args.round in (3, 4):
+    if args.current_pick:
+        rows = colreg_pilot_tune.sail_variants(
+            ColregPlanner.for_env, [colreg_study.PLANNER_PICK["options"]], envs, args.episodes
+        )
+    elif args.round in (3, 4):
         pick, variants = {3: (PICK_2, ROUND_3), 4: (PICK_3, ROUND_4)}[args.round]
         prior = [r for r in read_json(colreg_study.PLANNER_ROUNDS[args.round - 1])["rows"] if r["options"] == pick]
         rows = prior + colreg_pilot_tune.sail_variants(ColregPlanner.for_env, variants, envs, args.episodes)

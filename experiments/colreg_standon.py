@@ -50,6 +50,7 @@ def encounters(episodes, rules: colreg.ColregParams):
             off = np.flatnonzero(drift > rules.stand_on_tolerance)
             out.append(
                 {
+                    "episode": j,
                     "type": colreg.ENCOUNTERS[kind],
                     "entry_step": int(start),
                     "entry_range": float(ranges[start, k]),

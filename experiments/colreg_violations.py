@@ -5,6 +5,13 @@ its compliance per encounter type and the first failed check of each violation
 
     python experiments/colreg_violations.py                 # the tuned planner
     python experiments/colreg_violations.py --pilot colreg_pilot_rule17
+    python experiments/colreg_violations.py --stand-on --json experiments/results/colreg/planner_stand_on.json
+
+``--stand-on`` also lists every stand-on and overtaken encounter (``colreg_standon.py``'s
+rows: entry, first heading drift past 5 deg, verdict) with the goal's bearing from own
+ship's heading at entry and at the drift, and which way she drifted: whether the pilot
+leaves its course by steering for an off-bow goal (its "no manoeuvre" is steering for the
+goal) or by a manoeuvre.
 
 Result (2026-12-22, 2-core AMD EPYC, 5 min; the third tuning round's planner): of 48
 violations, 23 + 11 stand-on and 13 overtaken ``course_not_held``, and one head-on
@@ -19,12 +26,41 @@ import os
 import sys
 
 import jax.numpy as jnp
+import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 import colreg_pilot_tune  # noqa: E402
+import colreg_standon  # noqa: E402
 import colreg_study  # noqa: E402
 
 from usv_jax import evaluation  # noqa: E402
+from usv_jax.training.runs import write_json  # noqa: E402
+from usv_jax.world import colreg  # noqa: E402
+
+
+def goal_bearing_deg(episodes, env, j: int, t: int) -> float:
+    """The goal's bearing from own ship's heading [deg, + = starboard] at step ``t`` of
+    episode ``j`` (scenario ``j`` of the suite)."""
+    x, y = np.asarray(episodes["track"], np.float64)[t, j]
+    gx, gy = np.asarray(env.pool_goal, np.float64)[j]
+    psi = float(np.asarray(episodes["traffic_psi"], np.float64)[t, j])
+    return float(np.degrees(colreg.wrap(np.arctan2(gy - y, gx - x) - psi)))
+
+
+def stand_on_rows(episodes, env) -> list[dict]:
+    """``colreg_standon.encounters`` of every episode, with the goal's bearing at entry and
+    at the drift [deg], and the drift's side (+1 starboard)."""
+    rows = []
+    psi = np.asarray(episodes["traffic_psi"], np.float64)
+    for r in colreg_standon.encounters(episodes, env.colreg_params):
+        j = r["episode"]
+        r["goal_bearing_at_entry_deg"] = goal_bearing_deg(episodes, env, j, r["entry_step"])
+        if r["drift_step"] is not None:
+            t = r["drift_step"]
+            r["goal_bearing_at_drift_deg"] = goal_bearing_deg(episodes, env, j, t)
+            r["drift_side"] = int(np.sign(colreg.wrap(psi[t, j] - psi[r["entry_step"], j])))
+        rows.append(r)
+    return rows
 
 
 def main():
@@ -33,15 +69,29 @@ def main():
         "--pilot", default=colreg_study.PLANNER, help="a colreg_study scripted pilot (default: the planner)"
     )
     ap.add_argument("--episodes", type=int, default=50, help="scenarios per suite")
+    ap.add_argument("--stand-on", action="store_true", help="list every stand-on and overtaken encounter")
+    ap.add_argument("--json", default="", help="write the figures (and with --stand-on the encounters) here")
     args = ap.parse_args()
+    result = {"pilot": args.pilot, "suites": {}}
     extra = colreg_study.HEADING_OBS if args.pilot == colreg_study.PLANNER else ()
     for suite in colreg_pilot_tune.SUITES:
         env, params = colreg_study.pilot_eval_env(suite, extra)
         pilot = colreg_study.scripted_pilot(args.pilot, env, params)
-        (episodes,) = evaluation.evaluate_params(pilot, {"unused": jnp.zeros(1)}, env, params, args.episodes)
+        (episodes,) = evaluation.evaluate_params(
+            pilot, {"unused": jnp.zeros(1)}, env, params, args.episodes, record=args.stand_on
+        )
         m = evaluation.summarise(episodes)
         shown = {k: round(v, 3) for k, v in m.items() if k.startswith("compliance")}
-        print(suite, json.dumps(shown), json.dumps({k: v for k, v in m["violations"].items() if v}), flush=True)
+        violations = {k: v for k, v in m["violations"].items() if v}
+        print(suite, json.dumps(shown), json.dumps(violations), flush=True)
+        result["suites"][suite] = {"compliance": shown, "violations": violations}
+        if args.stand_on:
+            rows = stand_on_rows(episodes, env)
+            result["suites"][suite]["stand_on_encounters"] = rows
+            for r in rows:
+                print("  ", json.dumps({k: round(v, 1) if isinstance(v, float) else v for k, v in r.items()}))
+    if args.json:
+        write_json(args.json, result)
 
 
 if __name__ == "__main__":

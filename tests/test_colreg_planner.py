@@ -128,7 +128,9 @@ def test_bad_planner_settings_name_the_field(planner):
     from usv_jax import USVEnv
     from usv_jax.agents.colreg_planner import ColregPlanner
 
-    with pytest.raises(ValueError, match=r"ColregPlanner needs env obs_mode='ego', target_obs='ais_encounter_heading'"):
+    with pytest.raises(
+        ValueError, match=r"ColregPlanner needs env obs_mode='ego' and target_obs='ais_encounter_heading'"
+    ):
         env = USVEnv("colreg_crossing", pool_size=2, n_rays=4, target_obs="ais")
         ColregPlanner.for_env(env, env.default_params)
     layout = (4, True, 2, 120.0, 2.0, 4.0, 0.5, C.ColregParams(), planner.seek[:1], planner.table[:1], PLANS, 1.0)
@@ -136,6 +138,8 @@ def test_bad_planner_settings_name_the_field(planner):
         ColregPlanner(*layout, (0.5,))
     with pytest.raises(ValueError, match=r"ColregPlanner.margin_m=-1.0 is invalid"):
         ColregPlanner(*layout, (0.0,), margin_m=-1.0)
+    with pytest.raises(ValueError, match=r"ColregPlanner.steering='wheel' is invalid: choose one of"):
+        ColregPlanner(*layout, (0.0,), steering="wheel")
     both = (*layout[:8], planner.seek, planner.table, *layout[10:])
     with pytest.raises(
         ValueError, match=r"ColregPlanner.start_features and seek_features are required with tables from 2"
@@ -191,3 +195,42 @@ def test_tables_from_the_present_state_predict_the_rest_of_a_turn(planner):
     ahead = CP.GOAL_BEARINGS.index(0.0)
     assert np.all(np.asarray(planner.after_wait[0, -1, ahead]) == 0)
     assert int(planner.after_wait[1, -1, ahead, 0]) == 1
+
+
+def test_a_course_steering_planner_sails_the_rudder_planners_track(planner):
+    import copy
+
+    import jax
+
+    from usv_jax import USVEnv
+
+    # The same planner giving set courses, in an env whose autopilot turns them into the
+    # rudder: the same commands, so the same track (while the course stays within the
+    # course action's 90 deg of the goal's bearing), and its labels are courses.
+    course = copy.copy(planner)
+    course.steering = "course"
+    tracks, actions = {}, {}
+    for who, steering in ((planner, "rudder"), (course, "course")):
+        env = USVEnv(
+            "colreg_crossing",
+            pool_size=2,
+            n_rays=4,
+            ray_velocity=True,
+            target_obs="ais_encounter_heading",
+            steering=steering,
+        )
+        p = env.default_params
+        act, step = jax.jit(who.act), jax.jit(env.step_batch)
+        obs, state = jax.vmap(env.reset_to, in_axes=(0, None))(jnp.arange(2), p)
+        carry, reset, rec, acts = who.init_carry(2), jnp.ones((2,), bool), [], []
+        for t in range(45):
+            carry, a = act(None, carry, obs, reset, state)
+            obs, state, _, _, _, info = step(jax.random.key(t), state, a, p)
+            reset = info["done"]
+            rec.append(np.stack([state.vessel.x, state.vessel.y, state.vessel.psi, state.vessel.delta], -1))
+            acts.append(np.asarray(a))
+        tracks[steering], actions[steering] = np.stack(rec), np.stack(acts)
+    assert np.abs(actions["rudder"][:, :, 1]).max() > 0.5  # a turn was sailed (not only the goal held)
+    assert np.abs(actions["course"][:, :, 1]).max() < 1.0  # ... within the course action's range
+    np.testing.assert_allclose(tracks["course"], tracks["rudder"], atol=2e-3)
+    assert not np.allclose(actions["course"][:, :, 1], actions["rudder"][:, :, 1], atol=0.05)

@@ -189,24 +189,28 @@ def test_bad_env_construction_raises():
         RewardParams(stand_on_cap=0.0)
     with pytest.raises(ValueError, match=r"USVEnv.steering='wheel' is invalid: choose one of \('rudder', 'course'\)"):
         USVEnv("open_water", pool_size=1, steering="wheel")
+    with pytest.raises(ValueError, match=r"USVEnv.course_range_deg=0.0 is invalid: degrees in \(0, 180\]"):
+        USVEnv("open_water", pool_size=1, steering="course", course_range_deg=0.0)
 
 
 def test_course_steering_settles_on_the_set_course_from_the_goal_bearing():
     """steering="course": the action's second entry is a course relative to the goal's
-    bearing (+1 = 90 deg to starboard), which the autopilot reaches from a start up to 90
-    deg off and then holds; rudder steering with the same constant action circles."""
-    from usv_jax.env.usv_env import COURSE_RANGE
+    bearing (+1 = ``course_range_deg`` to starboard, here 120 deg), which the autopilot
+    reaches from a start up to 90 deg off and then holds; rudder steering with the same
+    constant action circles."""
     from usv_jax.world.colreg import wrap
 
     kw = dict(pool_size=4, n_rays=8, start_speed=2.0)
-    course_env, rudder_env = USVEnv("open_water", steering="course", **kw), USVEnv("open_water", **kw)
+    course_env = USVEnv("open_water", steering="course", course_range_deg=120.0, **kw)
+    rudder_env = USVEnv("open_water", **kw)
+    assert course_env.course_range == pytest.approx(np.radians(120.0))
 
     def errors(env, setting, seed):
         def body(state, k):
             _, state, _, _, _, _ = env.step(k, state, jnp.array([0.5, setting]))
             v = state.vessel
             bearing = jnp.arctan2(state.goal[1] - v.y, state.goal[0] - v.x)
-            return state, wrap(v.psi - bearing - setting * COURSE_RANGE)
+            return state, wrap(v.psi - bearing - setting * course_env.course_range)
 
         _, state = env.reset(jax.random.key(seed))
         return jnp.degrees(jax.lax.scan(body, state, jax.random.split(jax.random.key(seed), 60))[1])

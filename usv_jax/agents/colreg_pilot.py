@@ -36,8 +36,9 @@ give-way turn under way is first made readily apparent (``min_turn_deg`` off its
 
 With ``steering="course"`` (``for_env`` takes the env's ``USVEnv.steering``) the action's
 second entry is the set course itself, relative to the goal's bearing in units of
-``COURSE_RANGE`` (the env's autopilot, with the same gains, turns it into the rudder), so a
-held course is a constant action for a student to imitate; the manoeuvres are the same.
+``course_range`` (the env's ``USVEnv.course_range``; the env's autopilot, with the same
+gains, turns it into the rudder), so a held course is a constant action for a student to
+imitate; the manoeuvres are the same.
 
 The propeller otherwise holds ``cruise_throttle`` (the env's start revolutions: a
 stand-on vessel keeps her speed).  Pure and jittable, with the evaluator's policy
@@ -142,6 +143,7 @@ class ColregPilot:
         give_way_deadline_m: float = 25.0,
         steering: str = "rudder",
         target_obs: str = "ais_encounter",
+        course_range: float = COURSE_RANGE,
     ):
         if target_obs not in PILOT_TARGET_OBS:
             raise ValueError(f"ColregPilot.target_obs={target_obs!r} is invalid: choose one of {PILOT_TARGET_OBS}")
@@ -159,6 +161,7 @@ class ColregPilot:
         if steering not in STEERING:
             raise ValueError(f"ColregPilot.steering={steering!r} is invalid: choose one of {STEERING}")
         self.steering = steering
+        self.course_range = float(course_range)  # the env's set course of the action +1 [rad]
         if not self.extremis_speeds or min(self.extremis_speeds) < 0.0:
             raise ValueError(
                 f"ColregPilot.extremis_speeds={extremis_speeds!r} is invalid: "
@@ -187,6 +190,7 @@ class ColregPilot:
             **{
                 "cruise_throttle": env.start_rps / float(v.n_max),
                 "steering": env.steering,
+                "course_range": env.course_range,
                 "target_obs": env.target_obs,
                 **kw,
             },
@@ -286,7 +290,7 @@ class ColregPilot:
         throttle = self.cruise * jnp.where(act_now, so_speed, 1.0)
         mode = jnp.where(giving_way, 1, jnp.where(standing, 2, 0))
         if self.steering == "course":  # the set course, from the goal's bearing (psi + goal)
-            steer = jnp.clip(colreg.wrap(set_course - psi - goal) / COURSE_RANGE, -1.0, 1.0)
+            steer = jnp.clip(colreg.wrap(set_course - psi - goal) / self.course_range, -1.0, 1.0)
         else:
             steer = jnp.clip(SEEK_GAIN * colreg.wrap(set_course - psi) - YAW_DAMPING * yaw, -1.0, 1.0)
         return PilotCarry(psi, yaw, set_course, origin, mode.astype(jnp.int32)), jnp.stack([throttle, steer])

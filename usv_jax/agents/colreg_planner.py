@@ -64,9 +64,11 @@ from flax import struct
 
 from usv_jax.agents.colreg_pilot import pilot_layout, read_targets
 from usv_jax.agents.plan_teacher import seek_and_damp
+from usv_jax.dynamics.actuators import course_error_for
 from usv_jax.dynamics.disturbances import Disturbance
 from usv_jax.dynamics.integrate import VesselState, vessel_step
 from usv_jax.env.observation import GOAL_SCALE, target_block_size
+from usv_jax.env.usv_env import COURSE_RANGE, STEERING
 from usv_jax.world import colreg
 
 _DEG = np.pi / 180.0
@@ -208,7 +210,15 @@ class ColregPlanner:
     [m] the env's goal radius (0: a predicted track never ends at the goal).  ``commit=False``
     plans afresh every step and sails only the first command of its pick (a receding
     horizon: its action is then a function of the observation alone, as a DAgger expert's
-    must be; its tables still start from straight running)."""
+    must be; its tables still start from straight running).  ``steering="course"`` gives
+    each rudder command as the set course (the action's second entry of an env with
+    ``USVEnv(steering="course")``, relative to the goal's bearing) that the env's autopilot
+    turns into that same rudder (:func:`usv_jax.dynamics.actuators.course_error_for`),
+    read from the observation's goal bearing and yaw rate, so it sails such an env as it
+    sails a rudder-steering one, but where the course lies over 90 deg from the goal's
+    bearing (the course action's range, ``USVEnv(course_range_deg=...)``: there the
+    autopilot's rudder differs), and its
+    labels are set courses, which a student holds as a constant action."""
 
     def __init__(
         self,
@@ -235,6 +245,8 @@ class ColregPlanner:
         commit: bool = True,
         start_features=None,
         seek_features=None,
+        steering: str = "rudder",
+        course_range: float = COURSE_RANGE,
     ):
         self.offset = 8 + n_rays * (2 if ray_velocity else 1)
         self.n_targets = n_targets
@@ -277,6 +289,10 @@ class ColregPlanner:
         self.success_radius = float(success_radius)
         self.defer_breaking = bool(defer_breaking)
         self.commit = bool(commit)
+        if steering not in STEERING:
+            raise ValueError(f"ColregPlanner.steering={steering!r} is invalid: choose one of {STEERING}")
+        self.steering = steering
+        self.course_range = float(course_range)  # the env's set course of the action +1 [rad]
         self.stand_on_unsafe_weight = (
             self.unsafe_weight if stand_on_unsafe_weight is None else float(stand_on_unsafe_weight)
         )
@@ -296,18 +312,18 @@ class ColregPlanner:
         **kw,
     ):
         """The planner for ``env`` (ego observation with the ``"ais_encounter_heading"``
-        target list, rudder steering, under way at the start).  ``from_present_state``:
+        target list, under way at the start; with ``steering="course"`` its actions are set
+        courses, the tables still sailed by the rudder).  ``from_present_state``:
         response tables from each of :func:`start_manoeuvres`' end states, the nearest to
         the present one used (else from straight running alone; ``start_family`` replaces
         that family, its first entry straight running).  ``damp_first`` adds
         the plans that damp the yaw from now for 5, 10 or 20 s, then steer for the goal
         (:data:`DAMP_FIRST`): a planner that plans afresh mid-turn can then end the turn
         and hold her heading, where every other plan begins with a rudder held."""
-        if env.obs_mode != "ego" or env.target_obs != "ais_encounter_heading" or env.steering != "rudder":
+        if env.obs_mode != "ego" or env.target_obs != "ais_encounter_heading":
             raise ValueError(
-                "ColregPlanner needs env obs_mode='ego', target_obs='ais_encounter_heading' and "
-                f"steering='rudder' (here obs_mode={env.obs_mode!r}, target_obs={env.target_obs!r}, "
-                f"steering={env.steering!r})"
+                "ColregPlanner needs env obs_mode='ego' and target_obs='ais_encounter_heading' "
+                f"(here obs_mode={env.obs_mode!r}, target_obs={env.target_obs!r})"
             )
         if env.start_speed <= 0.0:
             raise ValueError("ColregPlanner needs env start_speed > 0 (its tables start under way)")
@@ -333,7 +349,13 @@ class ColregPlanner:
             plans,
             sample_s,
             waits,
-            **{"cruise_throttle": env.start_rps / float(v.n_max), "success_radius": float(params.success_radius), **kw},
+            **{
+                "cruise_throttle": env.start_rps / float(v.n_max),
+                "success_radius": float(params.success_radius),
+                "steering": env.steering,
+                "course_range": env.course_range,
+                **kw,
+            },
         )
 
     def init_carry(self, n: int) -> PlannerCarry:
@@ -452,9 +474,12 @@ class ColregPlanner:
         plan = jnp.where(commit, plan, c.plan)
         rudder, turn_s, hold_s = plan[0], plan[1], plan[2]
         prop = jnp.where(jnp.isnan(plan[3]), self.cruise, plan[3])
-        seek, damp = seek_and_damp(jnp.arctan2(obs[2], obs[1]), obs[5])  # obs[5]: r L / U0
+        bearing = jnp.arctan2(obs[2], obs[1])  # the goal's, in the body frame (+ = starboard)
+        seek, damp = seek_and_damp(bearing, obs[5])  # obs[5]: r L / U0
         sailing = (mode == 1) & (t < turn_s + hold_s)
         cmd = jnp.where(sailing & (t < turn_s), rudder, jnp.where(sailing, damp, seek))
+        if self.steering == "course":  # static: the set course that the env's autopilot turns into cmd
+            cmd = jnp.clip(colreg.wrap(course_error_for(cmd, obs[5]) - bearing) / self.course_range, -1.0, 1.0)
         nxt = PlannerCarry(jnp.where(sailing, 1, 0).astype(jnp.int32), jnp.where(sailing, t + self.dt, 0.0), plan)
         return nxt, jnp.stack([jnp.where(sailing, prop, self.cruise).astype(jnp.float32), cmd])
 

@@ -45,3 +45,12 @@ def course_rudder(error, r, p: MMGParams):
     which settle the small USV on a new course without overshoot beyond a few degrees
     (``tests/test_env.py``)."""
     return jnp.clip(COURSE_GAIN * error - YAW_DAMPING * r * p.L / p.design_speed, -1.0, 1.0)
+
+
+def course_error_for(rudder, yaw):
+    """The inverse of :func:`course_rudder`: the course error [rad] (set course minus
+    heading) for which the autopilot commands ``rudder`` (in [-1, 1]) at the
+    non-dimensional yaw rate ``yaw`` = r L / U0 (at a saturated rudder, the least error that
+    saturates it).  A rudder-steering pilot's command so becomes a set course that sails
+    the same rudder (``ColregPlanner(steering="course")``)."""
+    return (rudder + YAW_DAMPING * yaw) / COURSE_GAIN

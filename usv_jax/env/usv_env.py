@@ -61,7 +61,7 @@ from usv_jax.world.obstacles import Obstacles, hull_clearance, move_obstacles, s
 
 DEFAULT_MAX_RANGE = 50.0  # lidar range of the obstacle families [m] (the paper's)
 STEERING = ("rudder", "course")  # what the action's second entry commands (USVEnv steering)
-COURSE_RANGE = 0.5 * np.pi  # the set course of action +1 (steering "course"), from the goal bearing [rad]
+COURSE_RANGE = 0.5 * np.pi  # the default set course of action +1 (steering "course"), from the goal bearing [rad]
 
 _OWNER = "EnvParams"
 
@@ -179,6 +179,9 @@ class USVEnv(BatchAPI):
             policies weave by about 5 deg, Rule 17's whole tolerance); with a set course it
             stays a small, constant course error, and holding the course to the goal is
             the action 0.
+        course_range_deg: with ``steering="course"``, the set course of the action +1
+            [deg] from the goal's bearing (default 90, ``COURSE_RANGE``; at most 180, where
+            every course can be set): a course farther off the goal is clipped to it.
         distance_mode: ``"progress"`` or ``"inverse"`` reward distance term.
         substeps: RK4 sub-steps per control period.
         allow_eval_seeds: permit seeds of the held-out ranges (validation and test suites).
@@ -224,6 +227,7 @@ class USVEnv(BatchAPI):
         start_speed: float | None = None,
         rudder_only: bool = False,
         steering: str = "rudder",
+        course_range_deg: float = 90.0,
         distance_mode: str = "progress",
         substeps: int = 2,
         allow_eval_seeds: bool = False,
@@ -330,6 +334,9 @@ class USVEnv(BatchAPI):
         if steering not in STEERING:
             raise ValueError(f"USVEnv.steering={steering!r} is invalid: choose one of {STEERING}")
         self.steering = steering
+        if not 0.0 < course_range_deg <= 180.0:
+            raise ValueError(f"USVEnv.course_range_deg={course_range_deg!r} is invalid: degrees in (0, 180]")
+        self.course_range = float(np.radians(course_range_deg))  # [rad]
         self._reward_defaults = RewardParams(distance_mode=distance_mode)
         self._substeps = substeps
         EnvParams(substeps=substeps)  # validates substeps early
@@ -496,7 +503,7 @@ class USVEnv(BatchAPI):
         if self.steering == "course":  # static: the autopilot turns a set course into a rudder command
             s0 = state.vessel
             goal_bearing = jnp.arctan2(state.goal[1] - s0.y, state.goal[0] - s0.x)
-            course = goal_bearing + COURSE_RANGE * jnp.clip(action[1], -1.0, 1.0)
+            course = goal_bearing + self.course_range * jnp.clip(action[1], -1.0, 1.0)
             action = action.at[1].set(course_rudder(colreg.wrap(course - s0.psi), s0.r, p))
         vs = vessel_step(state.vessel, action, p, dist, params.dt, params.substeps)
         obstacles, offset, drift_vel = move_obstacles(
