@@ -41,7 +41,15 @@ times the labels (``--demos 384 --rounds 0``, the third tuning round's planner a
 (held-out 0.021-0.023, on the planner's validation episodes 0.032-0.036) but the students
 sail worse, 12.5 passed and compliant (success 0.74-0.78, near misses 0.46-0.66, stand-on
 compliance 0.00-0.03): a small error per step still drifts off the planner's states
-within an episode, so more of its own demonstrations do not close the gap.
+within an episode, so more of its own demonstrations do not close the gap.  Students that
+steer a course (``--steering course``: the planner's labels are set courses,
+``ColregPlanner(steering="course")``; 2026-12-23, 128 demonstrations, 20-22 min each):
+17.0 with the course action's default 90 deg range (10% of the labels at its limit; the
+planner itself keeps 55 sailed so, ``planner_course.json``) and 19.5 with
+``--course-range-deg 180`` (where the planner sails as by rudder), stand-on compliance
+0.00-0.04, against 17.0 steering the rudder with the same teacher: the students leave
+their course in a stand-on encounter at 49-65 m (medians; 57-85 m by rudder), 10-25 m
+before the teacher turns.
 
     python experiments/colreg_dagger.py --out runs/dagger_es --updates 1000 \
         --json experiments/results/colreg/dagger.json
@@ -49,6 +57,12 @@ within an episode, so more of its own demonstrations do not close the gap.
         --json experiments/results/colreg/dagger_stand_on_weight_10.json
     python experiments/colreg_dagger.py --out runs/dagger_fps384 --pool-size 384 --demos 384 --rounds 0 \
         --updates 1000 --json experiments/results/colreg/dagger_384_demos.json
+    python experiments/colreg_dagger.py --out runs/dagger_rudder128 --rounds 0 --updates 1000 \
+        --json experiments/results/colreg/dagger_rudder_128.json
+    python experiments/colreg_dagger.py --out runs/dagger_course --steering course --rounds 0 --updates 1000 \
+        --json experiments/results/colreg/dagger_course.json
+    python experiments/colreg_dagger.py --out runs/dagger_course180 --steering course --course-range-deg 180 \
+        --rounds 0 --updates 1000 --json experiments/results/colreg/dagger_course_180.json
 """
 
 from __future__ import annotations
@@ -65,6 +79,7 @@ import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
+import colreg_standon  # noqa: E402
 import colreg_study  # noqa: E402
 import protocol  # noqa: E402
 
@@ -142,8 +157,16 @@ def evaluate(algo, params, cfg) -> dict:
     for suite in SUITES:
         env, env_params = cfg.env.make_eval(suite)
         stacked = jax.tree.map(lambda *x: np.stack(x), *params)
-        per_seed = [evaluation.summarise(ep) for ep in evaluation.evaluate_params(algo, stacked, env, env_params, 50)]
+        episodes = evaluation.evaluate_params(algo, stacked, env, env_params, 50)
+        per_seed = [evaluation.summarise(ep) for ep in episodes]
+        # Where each stand-on or overtaken encounter's heading first left Rule 17's 5 deg:
+        # the range to the target then [m], median (the planner's own: 34.5 m and 41.6 m).
+        drift = [
+            [r["drift_range"] for r in colreg_standon.encounters(ep, env.colreg_params) if r["drift_range"] is not None]
+            for ep in episodes
+        ]
         out[suite] = {
+            "stand_on_drift_range_median_m": [round(float(np.median(d)), 1) if d else None for d in drift],
             **{k: [round(float(m[k]), 4) for m in per_seed] for k in FIGURES},
             "passed_and_compliant": [m["passed_and_compliant"] for m in per_seed],
             "violations_stand_on": [m["violations"]["stand_on"] for m in per_seed],
@@ -258,7 +281,6 @@ def main():
             )
             for i, s in enumerate(seeds)
         ]
-        out = [o if len(o) == 3 else (*o, []) for o in out]  # (a run before early stopping kept no curve)
         params = [p for p, _, _ in out]
         row = {
             "round": r,

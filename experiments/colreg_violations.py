@@ -5,7 +5,9 @@ its compliance per encounter type and the first failed check of each violation
 
     python experiments/colreg_violations.py                 # the tuned planner
     python experiments/colreg_violations.py --pilot colreg_pilot_rule17
-    python experiments/colreg_violations.py --stand-on --json experiments/results/colreg/planner_stand_on.json
+    python experiments/colreg_violations.py --stand-on \
+        --feasibility experiments/results/colreg/feasibility_colreg_converging_val.json \
+        --json experiments/results/colreg/planner_stand_on.json
 
 ``--stand-on`` also lists every stand-on and overtaken encounter (``colreg_standon.py``'s
 rows: entry, first heading drift past 5 deg, verdict) with the goal's bearing from own
@@ -15,7 +17,11 @@ goal) or by a manoeuvre.
 
 Result (2026-12-22, 2-core AMD EPYC, 5 min; the third tuning round's planner): of 48
 violations, 23 + 11 stand-on and 13 overtaken ``course_not_held``, and one head-on
-``port_swing``.
+``port_swing``.  With ``--stand-on`` (2026-12-23, 5 min): every Rule 17 violation is a
+starboard turn begun before the extremis range with the goal dead ahead at entry, at a
+median 34.5 m (``colreg_converging_val``) and 41.6 m (``colreg_mixed_val``); of the 20
+converging episodes with one, 4 (19, 28, 32, 36) are passed compliantly by some plan of
+the feasibility search that turns once a target is in sight.
 """
 
 from __future__ import annotations
@@ -34,7 +40,7 @@ import colreg_standon  # noqa: E402
 import colreg_study  # noqa: E402
 
 from usv_jax import evaluation  # noqa: E402
-from usv_jax.training.runs import write_json  # noqa: E402
+from usv_jax.training.runs import read_json, write_json  # noqa: E402
 from usv_jax.world import colreg  # noqa: E402
 
 
@@ -63,6 +69,23 @@ def stand_on_rows(episodes, env) -> list[dict]:
     return rows
 
 
+def stand_on_summary(rows) -> dict:
+    """The Rule 17 course violations among ``rows``: how many, the range at the drift [m]
+    (10th, 50th, 90th percentiles), to which side, and how many began with the goal more
+    than 2 deg off the bow."""
+    bad = [r for r in rows if r["violation"] == "course_not_held"]
+    if not bad:
+        return {"course_not_held": 0}
+    return {
+        "course_not_held": len(bad),
+        "drift_range_p10_p50_p90_m": [
+            round(float(x), 1) for x in np.percentile([r["drift_range"] for r in bad], [10, 50, 90])
+        ],
+        "drift_to_starboard": sum(r["drift_side"] > 0 for r in bad),
+        "goal_off_the_bow_at_entry": sum(abs(r["goal_bearing_at_entry_deg"]) > 2.0 for r in bad),
+    }
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
@@ -70,6 +93,12 @@ def main():
     )
     ap.add_argument("--episodes", type=int, default=50, help="scenarios per suite")
     ap.add_argument("--stand-on", action="store_true", help="list every stand-on and overtaken encounter")
+    ap.add_argument(
+        "--feasibility",
+        default="",
+        help="with --stand-on: an imazu_feasibility.py --suite JSON; counts the episodes whose Rule 17 breaks some "
+        "plan of its search avoids (passed, every encounter compliant, turning once a target is in sight)",
+    )
     ap.add_argument("--json", default="", help="write the figures (and with --stand-on the encounters) here")
     args = ap.parse_args()
     result = {"pilot": args.pilot, "suites": {}}
@@ -90,6 +119,18 @@ def main():
             result["suites"][suite]["stand_on_encounters"] = rows
             for r in rows:
                 print("  ", json.dumps({k: round(v, 1) if isinstance(v, float) else v for k, v in r.items()}))
+            result["suites"][suite]["stand_on_summary"] = stand_on_summary(rows)
+            print(suite, "Rule 17 course violations:", json.dumps(result["suites"][suite]["stand_on_summary"]))
+            if args.feasibility and read_json(args.feasibility)["suite"] == suite:
+                cases = read_json(args.feasibility)["cases"]  # case i + 1 is episode i
+                broken = sorted({r["episode"] for r in rows if r["violation"] == "course_not_held"})
+                avoidable = [j for j in broken if cases[j]["plans_passed_and_compliant_turning_in_sight"] > 0]
+                feasible = {
+                    "episodes_breaking_rule_17": len(broken),
+                    "of_them_with_a_compliant_plan_in_sight": avoidable,
+                }
+                result["suites"][suite]["feasibility"] = feasible
+                print(suite, json.dumps(feasible))
     if args.json:
         write_json(args.json, result)
 

@@ -26,9 +26,12 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from usv_jax.dynamics.actuators import COURSE_GAIN, YAW_DAMPING  # rudder per unit of r L / U0
+
 PLAN_FIELDS = ("t_turn_s", "rudder", "turn_s", "hold_s")
-SEEK_GAIN = 2.0  # rudder per rad of goal bearing
-YAW_DAMPING = 1.0  # rudder per unit of r L / U0
+# Steering for the goal is the env's course autopilot set on the goal's bearing: rudder per
+# rad of goal bearing (so a set course of 0 with steering="course" sails the same rudder).
+SEEK_GAIN = COURSE_GAIN
 
 
 def seek_and_damp(bearing, yaw):

@@ -41,7 +41,7 @@ def course_rudder(error, r, p: MMGParams):
     course error (set course minus heading, wrapped to [-pi, pi) [rad], + = the course
     lies to starboard) minus ``YAW_DAMPING`` x the non-dimensional yaw rate r L / U0
     (``r`` [rad/s]).  The
-    gains are those of the scripted goal-seeking plans of ``experiments/imazu_feasibility.py``,
+    scripted goal-seeking plans (``usv_jax.agents.plan_teacher``) steer with the same gains,
     which settle the small USV on a new course without overshoot beyond a few degrees
     (``tests/test_env.py``)."""
     return jnp.clip(COURSE_GAIN * error - YAW_DAMPING * r * p.L / p.design_speed, -1.0, 1.0)
