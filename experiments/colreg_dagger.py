@@ -49,7 +49,10 @@ planner itself keeps 55 sailed so, ``planner_course.json``) and 19.5 with
 ``--course-range-deg 180`` (where the planner sails as by rudder), stand-on compliance
 0.00-0.04, against 17.0 steering the rudder with the same teacher: the students leave
 their course in a stand-on encounter at 49-65 m (medians; 57-85 m by rudder), 10-25 m
-before the teacher turns.
+before the teacher turns.  Fitted by absolute error (``--loss l1``, the labels' median; the
+180 deg run's demonstrations): 21.5, stand-on compliance 0.14-0.16 on
+``colreg_converging_val``, the first drift at 31-33 m as the teacher's, but more collisions;
+with ``--updates 3000`` 16.0 (drift at 28 m, collisions 0.26-0.34).
 
     python experiments/colreg_dagger.py --out runs/dagger_es --updates 1000 \
         --json experiments/results/colreg/dagger.json
@@ -63,6 +66,8 @@ before the teacher turns.
         --json experiments/results/colreg/dagger_course.json
     python experiments/colreg_dagger.py --out runs/dagger_course180 --steering course --course-range-deg 180 \
         --rounds 0 --updates 1000 --json experiments/results/colreg/dagger_course_180.json
+    python experiments/colreg_dagger.py --out runs/dagger_course180_l1 --steering course --course-range-deg 180 \
+        --rounds 0 --updates 1000 --loss l1 --json experiments/results/colreg/dagger_course_180_l1.json
 """
 
 from __future__ import annotations
@@ -189,6 +194,9 @@ def main():
     ap.add_argument("--batch", type=int, default=32, help="episodes per Adam step")
     ap.add_argument("--lr", type=float, default=1e-3)
     ap.add_argument(
+        "--loss", default="l2", choices=imitation.LOSSES, help="the imitation error fitted (l1: the labels' median)"
+    )
+    ap.add_argument(
         "--stand-on-weight",
         type=float,
         default=1.0,
@@ -272,6 +280,7 @@ def main():
                 args.lr,
                 holdout=held_part,
                 eval_every=args.eval_every,
+                loss=args.loss,
             )
             return jax.tree.map(np.asarray, p), np.asarray(losses), curve
 

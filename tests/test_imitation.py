@@ -149,3 +149,15 @@ def test_with_held_out_episodes_the_fit_returns_the_parameters_that_erred_least_
         ValueError, match=r"imitation.fit: eval_every=30 is invalid with holdout: a positive divisor of updates=200"
     ):
         imitation.fit(policy, p0, fitted, jax.random.key(1), 200, 3, 3e-3, holdout=held_out, eval_every=30)
+    # The absolute error: per step the summed |action - label|, and a fit that lowers it.
+    d = jax.tree.map(jnp.asarray, held_out)
+    pi, _ = policy.sequence(p0, policy.initial_carry(1), d.obs, d.reset)
+    w = np.asarray(d.valid, np.float64)
+    by_hand = (np.abs(np.asarray(pi.mode() - d.action)).sum(-1) * w).sum() / w.sum()
+    assert float(imitation.error(policy, p0, d, "l1")) == pytest.approx(by_hand, rel=1e-5)
+    _, _, l1_curve = imitation.fit(
+        policy, p0, fitted, jax.random.key(1), 100, 3, 3e-3, holdout=held_out, eval_every=50, loss="l1"
+    )
+    assert l1_curve[0][1] == pytest.approx(by_hand, rel=1e-5) and min(e for _, e in l1_curve) < 0.7 * by_hand
+    with pytest.raises(ValueError, match=r"imitation.fit: loss='l3' is invalid: choose one of \('l2', 'l1'\)"):
+        imitation.fit(policy, p0, fitted, jax.random.key(1), 100, loss="l3")

@@ -148,12 +148,17 @@ def label_episodes(env, env_params, teacher, indices, key, chunk: int = 64, stud
     return jax.tree.map(lambda x: x[:last], out)
 
 
-def error(policy, params, demos: Demonstrations):
+LOSSES = ("l2", "l1")  # squared error (fits the labels' mean), absolute error (their median)
+
+
+def error(policy, params, demos: Demonstrations, loss: str = "l2"):
     """Mean over the steps within episodes (weighted by ``demos.weight`` where given) of the
-    squared error between the policy's deterministic action and the label (summed over the
-    action's entries), the carry run through each episode from its first step."""
+    squared (``loss="l2"``) or absolute (``"l1"``) error between the policy's deterministic
+    action and the label (summed over the action's entries), the carry run through each
+    episode from its first step."""
     pi, _ = policy.sequence(params, policy.initial_carry(demos.obs.shape[1]), demos.obs, demos.reset)
-    err = jnp.sum((pi.mode() - demos.action) ** 2, -1)
+    diff = pi.mode() - demos.action
+    err = jnp.sum(jnp.square(diff) if loss == "l2" else jnp.abs(diff), -1)
     w = demos.valid.astype(jnp.float32)
     if demos.weight is not None:
         w = w * demos.weight
@@ -171,6 +176,7 @@ def fit(
     max_grad_norm: float = 1.0,
     holdout: Demonstrations | None = None,
     eval_every: int = 50,
+    loss: str = "l2",
 ):
     """``updates`` Adam steps on :func:`error`, each on ``batch`` episodes drawn at random
     from ``demos`` (whole episodes from their first step).  With ``holdout`` (episodes
@@ -178,7 +184,13 @@ def fit(
     steps, and the parameters with the lowest are returned (early stopping: with a few
     hundred episodes a recurrent policy memorises its labels long before its error on new
     ones stops falling).  Returns (params, per-step loss [updates], held-out errors
-    [(steps done, error)], empty without ``holdout``)."""
+    [(steps done, error)], empty without ``holdout``).  ``loss`` (:data:`LOSSES`) is the
+    error fitted and held out: ``"l1"`` fits the labels' conditional median where ``"l2"``
+    fits their mean, so a manoeuvre whose moment the observation does not fix exactly is
+    learnt as a turn at its median moment, not as the early, gradual turn that averages
+    the labels' steps."""
+    if loss not in LOSSES:
+        raise ValueError(f"imitation.fit: loss={loss!r} is invalid: choose one of {LOSSES}")
     if holdout is not None and (eval_every < 1 or updates % eval_every):
         raise ValueError(
             f"imitation.fit: eval_every={eval_every!r} is invalid with holdout: a positive divisor of "
@@ -195,14 +207,14 @@ def fit(
             params, opt = c
             cols = jax.random.choice(k, n, (batch,), replace=n < batch)
             d = demos.episodes(cols)
-            loss, grads = jax.value_and_grad(lambda p: error(policy, p, d))(params)
+            value, grads = jax.value_and_grad(lambda p: error(policy, p, d, loss))(params)
             upd, opt = tx.update(grads, opt, params)
-            return (optax.apply_updates(params, upd), opt), loss
+            return (optax.apply_updates(params, upd), opt), value
 
         return jax.lax.scan(step, (params, opt), jax.random.split(key, chunk))
 
     # The held-out episodes are an argument, not a constant folded into the program.
-    held_error = jax.jit(lambda p, d: error(policy, p, d))
+    held_error = jax.jit(lambda p, d: error(policy, p, d, loss))
     holdout = None if holdout is None else jax.tree.map(jnp.asarray, holdout)
     opt, losses, held = tx.init(params), [], []
     best = params
