@@ -102,6 +102,7 @@ def main():
     ap.add_argument("--json", default="", help="write the figures (and with --stand-on the encounters) here")
     args = ap.parse_args()
     result = {"pilot": args.pilot, "suites": {}}
+    feasibility = read_json(args.feasibility) if args.feasibility else None
     extra = colreg_study.HEADING_OBS if args.pilot == colreg_study.PLANNER else ()
     for suite in colreg_pilot_tune.SUITES:
         env, params = colreg_study.pilot_eval_env(suite, extra)
@@ -121,8 +122,8 @@ def main():
                 print("  ", json.dumps({k: round(v, 1) if isinstance(v, float) else v for k, v in r.items()}))
             result["suites"][suite]["stand_on_summary"] = stand_on_summary(rows)
             print(suite, "Rule 17 course violations:", json.dumps(result["suites"][suite]["stand_on_summary"]))
-            if args.feasibility and read_json(args.feasibility)["suite"] == suite:
-                cases = read_json(args.feasibility)["cases"]  # case i + 1 is episode i
+            if feasibility is not None and feasibility["suite"] == suite:
+                cases = feasibility["cases"]  # case i + 1 is episode i
                 broken = sorted({r["episode"] for r in rows if r["violation"] == "course_not_held"})
                 avoidable = [j for j in broken if cases[j]["plans_passed_and_compliant_turning_in_sight"] > 0]
                 feasible = {

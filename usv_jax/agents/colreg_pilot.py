@@ -56,7 +56,7 @@ from flax import struct
 
 from usv_jax.agents.plan_teacher import SEEK_GAIN, YAW_DAMPING  # the gains of the scripted plans
 from usv_jax.env import observation as obs_lib
-from usv_jax.env.usv_env import COURSE_RANGE, STEERING
+from usv_jax.env.usv_env import COURSE_RANGE, STEERING, course_action
 from usv_jax.world import colreg
 
 _DEG = np.pi / 180.0
@@ -290,7 +290,7 @@ class ColregPilot:
         throttle = self.cruise * jnp.where(act_now, so_speed, 1.0)
         mode = jnp.where(giving_way, 1, jnp.where(standing, 2, 0))
         if self.steering == "course":  # the set course, from the goal's bearing (psi + goal)
-            steer = jnp.clip(colreg.wrap(set_course - psi - goal) / self.course_range, -1.0, 1.0)
+            steer = course_action(set_course - psi, goal, self.course_range)
         else:
             steer = jnp.clip(SEEK_GAIN * colreg.wrap(set_course - psi) - YAW_DAMPING * yaw, -1.0, 1.0)
         return PilotCarry(psi, yaw, set_course, origin, mode.astype(jnp.int32)), jnp.stack([throttle, steer])

@@ -68,7 +68,7 @@ from usv_jax.dynamics.actuators import course_error_for
 from usv_jax.dynamics.disturbances import Disturbance
 from usv_jax.dynamics.integrate import VesselState, vessel_step
 from usv_jax.env.observation import GOAL_SCALE, target_block_size
-from usv_jax.env.usv_env import COURSE_RANGE, STEERING
+from usv_jax.env.usv_env import COURSE_RANGE, STEERING, course_action
 from usv_jax.world import colreg
 
 _DEG = np.pi / 180.0
@@ -215,10 +215,10 @@ class ColregPlanner:
     ``USVEnv(steering="course")``, relative to the goal's bearing) that the env's autopilot
     turns into that same rudder (:func:`usv_jax.dynamics.actuators.course_error_for`),
     read from the observation's goal bearing and yaw rate, so it sails such an env as it
-    sails a rudder-steering one, but where the course lies over 90 deg from the goal's
-    bearing (the course action's range, ``USVEnv(course_range_deg=...)``: there the
-    autopilot's rudder differs), and its
-    labels are set courses, which a student holds as a constant action."""
+    sails a rudder-steering one, but where the course lies farther from the goal's bearing
+    than the course action's range (``USVEnv(course_range_deg=...)``, ``course_range``
+    [rad]: there the autopilot's rudder differs), and its labels are set courses, which a
+    student holds as a constant action."""
 
     def __init__(
         self,
@@ -479,7 +479,7 @@ class ColregPlanner:
         sailing = (mode == 1) & (t < turn_s + hold_s)
         cmd = jnp.where(sailing & (t < turn_s), rudder, jnp.where(sailing, damp, seek))
         if self.steering == "course":  # static: the set course that the env's autopilot turns into cmd
-            cmd = jnp.clip(colreg.wrap(course_error_for(cmd, obs[5]) - bearing) / self.course_range, -1.0, 1.0)
+            cmd = course_action(course_error_for(cmd, obs[5]), bearing, self.course_range)
         nxt = PlannerCarry(jnp.where(sailing, 1, 0).astype(jnp.int32), jnp.where(sailing, t + self.dt, 0.0), plan)
         return nxt, jnp.stack([jnp.where(sailing, prop, self.cruise).astype(jnp.float32), cmd])
 

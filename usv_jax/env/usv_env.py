@@ -63,6 +63,16 @@ DEFAULT_MAX_RANGE = 50.0  # lidar range of the obstacle families [m] (the paper'
 STEERING = ("rudder", "course")  # what the action's second entry commands (USVEnv steering)
 COURSE_RANGE = 0.5 * np.pi  # the default set course of action +1 (steering "course"), from the goal bearing [rad]
 
+
+def course_action(course_error, goal_bearing, course_range=COURSE_RANGE):
+    """The action entry (steering ``"course"``, in [-1, 1]) that sets the course
+    ``course_error`` [rad] off the present heading, given the goal's bearing from it
+    ``goal_bearing`` [rad] (both + = starboard) and the env's ``course_range`` [rad]; a
+    course farther off the goal than the range is clipped to it.  The inverse of what
+    :meth:`USVEnv.step` does with that entry, for pilots that steer such an env."""
+    return jnp.clip(colreg.wrap(course_error - goal_bearing) / course_range, -1.0, 1.0)
+
+
 _OWNER = "EnvParams"
 
 

@@ -151,14 +151,20 @@ def label_episodes(env, env_params, teacher, indices, key, chunk: int = 64, stud
 LOSSES = ("l2", "l1")  # squared error (fits the labels' mean), absolute error (their median)
 
 
+def _loss_of(loss: str, caller: str):
+    """The per-entry error of :data:`LOSSES` ``loss``; a clear error naming ``caller`` else."""
+    if loss not in LOSSES:
+        raise ValueError(f"{caller}: loss={loss!r} is invalid: choose one of {LOSSES}")
+    return jnp.square if loss == "l2" else jnp.abs
+
+
 def error(policy, params, demos: Demonstrations, loss: str = "l2"):
     """Mean over the steps within episodes (weighted by ``demos.weight`` where given) of the
     squared (``loss="l2"``) or absolute (``"l1"``) error between the policy's deterministic
     action and the label (summed over the action's entries), the carry run through each
     episode from its first step."""
     pi, _ = policy.sequence(params, policy.initial_carry(demos.obs.shape[1]), demos.obs, demos.reset)
-    diff = pi.mode() - demos.action
-    err = jnp.sum(jnp.square(diff) if loss == "l2" else jnp.abs(diff), -1)
+    err = jnp.sum(_loss_of(loss, "imitation.error")(pi.mode() - demos.action), -1)
     w = demos.valid.astype(jnp.float32)
     if demos.weight is not None:
         w = w * demos.weight
@@ -189,8 +195,7 @@ def fit(
     fits their mean, so a manoeuvre whose moment the observation does not fix exactly is
     learnt as a turn at its median moment, not as the early, gradual turn that averages
     the labels' steps."""
-    if loss not in LOSSES:
-        raise ValueError(f"imitation.fit: loss={loss!r} is invalid: choose one of {LOSSES}")
+    _loss_of(loss, "imitation.fit")  # refused before anything is compiled
     if holdout is not None and (eval_every < 1 or updates % eval_every):
         raise ValueError(
             f"imitation.fit: eval_every={eval_every!r} is invalid with holdout: a positive divisor of "
