@@ -102,7 +102,9 @@ HOLDOUT_EVERY = 8  # one episode in 8 of every labelled set is held out for earl
 FIGURES = ("success_rate", "collision_rate", "near_miss_rate", "compliance_rate", "compliance_stand_on")
 
 
-def config(pool_size: int, steering: str = "rudder", course_range_deg: float = 90.0) -> TrainConfig:
+def config(pool_size: int | None, steering: str = "rudder", course_range_deg: float = 90.0) -> TrainConfig:
+    """The study's LSTM-PPO run of :data:`SETTING` without its teacher, steering by
+    ``steering``; ``pool_size``: the training pool's scenarios (None: the family's default)."""
     algo = "lstm_ppo"
     study = protocol.study_overrides((algo,)) + colreg_study.TRAFFIC_ENV + colreg_study.REWARDS[SETTING]
     sets = protocol.sweep_config(algos=(algo,), overrides=study).overrides_for(algo)
@@ -112,7 +114,7 @@ def config(pool_size: int, steering: str = "rudder", course_range_deg: float = 9
             f"env.scenario={colreg_study.train_scenario(SETTING)}",
             *sets,
             *colreg_study.HEADING_OBS,
-            f"env.pool_size={pool_size}",
+            *([] if pool_size is None else [f"env.pool_size={pool_size}"]),
             f"env.steering={steering}",
             f"env.course_range_deg={course_range_deg}",
             "agent.teacher=none",

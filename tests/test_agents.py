@@ -510,7 +510,7 @@ def test_bad_agent_config_names_the_field():
     with pytest.raises(
         ValueError,
         match=r"PPOConfig.teacher='expert' is invalid: choose one of "
-        r"\('none', 'colreg_pilot', 'colreg_pilot_rule17', 'colreg_plans'\)",
+        r"\('none', 'colreg_pilot', 'colreg_pilot_rule17', 'colreg_plans', 'init_policy'\)",
     ):
         ppo.PPOConfig(teacher="expert")
     with pytest.raises(ValueError, match="PPOConfig.teacher_anneal"):
@@ -592,3 +592,44 @@ def test_a_kickstarted_ppo_imitates_the_colreg_pilot_while_the_weight_lasts():
         r"target_obs of \('ais_encounter', 'ais_encounter_heading'\)",
     ):
         ppo.make_algorithm(cfg, *EnvConfig(scenario="colreg_headon", n_rays=8, pool_size=8).make())
+
+
+def test_a_run_starts_from_a_saved_policy_and_its_teacher_is_that_policy_frozen(open_water, tmp_path):
+    """agent.init_policy=FILE: every seed starts from the file's parameters (the exploration
+    noise from log_std_init); agent.teacher=init_policy labels each rollout step with that
+    starting policy's deterministic action through its own LSTM carry; a file of another
+    network is refused, naming the field."""
+    from usv_jax.agents import start_policy
+
+    env, env_params = open_water
+    small = dict(network="lstm", lstm_size=16, embed=8, hidden=(16,), num_boats=16, rollout_len=8, minibatches=4)
+    cfg = ppo.PPOConfig(**small, total_steps=16 * 8 * 3)
+    policy = policy_of(ppo.actor_critic(cfg, env.action_size, env.observation_size))
+    saved = jax.tree.map(lambda x: x + 0.1, policy.init(jax.random.key(7), env.observation_size))
+    path = str(tmp_path / "start.msgpack")
+    start_policy.save(path, saved)
+    cfg = ppo.PPOConfig(**small, total_steps=16 * 8 * 3, init_policy=path, teacher="init_policy", log_std_init=-1.2)
+    algo = ppo.make_algorithm(cfg, env, env_params)
+    for seed in (0, 1):
+        got = algo.init(jax.random.key(seed)).params["policy"]
+        flat_got = jax.tree_util.tree_flatten_with_path(got)[0]
+        flat_saved = jax.tree.leaves(saved)
+        for (path_, g), s in zip(flat_got, flat_saved, strict=True):
+            want = np.full_like(s, -1.2) if path_[-1].key == "log_std" else s
+            np.testing.assert_array_equal(np.asarray(g), want)
+    start = algo.init(jax.random.key(0)).params["policy"]
+    teacher = ppo.make_teacher(cfg, env, env_params, policy, start)
+    rs = init_rollout(env, env_params, policy, jax.random.key(3), 16, teacher)
+    student = jax.tree.map(lambda x: x * 0.5, start)  # a student that has moved away from its start
+    _, batch, *_ = collect(env, env_params, policy, student, rs, 12, 1.0, 0.99, teacher=teacher)
+    pi, _ = policy.sequence(start, policy.initial_carry(16), batch.obs, batch.reset)
+    np.testing.assert_allclose(np.asarray(batch.teacher_action), np.asarray(pi.mode()), atol=1e-5)
+    pi_student, _ = policy.sequence(student, policy.initial_carry(16), batch.obs, batch.reset)
+    assert np.abs(np.asarray(pi_student.mode()) - np.asarray(batch.teacher_action)).max() > 1e-2
+    other = ppo.PPOConfig(**{**small, "lstm_size": 8}, init_policy=path)
+    with pytest.raises(ValueError, match=r"PPOConfig.init_policy='.*start.msgpack' does not fit this run's network"):
+        ppo.make_algorithm(other, env, env_params)
+    with pytest.raises(ValueError, match=r"PPOConfig.init_policy='.*missing.msgpack' cannot be read"):
+        ppo.make_algorithm(ppo.PPOConfig(init_policy=str(tmp_path / "missing.msgpack")), env, env_params)
+    with pytest.raises(ValueError, match=r"PPOConfig.teacher='init_policy' is invalid without init_policy"):
+        ppo.PPOConfig(teacher="init_policy")

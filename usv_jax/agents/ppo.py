@@ -36,7 +36,7 @@ import optax
 from flax import struct
 
 from usv_jax import _validation as V
-from usv_jax.agents import curiosity, shuffle
+from usv_jax.agents import curiosity, shuffle, start_policy
 from usv_jax.agents.colreg_pilot import PILOTS, ColregPilot
 from usv_jax.agents.common import Algorithm, UpdateBudget, adam, leaf, static
 from usv_jax.agents.distributions import LOG_STD_MAX, LOG_STD_MIN
@@ -46,8 +46,9 @@ from usv_jax.agents.rollout import RolloutState, collect, episode_means, gae, in
 
 _OWNER = "PPOConfig"
 # "colreg_plans": PlanTeacher, one scripted plan per scenario of the training pool, read
-# from ``teacher_plans`` (an oracle that knows its scenario; the student does not).
-TEACHERS = ("none", *PILOTS, "colreg_plans")
+# from ``teacher_plans`` (an oracle that knows its scenario; the student does not);
+# "init_policy": the run's own starting policy, frozen (start_policy.StartPolicyTeacher).
+TEACHERS = ("none", *PILOTS, "colreg_plans", "init_policy")
 
 
 @struct.dataclass
@@ -80,10 +81,16 @@ class PPOConfig(UpdateBudget):
         "none",
         "a teacher whose actions the policy also imitates (kickstarting): none, or a pilot of "
         "usv_jax.agents.colreg_pilot.PILOTS (colreg_pilot, colreg_pilot_rule17), or colreg_plans "
-        "(usv_jax.agents.plan_teacher: the plan of each pool scenario, from teacher_plans)",
+        "(usv_jax.agents.plan_teacher: the plan of each pool scenario, from teacher_plans), or "
+        "init_policy (the policy of init_policy, frozen: fine-tuning that stays near its start)",
     )
     teacher_plans: str = static(
         "", "with teacher=colreg_plans: the JSON file of per-scenario plans (imazu_feasibility.py --pool)"
+    )
+    init_policy: str = static(
+        "",
+        "a file of policy parameters to start from (usv_jax.agents.start_policy.save; empty: a random "
+        "start); the exploration noise is still log_std_init's",
     )
     lr: float = leaf(5e-4, "Adam learning rate")
     gamma: float = leaf(0.99, "discount")
@@ -111,6 +118,10 @@ class PPOConfig(UpdateBudget):
             raise ValueError(
                 f"{_OWNER}.teacher_plans={self.teacher_plans!r} is invalid with teacher={self.teacher!r}: "
                 "give a plan file exactly when teacher=colreg_plans"
+            )
+        if self.teacher == "init_policy" and not self.init_policy:
+            raise ValueError(
+                f"{_OWNER}.teacher={self.teacher!r} is invalid without init_policy: name the starting policy's file"
             )
         if self.network not in NETWORKS:
             raise ValueError(f"{_OWNER}.network={self.network!r} is invalid: choose one of {NETWORKS}")
@@ -199,10 +210,21 @@ def actor_critic(cfg: PPOConfig, action_size: int, obs_size: int):
     )
 
 
-def make_teacher(cfg: PPOConfig, env, env_params):
-    """The teacher of ``cfg.teacher`` for ``env`` (None without one)."""
+def start_params(cfg: PPOConfig, policy, obs_size: int):
+    """The policy parameters of ``cfg.init_policy`` (None for a random start), read once
+    on the host and checked against ``policy``'s."""
+    if not cfg.init_policy:
+        return None
+    return start_policy.load(cfg.init_policy, policy.init(jax.random.key(0), obs_size), cfg.log_std_init)
+
+
+def make_teacher(cfg: PPOConfig, env, env_params, policy=None, start=None):
+    """The teacher of ``cfg.teacher`` for ``env`` (None without one); ``policy`` and its
+    ``start`` parameters for ``teacher="init_policy"``."""
     if cfg.teacher == "none":
         return None
+    if cfg.teacher == "init_policy":
+        return start_policy.StartPolicyTeacher(policy, start)
     if cfg.teacher == "colreg_plans":
         return PlanTeacher.from_file(cfg.teacher_plans, env, env_params)
     return ColregPilot.named(cfg.teacher, env, env_params)
@@ -213,11 +235,12 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
     policy = policy_of(actor_critic(cfg, env.action_size, obs_size))
     rnd_net = curiosity.RNDNet()
     tx = adam(cfg.lr, cfg.max_grad_norm, cfg.num_updates * cfg.epochs * M, cfg.anneal_lr)
-    teacher = make_teacher(cfg, env, env_params)
+    start = start_params(cfg, policy, obs_size)
+    teacher = make_teacher(cfg, env, env_params, policy, start)
 
     def init(key) -> PPOState:
         k_net, k_rnd, k_roll = jax.random.split(key, 3)
-        params = {"policy": policy.init(k_net, obs_size)}
+        params = {"policy": policy.init(k_net, obs_size) if start is None else start}
         rnd_state = None
         if cfg.use_rnd:
             params["rnd"], rnd_state = curiosity.init_rnd(k_rnd, obs_size, B, rnd_net)

@@ -1,0 +1,119 @@
+#!/usr/bin/env python
+"""Reinforcement learning from the planner's behaviour-cloned students: LSTM-PPO started
+from each student's parameters, with the COLREG reward and the imitation of that start,
+validation suites only.
+
+``colreg_dagger.py`` fits the LSTM-PPO network to the planning pilot's actions; fitted by
+absolute error (``--loss l1``) its students hold their course in a stand-on encounter as
+long as the planner does (the first drift at 31-33 m, the planner's 34.5 m) but pass
+unsafe more often (collisions 0.12-0.24).  Behaviour cloning cannot learn what the teacher
+never shows; PPO can.  Here each seed's student (``--students``: the run directory of
+``colreg_dagger.py``, the parameters of ``--round``) is the start of an LSTM-PPO run
+(``agent.init_policy``) on ``colreg_converging``, the study's env and COLREG reward as the
+student's, with the kickstarting loss towards that frozen start (``agent.teacher=init_policy``,
+weight ``--teacher-coef``, held: it falls by 1% over the run), so that RL keeps the
+student's manners while it learns to pass clear.  The run's held-out evaluation is
+``colreg_converging_val``; at the end the students before and after are evaluated on
+``colreg_converging_val`` and ``colreg_mixed_val`` (50 episodes each, as
+``colreg_dagger.py`` does) into ``--json``.  Restartable: a finished seed is kept, an
+interrupted one resumes.
+
+Pick rule, fixed before any run: a fine-tuned student is sailed on the test suites and
+``imazu`` only if its passed-and-compliant episodes over both validation suites (mean
+over seeds) beat the best learned students' so far (38.5 of 100, the kickstarted ones).
+
+    python experiments/colreg_dagger.py --out runs/dagger_course180_l1 --steering course \
+        --course-range-deg 180 --rounds 0 --updates 1000 --loss l1
+    python experiments/colreg_finetune.py --students runs/dagger_course180_l1 --steering course \
+        --course-range-deg 180 --out runs/finetune_l1 --json experiments/results/colreg/finetune_l1.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pickle
+import sys
+import time
+
+import jax
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(__file__))
+import colreg_dagger  # noqa: E402
+
+from usv_jax import runner  # noqa: E402
+from usv_jax.agents import start_policy  # noqa: E402
+from usv_jax.training.config import apply_overrides  # noqa: E402
+from usv_jax.training.runs import load_run, write_json  # noqa: E402
+
+BEST_SO_FAR = 38.5  # passed and compliant of 100 on the two validation suites: the kickstarted students
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--students", required=True, help="the --out directory of colreg_dagger.py")
+    ap.add_argument("--round", type=int, default=0, help="the DAgger round whose students start")
+    ap.add_argument("--seeds", default="100,101", help="the students' seeds (colreg_dagger.py --seeds)")
+    ap.add_argument("--steering", default="rudder", choices=("rudder", "course"), help="as the students'")
+    ap.add_argument("--course-range-deg", type=float, default=90.0, help="as the students'")
+    ap.add_argument("--total-steps", type=float, default=1e6, help="env steps per seed")
+    ap.add_argument("--teacher-coef", type=float, default=1.0, help="weight of the imitation of the start")
+    ap.add_argument("--log-std-init", type=float, default=-0.5, help="the exploration noise's log-std at the start")
+    ap.add_argument("--set", action="append", default=[], help="more overrides, e.g. agent.lr=1e-4")
+    ap.add_argument("--out", default="runs/finetune")
+    ap.add_argument("--json", default="")
+    args = ap.parse_args()
+    seeds = [int(s) for s in args.seeds.split(",")]
+    os.makedirs(args.out, exist_ok=True)
+    base = colreg_dagger.config(None, args.steering, args.course_range_deg)
+    t0 = time.time()
+    starts, tuned, cfg = [], [], None
+    for s in seeds:
+        src = os.path.join(args.students, f"params_round{args.round}_seed{s}.pkl")
+        if not os.path.exists(src):
+            raise SystemExit(f"--students={args.students!r} has no {os.path.basename(src)}: run colreg_dagger.py first")
+        with open(src, "rb") as f:
+            params = pickle.load(f)[0]
+        starts.append(params)
+        start_file = os.path.join(args.out, f"start_seed{s}.msgpack")
+        start_policy.save(start_file, params)
+        cfg = apply_overrides(
+            base,
+            [
+                f"agent.init_policy={start_file}",
+                "agent.teacher=init_policy",
+                f"agent.teacher_coef={args.teacher_coef}",
+                "agent.teacher_anneal=100",
+                f"agent.total_steps={int(args.total_steps)}",
+                f"agent.log_std_init={args.log_std_init}",
+                f"seed={s}",
+                "eval_suite=colreg_converging_val",
+                "eval_every=4",
+                *args.set,
+            ],
+        )
+        run_dir = os.path.join(args.out, f"seed{s}")
+        if not os.path.exists(os.path.join(run_dir, "summary.json")):
+            resume = os.path.exists(os.path.join(run_dir, "config.json"))
+            runner.train(cfg, run_dir, resume=resume, plots=False)
+        _, algo, state = load_run(run_dir)
+        tuned.append(jax.tree.map(lambda x: np.asarray(x[0]), algo.params_of(state)))
+    from usv_jax.agents import ppo
+
+    algo = ppo.make_algorithm(cfg.agent.replace(teacher="none", init_policy=""), *cfg.env.make())
+    result = {
+        "args": vars(args),
+        "students": colreg_dagger.evaluate(algo, starts, cfg),
+        "fine_tuned": colreg_dagger.evaluate(algo, tuned, cfg),
+        "jax": jax.__version__,
+        "elapsed_s": round(time.time() - t0, 1),
+    }
+    result["beats_best_so_far"] = result["fine_tuned"]["passed_and_compliant_mean"] > BEST_SO_FAR
+    print({k: result[k]["passed_and_compliant_mean"] for k in ("students", "fine_tuned")}, flush=True)
+    if args.json:
+        write_json(args.json, result)
+
+
+if __name__ == "__main__":
+    main()
