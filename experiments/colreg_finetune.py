@@ -60,6 +60,7 @@ def main():
     ap.add_argument("--total-steps", type=float, default=1e6, help="env steps per seed")
     ap.add_argument("--teacher-coef", type=float, default=1.0, help="weight of the imitation of the start")
     ap.add_argument("--log-std-init", type=float, default=-0.5, help="the exploration noise's log-std at the start")
+    ap.add_argument("--critic-warmup", type=float, default=0.0, help="share of the run in which only the critic learns")
     ap.add_argument("--set", action="append", default=[], help="more overrides, e.g. agent.lr=1e-4")
     ap.add_argument("--out", default="runs/finetune")
     ap.add_argument("--json", default="")
@@ -87,6 +88,7 @@ def main():
                 "agent.teacher_anneal=100",
                 f"agent.total_steps={int(args.total_steps)}",
                 f"agent.log_std_init={args.log_std_init}",
+                f"agent.critic_warmup={args.critic_warmup}",
                 f"seed={s}",
                 "eval_suite=colreg_converging_val",
                 "eval_every=4",

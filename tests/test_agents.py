@@ -633,3 +633,43 @@ def test_a_run_starts_from_a_saved_policy_and_its_teacher_is_that_policy_frozen(
         ppo.make_algorithm(ppo.PPOConfig(init_policy=str(tmp_path / "missing.msgpack")), env, env_params)
     with pytest.raises(ValueError, match=r"PPOConfig.teacher='init_policy' is invalid without init_policy"):
         ppo.PPOConfig(teacher="init_policy")
+
+
+def test_in_the_critics_warm_up_only_the_critic_head_and_rnd_learn(open_water):
+    """agent.critic_warmup=0.5: for the first half of the updates every parameter but the
+    critic head's and RND's predictor's is held (the LSTM torso is shared, so the policy's
+    actions do not change); after it the whole network learns."""
+    env, env_params = open_water
+    cfg = ppo.PPOConfig(
+        network="lstm",
+        lstm_size=16,
+        embed=8,
+        hidden=(16,),
+        num_boats=16,
+        rollout_len=8,
+        minibatches=4,
+        total_steps=16 * 8 * 4,
+        use_rnd=True,
+        rnd_weight=0.05,
+        critic_warmup=0.5,
+    )
+    algo = ppo.make_algorithm(cfg, env, env_params)
+    update = jax.jit(algo.update)
+    state = algo.init(jax.random.key(0))
+    snapshots = [state.params]
+    for _ in range(4):
+        state, _ = update(state)
+        snapshots.append(state.params)
+
+    def changed(a, b):
+        """{'critic': any critic-side leaf changed, 'policy': any other leaf changed}"""
+        out = {"critic": False, "policy": False}
+        for (path, x), y in zip(jax.tree_util.tree_flatten_with_path(a)[0], jax.tree.leaves(b), strict=True):
+            side = "critic" if ppo._critic_side(path) else "policy"
+            out[side] |= not np.array_equal(np.asarray(x), np.asarray(y))
+        return out
+
+    assert changed(snapshots[0], snapshots[2]) == {"critic": True, "policy": False}
+    assert changed(snapshots[2], snapshots[4]) == {"critic": True, "policy": True}
+    with pytest.raises(ValueError, match=r"PPOConfig.critic_warmup=1.5 is invalid"):
+        ppo.PPOConfig(critic_warmup=1.5)

@@ -92,6 +92,11 @@ class PPOConfig(UpdateBudget):
         "a file of policy parameters to start from (usv_jax.agents.start_policy.save; empty: a random "
         "start); the exploration noise is still log_std_init's",
     )
+    critic_warmup: float = static(
+        0.0,
+        "share of the run during which only the critic (and RND) learns and the policy is held: "
+        "for a start (init_policy) whose critic was never trained",
+    )
     lr: float = leaf(5e-4, "Adam learning rate")
     gamma: float = leaf(0.99, "discount")
     gae_lambda: float = leaf(0.95, "GAE lambda")
@@ -142,6 +147,7 @@ class PPOConfig(UpdateBudget):
         for name in ("clip_eps", "ent_coef", "vf_coef", "rnd_weight", "rnd_coef", "teacher_coef"):
             V.non_negative(_OWNER, name, getattr(self, name))
         V.positive(_OWNER, "teacher_anneal", self.teacher_anneal)
+        V.in_range(_OWNER, "critic_warmup", self.critic_warmup, 0.0, 1.0)
 
     @property
     def replay_ratio(self) -> float:
@@ -228,6 +234,13 @@ def make_teacher(cfg: PPOConfig, env, env_params, policy=None, start=None):
     if cfg.teacher == "colreg_plans":
         return PlanTeacher.from_file(cfg.teacher_plans, env, env_params)
     return ColregPilot.named(cfg.teacher, env, env_params)
+
+
+def _critic_side(path) -> bool:
+    """Whether the parameter at ``path`` is the critic head's or RND's (what learns in the
+    critic's warm-up)."""
+    keys = [getattr(k, "key", None) for k in path]
+    return keys[0] == "rnd" or "critic" in keys
 
 
 def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
@@ -347,11 +360,19 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
         if teacher is not None:
             progress = state.update.astype(jnp.float32) / (cfg.teacher_anneal * cfg.num_updates)
             teacher_weight = cfg.teacher_coef * jnp.clip(1.0 - progress, 0.0, 1.0)
+        # In the critic's warm-up only the critic head (and RND's predictor) learn: every other
+        # gradient is multiplied by 0, so nothing the policy computes changes (the LSTM torso
+        # is shared).  Static, so that runs without a warm-up compile the same program as before.
+        policy_on = (state.update.astype(jnp.float32) >= cfg.critic_warmup * cfg.num_updates).astype(jnp.float32)
 
         # 3. Epochs of minibatch gradient steps.
         def minibatch_step(carry, mb: Minibatch):
             params, opt_state = carry
             grads, info = jax.grad(loss_fn, has_aux=True)(params, mb, teacher_weight)
+            if cfg.critic_warmup > 0:
+                grads = jax.tree_util.tree_map_with_path(
+                    lambda path, g: g if _critic_side(path) else g * policy_on, grads
+                )
             updates, opt_state = tx.update(grads, opt_state, params)
             return (optax.apply_updates(params, updates), opt_state), info
 
