@@ -22,10 +22,28 @@ Pick rule, fixed before any run: a fine-tuned student is sailed on the test suit
 ``imazu`` only if its passed-and-compliant episodes over both validation suites (mean
 over seeds) beat the best learned students' so far (38.5 of 100, the kickstarted ones).
 
+Result (2026-12-23, 2-core AMD EPYC, 6-15 min per variant; README, Rules of the road; files
+in ``experiments/results/colreg/finetune/``): from the students' 21.5 of 100, the variants
+below ended at 16.0-31.0 (best: ``--log-std-init -1.6 --teacher-coef 5``, 31.0), none
+above 38.5, so none was sailed on a test suite.  The deterministic policy's held-out
+success swings by 0.2-0.6 between evaluations 262k steps apart in every variant, so the
+last iterate of two seeds does not rank them.
+
     python experiments/colreg_dagger.py --out runs/dagger_course180_l1 --steering course \
         --course-range-deg 180 --rounds 0 --updates 1000 --loss l1
-    python experiments/colreg_finetune.py --students runs/dagger_course180_l1 --steering course \
-        --course-range-deg 180 --out runs/finetune_l1 --json experiments/results/colreg/finetune_l1.json
+    R=experiments/results/colreg/finetune
+    F="python experiments/colreg_finetune.py --students runs/dagger_course180_l1 --steering course"
+    F="$F --course-range-deg 180"
+    $F --out runs/finetune_l1 --json $R/finetune_l1_a.json
+    $F --log-std-init -1.6 --teacher-coef 5 --out runs/finetune_l1_b --json $R/finetune_l1_b.json
+    $F --log-std-init -1.6 --teacher-coef 20 --out runs/finetune_l1_c --json $R/finetune_l1_c.json
+    $F --log-std-init -1.6 --teacher-coef 5 --set agent.lr=1e-4 --out runs/finetune_l1_d --json $R/finetune_l1_d.json
+    $F --log-std-init -1.6 --teacher-coef 5 --critic-warmup 0.1 --out runs/finetune_l1_e --json $R/finetune_l1_e.json
+    $F --log-std-init -1.6 --teacher-coef 5 --total-steps 3e6 --out runs/finetune_l1_f --json $R/finetune_l1_f.json
+    $F --log-std-init -1.6 --teacher colreg_pilot --teacher-coef 1 --total-steps 2e6 --out runs/finetune_l1_g \
+        --json $R/finetune_l1_g.json
+    $F --log-std-init -1.6 --teacher-coef 5 --set env.pool_size=1024 --out runs/finetune_l1_h \
+        --json $R/finetune_l1_h.json
 """
 
 from __future__ import annotations
@@ -41,6 +59,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 import colreg_dagger  # noqa: E402
+import colreg_study  # noqa: E402
 
 from usv_jax import runner  # noqa: E402
 from usv_jax.agents import start_policy  # noqa: E402
@@ -48,6 +67,32 @@ from usv_jax.training.config import apply_overrides  # noqa: E402
 from usv_jax.training.runs import load_run, write_json  # noqa: E402
 
 BEST_SO_FAR = 38.5  # passed and compliant of 100 on the two validation suites: the kickstarted students
+TEST_FIGURES = ("success_rate", "collision_rate", "near_miss_rate", "compliance_rate", "passed_and_compliant")
+
+
+def test_figures(algo, params, cfg) -> dict:
+    """Per seed, on each of the study's held-out test suites and ``imazu`` (22 cases, 50
+    episodes elsewhere): the study's figures, and for ``imazu`` the cases passed and each
+    case's verdicts."""
+    from usv_jax import evaluation
+
+    out = {}
+    stacked = jax.tree.map(lambda *x: np.stack(x), *params)
+    for suite in colreg_study.SUITES:
+        env, env_params = cfg.env.make_eval(suite)
+        n = 22 if suite == "imazu" else 50
+        per_seed = [evaluation.summarise(ep) for ep in evaluation.evaluate_params(algo, stacked, env, env_params, n)]
+        out[suite] = {k: [round(float(m[k]), 4) for m in per_seed] for k in TEST_FIGURES}
+        out[suite]["passed"] = [int(round(m["passed_rate"] * n)) for m in per_seed]
+        if suite == "imazu":
+            out[suite]["cases"] = [
+                [
+                    {"case": i + 1, "passed": e["passed"], "compliant": e["compliant"]}
+                    for i, e in enumerate(m["per_episode"])
+                ]
+                for m in per_seed
+            ]
+    return out
 
 
 def main():
@@ -58,12 +103,23 @@ def main():
     ap.add_argument("--steering", default="rudder", choices=("rudder", "course"), help="as the students'")
     ap.add_argument("--course-range-deg", type=float, default=90.0, help="as the students'")
     ap.add_argument("--total-steps", type=float, default=1e6, help="env steps per seed")
-    ap.add_argument("--teacher-coef", type=float, default=1.0, help="weight of the imitation of the start")
+    ap.add_argument(
+        "--teacher",
+        default="init_policy",
+        choices=("init_policy", "colreg_pilot"),
+        help="whom the run also imitates (weight held): its frozen start, or the scripted pilot (the study kickstart)",
+    )
+    ap.add_argument("--teacher-coef", type=float, default=1.0, help="weight of the imitation")
     ap.add_argument("--log-std-init", type=float, default=-0.5, help="the exploration noise's log-std at the start")
     ap.add_argument("--critic-warmup", type=float, default=0.0, help="share of the run in which only the critic learns")
     ap.add_argument("--set", action="append", default=[], help="more overrides, e.g. agent.lr=1e-4")
     ap.add_argument("--out", default="runs/finetune")
     ap.add_argument("--json", default="")
+    ap.add_argument(
+        "--test",
+        action="store_true",
+        help="also sail the test suites and imazu, if the pick rule allows (the fine-tuned students beat BEST_SO_FAR)",
+    )
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     os.makedirs(args.out, exist_ok=True)
@@ -83,7 +139,7 @@ def main():
             base,
             [
                 f"agent.init_policy={start_file}",
-                "agent.teacher=init_policy",
+                f"agent.teacher={args.teacher}",
                 f"agent.teacher_coef={args.teacher_coef}",
                 "agent.teacher_anneal=100",
                 f"agent.total_steps={int(args.total_steps)}",
@@ -115,6 +171,15 @@ def main():
     print({k: result[k]["passed_and_compliant_mean"] for k in ("students", "fine_tuned")}, flush=True)
     if args.json:
         write_json(args.json, result)
+    if args.test:
+        if not result["beats_best_so_far"]:
+            raise SystemExit(
+                f"not sailed on the test suites: {result['fine_tuned']['passed_and_compliant_mean']} "
+                f"of 100 on the validation suites does not beat {BEST_SO_FAR}"
+            )
+        result["test"] = test_figures(algo, tuned, cfg)
+        if args.json:
+            write_json(args.json, result)
 
 
 if __name__ == "__main__":
