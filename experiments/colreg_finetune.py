@@ -61,7 +61,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 import colreg_dagger  # noqa: E402
 import colreg_study  # noqa: E402
 
-from usv_jax import runner  # noqa: E402
+from usv_jax import evaluation, runner  # noqa: E402
 from usv_jax.agents import start_policy  # noqa: E402
 from usv_jax.training.config import apply_overrides  # noqa: E402
 from usv_jax.training.runs import load_run, write_json  # noqa: E402
@@ -74,8 +74,6 @@ def test_figures(algo, params, cfg) -> dict:
     """Per seed, on each of the study's held-out test suites and ``imazu`` (22 cases, 50
     episodes elsewhere): the study's figures, and for ``imazu`` the cases passed and each
     case's verdicts."""
-    from usv_jax import evaluation
-
     out = {}
     stacked = jax.tree.map(lambda *x: np.stack(x), *params)
     for suite in colreg_study.SUITES:
@@ -113,6 +111,13 @@ def main():
     ap.add_argument("--log-std-init", type=float, default=-0.5, help="the exploration noise's log-std at the start")
     ap.add_argument("--critic-warmup", type=float, default=0.0, help="share of the run in which only the critic learns")
     ap.add_argument("--set", action="append", default=[], help="more overrides, e.g. agent.lr=1e-4")
+    ap.add_argument(
+        "--pick",
+        default="last",
+        choices=("last", "best"),
+        help="which parameters of each run are evaluated: the last, or the best in-run evaluation on "
+        "colreg_converging_val (the run's best/)",
+    )
     ap.add_argument("--out", default="runs/finetune")
     ap.add_argument("--json", default="")
     ap.add_argument(
@@ -155,8 +160,12 @@ def main():
         if not os.path.exists(os.path.join(run_dir, "summary.json")):
             resume = os.path.exists(os.path.join(run_dir, "config.json"))
             runner.train(cfg, run_dir, resume=resume, plots=False)
-        _, algo, state = load_run(run_dir)
-        tuned.append(jax.tree.map(lambda x: np.asarray(x[0]), algo.params_of(state)))
+        if args.pick == "best":
+            _, _, params_by_seed, _ = evaluation.best_params(run_dir)
+        else:
+            _, algo, state = load_run(run_dir)
+            params_by_seed = algo.params_of(state)
+        tuned.append(jax.tree.map(lambda x: np.asarray(x[0]), params_by_seed))
     from usv_jax.agents import ppo
 
     algo = ppo.make_algorithm(cfg.agent.replace(teacher="none", init_policy=""), *cfg.env.make())

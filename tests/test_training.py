@@ -427,3 +427,33 @@ def test_a_full_disk_gives_one_line(tmp_path, capsys, monkeypatch):
     assert main(["train", "--algo", "ppo", "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "No space left on device" in err[0] and "config.json" in err[0], err
+
+
+def test_each_seeds_best_evaluation_is_kept_and_reloads_to_its_success(full_run):
+    """best/: per seed, the policy of the evaluation with the highest held-out success (the
+    earliest of equals, read off eval_curve.csv), which evaluates again to that success."""
+    import csv
+
+    from usv_jax import evaluation
+
+    out, _ = full_run
+    with open(os.path.join(out, "eval_curve.csv")) as f:
+        rows = list(csv.DictReader(f))
+    cfg, algo, params, info = evaluation.best_params(out)
+    assert info["suite"] == cfg.suite and len(info["seeds"]) == 2
+    for s in (0, 1):
+        mine = [r for r in rows if int(r["seed"]) == s]
+        top = max(float(r["success_rate"]) for r in mine)
+        first = next(r for r in mine if float(r["success_rate"]) == top)
+        assert info["seeds"][s]["update"] == int(first["update"]) and info["seeds"][s]["success_rate"] == top
+    env, env_params = cfg.env.make_eval(cfg.suite)
+    episodes = evaluation.evaluate_params(algo, params, env, env_params, cfg.eval_episodes)
+    assert [evaluation.summarise(e)["success_rate"] for e in episodes] == [r["success_rate"] for r in info["seeds"]]
+    _, _, state = load_run(out)  # the last iterate: a best kept from earlier is not it
+    last = algo.params_of(state)
+    for s in (0, 1):
+        same = all(
+            np.array_equal(np.asarray(a[s]), np.asarray(b[s]))
+            for a, b in zip(jax.tree.leaves(params), jax.tree.leaves(last))
+        )
+        assert same == (info["seeds"][s]["update"] == int(rows[-1]["update"])), (s, info["seeds"][s])

@@ -11,7 +11,10 @@ heading change [deg]; with ``record`` also the track (x, y per step, NaN after t
 and writes ``eval.json`` (aggregates and per-seed values) and ``eval_episodes.csv`` (for
 another suite than the run's own: ``eval_<suite>.json`` ...).  :class:`EvalCallback` is the
 same evaluation inside the host loop, every ``eval_every`` chunks: ``eval_curve.csv``,
-``eval_history/`` and the summary's held-out success and convergence.
+``eval_history/``, the summary's held-out success and convergence, and each seed's best
+policy so far (``best/``: the parameters of the evaluation with the highest held-out
+success, the earliest of equals, as SB3's ``EvalCallback`` keeps its best model, since the
+last iterate of a run can be far from its best; :func:`best_params` reads them).
 
 With target vessels (the ``colreg_*`` families) ``eval.json`` also carries the COLREG
 metrics of :func:`traffic_summary`: near-miss rate, encounters, the share of compliant
@@ -33,6 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from usv_jax.agents import start_policy
 from usv_jax.training import runs
 from usv_jax.training.callbacks import Callback
 from usv_jax.world import colreg
@@ -347,6 +351,35 @@ def _save_eval_history(out_dir, update, env_steps, per_seed, n_tracks: int = 8):
     )
 
 
+BEST_DIR = "best"  # in a run directory: seed<i>.msgpack and best.json, written by EvalCallback
+
+
+def best_rows(rows) -> dict:
+    """Per seed, the evaluation row with the highest held-out success (the earliest of equals)."""
+    best = {}
+    for r in rows:
+        if r["seed"] not in best or r["success_rate"] > best[r["seed"]]["success_rate"]:
+            best[r["seed"]] = r
+    return best
+
+
+def best_params(run_dir: str):
+    """(config, algorithm, per-seed policy parameters stacked on a leading axis, best.json)
+    of the best evaluation of each seed of the run in ``run_dir``."""
+    cfg, algo, state = runs.load_run(run_dir)
+    like = algo.params_of(state)
+    info = runs.read_json(os.path.join(run_dir, BEST_DIR, "best.json"))
+    per_seed = [
+        start_policy.load(
+            os.path.join(run_dir, BEST_DIR, f"seed{s}.msgpack"),
+            jax.tree.map(lambda x, s=s: x[s], like),
+            field="best policy",
+        )
+        for s in range(cfg.seeds)
+    ]
+    return cfg, algo, jax.tree.map(lambda *x: jnp.stack(x), *per_seed), info
+
+
 class EvalCallback(Callback):
     """Held-out evaluation of every seed every ``cfg.eval_every`` chunks and at the end, on
     ``cfg.suite`` (nothing if the scenario has no held-out suite).  Its rows are kept in
@@ -381,10 +414,31 @@ class EvalCallback(Callback):
         ]
         run.meta["eval_rows"] = run.meta["eval_rows"] + rows
         _save_eval_history(run.out_dir, chunk.update, chunk.env_steps, self.last_episodes)
+        self._keep_best(run, rows)
         runs.append_rows(self.path, list(rows[0]), [list(r.values()) for r in rows])
         success = float(np.mean([r["success_rate"] for r in rows]))
         chunk.line.append(f"eval success {success:5.3f} ({self.suite})")
         chunk.extra["eval/success_rate"] = success
+
+    def _keep_best(self, run, rows):
+        """Save the policy of each seed whose success beats its best before (``meta``'s rows
+        are the run's whole history, also after a resume, which replays the same chunks)."""
+        before = best_rows(run.meta["eval_rows"][: len(run.meta["eval_rows"]) - len(rows)])
+        params = run.algo.params_of(run.state)
+        best_dir = os.path.join(run.out_dir, BEST_DIR)
+        os.makedirs(best_dir, exist_ok=True)
+        for r in rows:
+            s = r["seed"]
+            if s in before and r["success_rate"] <= before[s]["success_rate"]:
+                continue
+            start_policy.save(
+                os.path.join(best_dir, f"seed{s}.msgpack"), jax.tree.map(lambda x, s=s: np.asarray(x[s]), params)
+            )
+        best = best_rows(run.meta["eval_rows"])
+        runs.write_json(
+            os.path.join(best_dir, "best.json"),
+            {"suite": self.suite, "metric": "success_rate", "seeds": [best[s] for s in sorted(best)]},
+        )
 
     def on_end(self, run, summary):
         rows = run.meta["eval_rows"]

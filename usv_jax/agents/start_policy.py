@@ -43,31 +43,32 @@ def save(path: str, params) -> None:
     os.replace(tmp, path)
 
 
-def load(path: str, template, log_std: float | None = None):
+def load(path: str, template, log_std: float | None = None, field: str = _FIELD):
     """The parameters in ``path``, checked leaf by leaf against ``template`` (a freshly
     initialised policy of the network that will use them); with ``log_std``, the
-    exploration noise's log-std leaf (``log_std``) set to that value."""
+    exploration noise's log-std leaf (``log_std``) set to that value.  ``field``: what
+    errors name the file as."""
     try:
         with open(path, "rb") as f:
             raw = serialization.msgpack_restore(f.read())
     except OSError as e:
-        raise ValueError(f"{_FIELD}={path!r} cannot be read: {e.strerror}") from None
+        raise ValueError(f"{field}={path!r} cannot be read: {e.strerror}") from None
     except Exception as e:  # not msgpack at all
-        raise ValueError(f"{_FIELD}={path!r} is not a policy file written by start_policy.save ({e})") from None
+        raise ValueError(f"{field}={path!r} is not a policy file written by start_policy.save ({e})") from None
     want = serialization.to_state_dict(template)
     flat_want = _flatten(want)
     flat_got = _flatten(raw)
     if set(flat_want) != set(flat_got):
         missing, extra = sorted(set(flat_want) - set(flat_got)), sorted(set(flat_got) - set(flat_want))
         raise ValueError(
-            f"{_FIELD}={path!r} does not fit this run's network: missing {missing[:3]}, unexpected {extra[:3]} "
+            f"{field}={path!r} does not fit this run's network: missing {missing[:3]}, unexpected {extra[:3]} "
             "(the file must come from the same network, sizes and observation)"
         )
     for name, leaf in flat_want.items():
         got = np.shape(flat_got[name])
         if got != np.shape(leaf):
             raise ValueError(
-                f"{_FIELD}={path!r} does not fit this run's network: {name} has shape {got}, "
+                f"{field}={path!r} does not fit this run's network: {name} has shape {got}, "
                 f"this network's is {np.shape(leaf)} (the file must come from the same network, sizes and observation)"
             )
     params = serialization.from_state_dict(template, raw)
