@@ -44,6 +44,10 @@ last iterate of two seeds does not rank them.
         --json $R/finetune_l1_g.json
     $F --log-std-init -1.6 --teacher-coef 5 --set env.pool_size=1024 --out runs/finetune_l1_h \
         --json $R/finetune_l1_h.json
+    $F --log-std-init -1.6 --teacher-coef 5 --pick best --test --out runs/finetune_l1_b_best \
+        --json $R/finetune_l1_b_best.json
+
+(the last, b with each seed's best in-run evaluation: 29.5; ``--test`` refused.)
 """
 
 from __future__ import annotations
