@@ -161,9 +161,9 @@ def weigh_stand_on(demos, planner, weight: float):
 
 def evaluate(algo, params, cfg) -> dict:
     out = {}
+    stacked = jax.tree.map(lambda *x: np.stack(x), *params)
     for suite in SUITES:
         env, env_params = cfg.env.make_eval(suite)
-        stacked = jax.tree.map(lambda *x: np.stack(x), *params)
         episodes = evaluation.evaluate_params(algo, stacked, env, env_params, 50)
         per_seed = [evaluation.summarise(ep) for ep in episodes]
         # Where each stand-on or overtaken encounter's heading first left Rule 17's 5 deg:

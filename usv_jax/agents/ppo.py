@@ -363,7 +363,8 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
         # In the critic's warm-up only the critic head (and RND's predictor) learn: every other
         # gradient is multiplied by 0, so nothing the policy computes changes (the LSTM torso
         # is shared).  Static, so that runs without a warm-up compile the same program as before.
-        policy_on = (state.update.astype(jnp.float32) >= cfg.critic_warmup * cfg.num_updates).astype(jnp.float32)
+        if cfg.critic_warmup > 0:
+            policy_on = (state.update >= cfg.critic_warmup * cfg.num_updates).astype(jnp.float32)
 
         # 3. Epochs of minibatch gradient steps.
         def minibatch_step(carry, mb: Minibatch):

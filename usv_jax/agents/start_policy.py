@@ -27,7 +27,7 @@ import os
 import jax
 import jax.numpy as jnp
 import numpy as np
-from flax import serialization
+from flax import serialization, traverse_util
 
 from usv_jax.agents.networks import Policy
 
@@ -55,9 +55,8 @@ def load(path: str, template, log_std: float | None = None, field: str = _FIELD)
         raise ValueError(f"{field}={path!r} cannot be read: {e.strerror}") from None
     except Exception as e:  # not msgpack at all
         raise ValueError(f"{field}={path!r} is not a policy file written by start_policy.save ({e})") from None
-    want = serialization.to_state_dict(template)
-    flat_want = _flatten(want)
-    flat_got = _flatten(raw)
+    flat_want = traverse_util.flatten_dict(serialization.to_state_dict(template), sep="/")
+    flat_got = traverse_util.flatten_dict(raw, sep="/")
     if set(flat_want) != set(flat_got):
         missing, extra = sorted(set(flat_want) - set(flat_got)), sorted(set(flat_got) - set(flat_want))
         raise ValueError(
@@ -76,17 +75,6 @@ def load(path: str, template, log_std: float | None = None, field: str = _FIELD)
     if log_std is not None:
         params = _set_log_std(params, log_std)
     return params
-
-
-def _flatten(tree, prefix=""):
-    out = {}
-    for k, v in tree.items():
-        name = f"{prefix}/{k}" if prefix else str(k)
-        if isinstance(v, dict):
-            out.update(_flatten(v, name))
-        else:
-            out[name] = v
-    return out
 
 
 def _set_log_std(params, value: float):
