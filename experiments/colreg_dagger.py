@@ -30,7 +30,7 @@ One in 8 episodes of every labelled set is held out, and each fit keeps the para
 erred least on those (early stopping; ``--stand-on-weight`` weighs the steps where own ship
 stands on for a target beyond the extremis range).
 
-Result (2026-12-22, 2-core AMD EPYC, 45 min; README, Rules of the road): passed and
+Result (2026-12-22, 2-core AMD EPYC, 45 min; experiments/COLREG_STUDY.md): passed and
 compliant of 100 after rounds 0, 1, 2: 20.5, 18.0, 11.0 (without early stopping, at commit
 99df378: 19.5, 24.5, 16.0; round 0 with ``--stand-on-weight 10``: 18.0), stand-on
 compliance 0.00-0.08, against 36-38.5 for the kickstarted students and 55 for the planner:

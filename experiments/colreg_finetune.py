@@ -22,7 +22,7 @@ Pick rule, fixed before any run: a fine-tuned student is sailed on the test suit
 ``imazu`` only if its passed-and-compliant episodes over both validation suites (mean
 over seeds) beat the best learned students' so far (38.5 of 100, the kickstarted ones).
 
-Result (2026-12-23, 2-core AMD EPYC, 6-15 min per variant; README, Rules of the road; files
+Result (2026-12-23, 2-core AMD EPYC, 6-15 min per variant; experiments/COLREG_STUDY.md; files
 in ``experiments/results/colreg/finetune/``): from the students' 21.5 of 100, the variants
 below ended at 16.0-31.0 (best: ``--log-std-init -1.6 --teacher-coef 5``, 31.0), none
 above 38.5, so none was sailed on a test suite.  The deterministic policy's held-out
@@ -47,12 +47,22 @@ last iterate of two seeds does not rank them.
     $F --log-std-init -1.6 --teacher-coef 5 --pick best --test --out runs/finetune_l1_b_best \
         --json $R/finetune_l1_b_best.json
 
-(the last, b with each seed's best in-run evaluation: 29.5; ``--test`` refused.)
+(the last, b with each seed's best in-run evaluation: 29.5; ``--test`` refused.)  A stronger
+stand-on term (2026-12-23, tenth session: 23.5 and 23.0, collisions up to 0.52):
+
+    $F --log-std-init -1.6 --teacher-coef 5 --set env.reward.colreg_stand_on=1.0 --out runs/finetune_l1_i \
+        --json $R/finetune_l1_i.json
+    $F --log-std-init -1.6 --teacher-coef 5 --set env.reward.colreg_stand_on=2.0 --out runs/finetune_l1_j \
+        --json $R/finetune_l1_j.json
+
+``--table FILE...`` prints the table rows of result files (the README's and
+``experiments/COLREG_STUDY.md``'s).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import pickle
 import sys
@@ -97,9 +107,38 @@ def test_figures(algo, params, cfg) -> dict:
     return out
 
 
+def table_rows(paths) -> str:
+    """The README's table rows from result files: per suite the seeds' success / stand-on
+    compliance and collisions, the passed-and-compliant mean, and the median range [m] of
+    the first stand-on drift (the students' row from the first file, then each file's
+    fine-tuned students)."""
+
+    def two(xs):
+        return ", ".join(f"{x:.2f}" for x in xs)
+
+    def ranges(xs):
+        return ", ".join("-" if x is None else f"{x:.1f}" for x in xs)
+
+    rows = []
+    for i, path in enumerate(paths):
+        with open(path) as f:
+            result = json.load(f)
+        for who in (["students"] if i == 0 else []) + ["fine_tuned"]:
+            r = result[who]
+            c, m = r["colreg_converging_val"], r["colreg_mixed_val"]
+            name = "the students (start)" if who == "students" else os.path.basename(path)
+            rows.append(
+                f"| {name} | {two(c['success_rate'])} / {two(c['compliance_stand_on'])} | {two(c['collision_rate'])} "
+                f"| {two(m['success_rate'])} / {two(m['compliance_stand_on'])} | {two(m['collision_rate'])} "
+                f"| {r['passed_and_compliant_mean']} | {ranges(c['stand_on_drift_range_median_m'])} m and "
+                f"{ranges(m['stand_on_drift_range_median_m'])} m |"
+            )
+    return "\n".join(rows)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--students", required=True, help="the --out directory of colreg_dagger.py")
+    ap.add_argument("--students", help="the --out directory of colreg_dagger.py")
     ap.add_argument("--round", type=int, default=0, help="the DAgger round whose students start")
     ap.add_argument("--seeds", default="100,101", help="the students' seeds (colreg_dagger.py --seeds)")
     ap.add_argument("--steering", default="rudder", choices=("rudder", "course"), help="as the students'")
@@ -129,7 +168,13 @@ def main():
         action="store_true",
         help="also sail the test suites and imazu, if the pick rule allows (the fine-tuned students beat BEST_SO_FAR)",
     )
+    ap.add_argument("--table", nargs="+", metavar="JSON", help="only print the table rows of these result files")
     args = ap.parse_args()
+    if args.table:
+        print(table_rows(args.table))
+        return
+    if not args.students:
+        ap.error("--students is required (or --table)")
     seeds = [int(s) for s in args.seeds.split(",")]
     os.makedirs(args.out, exist_ok=True)
     base = colreg_dagger.config(None, args.steering, args.course_range_deg)

@@ -34,7 +34,7 @@ The plan teacher in place of the pilot (``--setting colreg_kickstart_plans_conve
 agent.teacher_coef --values 50``; files in ``tuning_kickstart_converging/rule17_coef_50/``):
 37.5 (19.5 + 18.0; stand-on 0.04 / 0.00): neither the weight nor the better teacher
 teaches the student to stand on (the imitation loss is still falling at the end of the
-run: README, Rules of the road).  Twice the epochs (``--setting
+run: experiments/COLREG_STUDY.md).  Twice the epochs (``--setting
 colreg_kickstart_held_converging_rule17 --field agent.epochs --values 4``; files in
 ``tuning_kickstart_converging/rule17_epochs_4/``): 38.5 (19.5 + 19.0; stand-on 0.05 /
 0.02; imitation loss 0.078 at the end, against 0.101 with 2 epochs).

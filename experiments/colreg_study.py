@@ -78,7 +78,7 @@ COLREG_REWARD = () if PICK is None or not PICK.get("weights") else reward_overri
 # run, not tuned); PPO and LSTM-PPO only.
 KICKSTART = ("agent.teacher=colreg_pilot",)
 # The same imitation with its weight held (it falls by 1% over the run): chosen over the
-# falling weight on colreg_mixed_val with seeds 100-101 (README, Rules of the road).
+# falling weight on colreg_mixed_val with seeds 100-101 (experiments/COLREG_STUDY.md).
 # The imitation weight held: it falls by 1% over the run.
 HELD_WEIGHT = ("agent.teacher_anneal=100",)
 KICKSTART_HELD = (*KICKSTART, *HELD_WEIGHT)

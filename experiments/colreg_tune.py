@@ -40,8 +40,8 @@ with one target, where the rules never conflict) as a curriculum, the latched en
 type in the observation, and LSTM-PPO, whose paper-reward policies were the most
 compliant on ``imazu``.
 
-Found since (2026-12-17, ``experiments/colreg_standon.py``, README "Why stand-on encounters
-are lost"): stand-on encounters begin about 19 steps into an episode, while own ship is
+Found since (2026-12-17, ``experiments/colreg_standon.py``, COLREG_STUDY.md "Why stand-on
+encounters are lost"): stand-on encounters begin about 19 steps into an episode, while own ship is
 still accelerating from rest, and her first drift past 5 deg comes with the target beyond
 the lidar's range in 64% of them; so the next change is to the scenarios (own ship under
 way at the start) and the observation (targets out to the encounter range), not the weights.
@@ -91,8 +91,8 @@ term on speed (the stand-on checks judge it; no term rewards it), single-encount
 
 Since then (2026-12-18, later) ``colreg_stand_on`` also judges speed and saturates at
 ``env.reward.stand_on_cap`` tolerances (default 1, the earlier form); the weighted rows
-above ran before the speed part existed.  On ``colreg_crossing`` alone (README, "A term on
-speed"), a cap of 12 held PPO's heading 22 steps after entry instead of 2, which the
+above ran before the speed part existed.  On ``colreg_crossing`` alone (COLREG_STUDY.md, "A term
+on speed"), a cap of 12 held PPO's heading 22 steps after entry instead of 2, which the
 configuration ``ais_encounter_p1_s0.25cap12_c0`` tries on ``colreg_mixed``.  ``--configs
 ais_encounter_p1_s0.25cap12_c0`` (2-core Intel Xeon, 16 min beside another run):
 
@@ -112,7 +112,7 @@ Xeon, beside another run):
 below ``MIN_SUCCESS`` (collisions 0.30), so the pick stands.
 
 With the compliance verdict as a reward (``colreg_verdict``, +-1 per encounter as it
-ends; README "The verdict as a reward"), ``--configs ais_encounter_p1_s0.25cap12_c0_v30``
+ends; COLREG_STUDY.md "The verdict as a reward"), ``--configs ais_encounter_p1_s0.25cap12_c0_v30``
 (2026-12-18, 2-core AMD EPYC, 9 min alone):
 
 | port, stand-on (cap), cpa, verdict | success | compliance | head-on | give-way | stand-on | overtake | overtaken |
@@ -123,7 +123,7 @@ the new pick.  Rows from other machines and commits are not reruns of each other
 previous pick's configuration, run on the same AMD machine and the current code with
 ``usv-jax train`` (same seeds), gave success 0.85 and compliance 0.514 against its row's
 0.97 and 0.587, and exactly the same on that row's commit (83b817b) on the AMD machine:
-the difference is the machine's rounding, not the code (README).
+the difference is the machine's rounding, not the code (COLREG_STUDY.md).
 
     python experiments/colreg_tune.py --out runs/colreg_tune [--algos ppo,lstm_ppo]
 """
