@@ -38,6 +38,7 @@ Design choices:
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -133,6 +134,14 @@ class Box:
     high: float
     shape: tuple
     dtype: type = jnp.float32
+
+
+@functools.partial(jax.jit, static_argnames="params")
+def _scan_pool(poses, pool: Obstacles, params: lidar.LidarParams) -> lidar.LidarReading:
+    """The lidar reading at each pool scenario's start. One program for every env of the
+    same shapes and lidar: a jit made in the constructor would compile again for each env
+    (about 1 s on a 2-core CPU)."""
+    return jax.vmap(lambda pose, o: lidar.scan(pose, o, params))(poses, pool)
 
 
 class USVEnv(BatchAPI):
@@ -356,8 +365,7 @@ class USVEnv(BatchAPI):
         stacked = lambda field: jax.device_put(np.stack([getattr(s, field) for s in self.scenarios]).astype(np.float32))
         self.pool_start, self.pool_goal, self.pool_area = stacked("start"), stacked("goal"), stacked("area")
         self.pool_seed = jax.device_put(np.asarray(scenario_seeds, np.int32))
-        scan_all = jax.jit(jax.vmap(lambda pose, o: lidar.scan(pose, o, self.lidar)))
-        self.pool_reading = scan_all(self.pool_start, self.pool)
+        self.pool_reading = _scan_pool(self.pool_start, self.pool, self.lidar)
 
     # -- spaces and params ---------------------------------------------------------------
     @property
