@@ -24,7 +24,7 @@ over seeds) beat the best learned students' so far (38.5 of 100, the kickstarted
 
 Result (2026-12-23, 2-core AMD EPYC, 6-15 min per variant; experiments/COLREG_STUDY.md; files
 in ``experiments/results/colreg/finetune/``): from the students' 21.5 of 100, the variants
-below ended at 16.0-31.0 (best: ``--log-std-init -1.6 --teacher-coef 5``, 31.0), none
+below ended at 16.0-33.5 (best: ``--log-std-init -3.0 --teacher-coef 5``, 33.5), none
 above 38.5, so none was sailed on a test suite.  The deterministic policy's held-out
 success swings by 0.2-0.6 between evaluations 262k steps apart in every variant, so the
 last iterate of two seeds does not rank them.
@@ -48,12 +48,16 @@ last iterate of two seeds does not rank them.
         --json $R/finetune_l1_b_best.json
 
 (the last, b with each seed's best in-run evaluation: 29.5; ``--test`` refused.)  A stronger
-stand-on term (2026-12-23, tenth session: 23.5 and 23.0, collisions up to 0.52):
+stand-on term (2026-12-23, tenth session: 23.5 and 23.0, collisions up to 0.52), and less
+exploration noise, alone (33.5) and with the stronger term (22.5):
 
     $F --log-std-init -1.6 --teacher-coef 5 --set env.reward.colreg_stand_on=1.0 --out runs/finetune_l1_i \
         --json $R/finetune_l1_i.json
     $F --log-std-init -1.6 --teacher-coef 5 --set env.reward.colreg_stand_on=2.0 --out runs/finetune_l1_j \
         --json $R/finetune_l1_j.json
+    $F --log-std-init -3.0 --teacher-coef 5 --out runs/finetune_l1_k --json $R/finetune_l1_k.json
+    $F --log-std-init -3.0 --teacher-coef 5 --set env.reward.colreg_stand_on=1.0 --out runs/finetune_l1_l \
+        --json $R/finetune_l1_l.json
 
 ``--table FILE...`` prints the table rows of result files (the README's and
 ``experiments/COLREG_STUDY.md``'s).
@@ -77,7 +81,7 @@ import colreg_study  # noqa: E402
 
 from usv_jax import evaluation, runner  # noqa: E402
 from usv_jax.agents import start_policy  # noqa: E402
-from usv_jax.training.config import apply_overrides  # noqa: E402
+from usv_jax.training.config import apply_overrides, to_dict  # noqa: E402
 from usv_jax.training.runs import load_run, write_json  # noqa: E402
 
 BEST_SO_FAR = 38.5  # passed and compliant of 100 on the two validation suites: the kickstarted students
@@ -105,6 +109,23 @@ def test_figures(algo, params, cfg) -> dict:
                 for m in per_seed
             ]
     return out
+
+
+def students_figures(algo, starts, cfg, students_dir, round_, seeds) -> dict:
+    """``colreg_dagger.evaluate`` of the students before fine-tuning, kept beside them
+    (``students_eval_round<R>.json``) for the env configuration it was sailed with: every
+    variant starts from the same students, and their evaluation takes minutes."""
+    path = os.path.join(students_dir, f"students_eval_round{round_}.json")
+    env = {k: v for k, v in to_dict(cfg)["env"].items() if k != "reward"}  # no figure is a return
+    key = {"seeds": seeds, "env": env}
+    if os.path.exists(path):
+        with open(path) as f:
+            kept = json.load(f)
+        if kept["key"] == json.loads(json.dumps(key)):
+            return kept["figures"]
+    figures = colreg_dagger.evaluate(algo, starts, cfg)
+    write_json(path, {"key": key, "figures": figures})
+    return figures
 
 
 def table_rows(paths) -> str:
@@ -220,7 +241,7 @@ def main():
     algo = ppo.make_algorithm(cfg.agent.replace(teacher="none", init_policy=""), *cfg.env.make())
     result = {
         "args": vars(args),
-        "students": colreg_dagger.evaluate(algo, starts, cfg),
+        "students": students_figures(algo, starts, cfg, args.students, args.round, seeds),
         "fine_tuned": colreg_dagger.evaluate(algo, tuned, cfg),
         "jax": jax.__version__,
         "elapsed_s": round(time.time() - t0, 1),
