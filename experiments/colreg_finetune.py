@@ -24,7 +24,7 @@ over seeds) beat the best learned students' so far (38.5 of 100, the kickstarted
 
 Result (2026-12-23, 2-core AMD EPYC, 6-15 min per variant; experiments/COLREG_STUDY.md; files
 in ``experiments/results/colreg/finetune/``): from the students' 21.5 of 100, the variants
-below ended at 16.0-33.5 (best: ``--log-std-init -3.0 --teacher-coef 5``, 33.5), none
+below ended at 5.0-33.5 (best: ``--log-std-init -3.0 --teacher-coef 5``, 33.5), none
 above 38.5, so none was sailed on a test suite.  The deterministic policy's held-out
 success swings by 0.2-0.6 between evaluations 262k steps apart in every variant, so the
 last iterate of two seeds does not rank them.
@@ -49,7 +49,8 @@ last iterate of two seeds does not rank them.
 
 (the last, b with each seed's best in-run evaluation: 29.5; ``--test`` refused.)  A stronger
 stand-on term (2026-12-23, tenth session: 23.5 and 23.0, collisions up to 0.52), and less
-exploration noise, alone (33.5) and with the stronger term (22.5):
+exploration noise, alone (33.5), with the stronger term (22.5), with imitation weight 1 (15.0)
+and at -4.0 (5.0):
 
     $F --log-std-init -1.6 --teacher-coef 5 --set env.reward.colreg_stand_on=1.0 --out runs/finetune_l1_i \
         --json $R/finetune_l1_i.json
@@ -58,6 +59,8 @@ exploration noise, alone (33.5) and with the stronger term (22.5):
     $F --log-std-init -3.0 --teacher-coef 5 --out runs/finetune_l1_k --json $R/finetune_l1_k.json
     $F --log-std-init -3.0 --teacher-coef 5 --set env.reward.colreg_stand_on=1.0 --out runs/finetune_l1_l \
         --json $R/finetune_l1_l.json
+    $F --log-std-init -3.0 --teacher-coef 1 --out runs/finetune_l1_m --json $R/finetune_l1_m.json
+    $F --log-std-init -4.0 --teacher-coef 5 --out runs/finetune_l1_n --json $R/finetune_l1_n.json
 
 ``--table FILE...`` prints the table rows of result files (the README's and
 ``experiments/COLREG_STUDY.md``'s).
