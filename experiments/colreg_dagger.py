@@ -159,13 +159,20 @@ def weigh_stand_on(demos, planner, weight: float):
     return demos.replace(weight=np.where(mask, weight, 1.0).astype(np.float32))
 
 
+def sail(algo, params, cfg, suites, episodes_of=lambda suite: 50):
+    """Per suite: (suite, its eval env, each seed's episodes, each seed's summary) of the
+    seeds' policy parameters ``params`` (a list, one tree per seed), all seeds in one
+    program."""
+    stacked = jax.tree.map(lambda *x: np.stack(x), *params)
+    for suite in suites:
+        env, env_params = cfg.env.make_eval(suite)
+        episodes = evaluation.evaluate_params(algo, stacked, env, env_params, episodes_of(suite))
+        yield suite, env, episodes, [evaluation.summarise(ep) for ep in episodes]
+
+
 def evaluate(algo, params, cfg) -> dict:
     out = {}
-    stacked = jax.tree.map(lambda *x: np.stack(x), *params)
-    for suite in SUITES:
-        env, env_params = cfg.env.make_eval(suite)
-        episodes = evaluation.evaluate_params(algo, stacked, env, env_params, 50)
-        per_seed = [evaluation.summarise(ep) for ep in episodes]
+    for suite, env, episodes, per_seed in sail(algo, params, cfg, SUITES):
         # Where each stand-on or overtaken encounter's heading first left Rule 17's 5 deg:
         # the range to the target then [m], median (the planner's own: 34.5 m and 41.6 m).
         drift = [

@@ -91,16 +91,17 @@ BEST_SO_FAR = 38.5  # passed and compliant of 100 on the two validation suites: 
 TEST_FIGURES = ("success_rate", "collision_rate", "near_miss_rate", "compliance_rate", "passed_and_compliant")
 
 
+def _episodes_of(suite: str) -> int:
+    return 22 if suite == "imazu" else 50  # every Imazu case once
+
+
 def test_figures(algo, params, cfg) -> dict:
     """Per seed, on each of the study's held-out test suites and ``imazu`` (22 cases, 50
     episodes elsewhere): the study's figures, and for ``imazu`` the cases passed and each
     case's verdicts."""
     out = {}
-    stacked = jax.tree.map(lambda *x: np.stack(x), *params)
-    for suite in colreg_study.SUITES:
-        env, env_params = cfg.env.make_eval(suite)
-        n = 22 if suite == "imazu" else 50
-        per_seed = [evaluation.summarise(ep) for ep in evaluation.evaluate_params(algo, stacked, env, env_params, n)]
+    for suite, _, _, per_seed in colreg_dagger.sail(algo, params, cfg, colreg_study.SUITES, _episodes_of):
+        n = _episodes_of(suite)
         out[suite] = {k: [round(float(m[k]), 4) for m in per_seed] for k in TEST_FIGURES}
         out[suite]["passed"] = [int(round(m["passed_rate"] * n)) for m in per_seed]
         if suite == "imazu":
