@@ -424,13 +424,15 @@ class EvalCallback(Callback):
         """Save the policy of each seed whose success beats its best before (``meta``'s rows
         are the run's whole history, also after a resume, which replays the same chunks)."""
         before = best_rows(run.meta["eval_rows"][: len(run.meta["eval_rows"]) - len(rows)])
+        better = [
+            r["seed"] for r in rows if r["seed"] not in before or r["success_rate"] > before[r["seed"]]["success_rate"]
+        ]
+        if not better:
+            return  # best/ already holds this history's best
         params = run.algo.params_of(run.state)
         best_dir = os.path.join(run.out_dir, BEST_DIR)
         os.makedirs(best_dir, exist_ok=True)
-        for r in rows:
-            s = r["seed"]
-            if s in before and r["success_rate"] <= before[s]["success_rate"]:
-                continue
+        for s in better:
             start_policy.save(
                 os.path.join(best_dir, f"seed{s}.msgpack"), jax.tree.map(lambda x, s=s: np.asarray(x[s]), params)
             )
