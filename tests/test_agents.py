@@ -179,6 +179,34 @@ def test_truncated_steps_bootstrap_from_the_value_of_final_obs(open_water):
     assert np.all(np.asarray(plain.reward) == 0.0) and np.any(np.asarray(batch.reward) != 0.0)
 
 
+def test_correlated_exploration_noise_keeps_the_policy_marginal_and_restarts_each_episode(open_water):
+    """``noise_correlation`` rho: the noise behind each pre-tanh action, (raw - mean) / std,
+    is N(0, 1) at every step (so the stored log-probability is the policy's own), its lag-1
+    correlation within an episode is rho, and an episode's first step draws it afresh."""
+    env, params = open_water
+    params = params.replace(max_steps=6)  # every boat starts a new episode at least every 6 steps
+    policy = policy_of(ActorCritic(env.action_size, (16,)))
+    net_params = policy.init(jax.random.key(0), env.observation_size)
+    rho, boats, steps = 0.9, 256, 36
+    rs0 = init_rollout(env, params, policy, jax.random.key(1), boats, noise_correlation=rho)
+    _, batch, *_ = jax.jit(lambda p, rs: collect(env, params, policy, p, rs, steps, 1.0, 0.99, noise_correlation=rho))(
+        net_params, rs0
+    )
+    flat = lambda x: x.reshape(steps * boats, *x.shape[2:])  # noqa: E731
+    _, pi, _ = policy.step(net_params, None, flat(batch.obs), flat(batch.reset))
+    eps = np.asarray((flat(batch.raw_action) - pi.mean) / jnp.exp(pi.log_std)).reshape(steps, boats, -1)
+    np.testing.assert_allclose(flat(batch.log_prob), pi.log_prob_raw(flat(batch.raw_action)), rtol=1e-5, atol=1e-5)
+    assert abs(eps.mean()) < 0.03 and abs(eps.std() - 1.0) < 0.03
+    reset = np.asarray(batch.reset)[1:]
+    assert 0.1 < reset.mean() < 0.5  # both kinds of step are well represented
+    within = [np.corrcoef(eps[1:, :, a][~reset], eps[:-1, :, a][~reset])[0, 1] for a in range(2)]
+    across = [np.corrcoef(eps[1:, :, a][reset], eps[:-1, :, a][reset])[0, 1] for a in range(2)]
+    np.testing.assert_allclose(within, rho, atol=0.02)
+    np.testing.assert_allclose(across, 0.0, atol=0.06)
+    with pytest.raises(ValueError, match=r"PPOConfig.noise_correlation=1.0 is invalid: must lie in \[0.0, 1.0\)"):
+        ppo.PPOConfig(noise_correlation=1.0)
+
+
 def test_held_time_outs_give_each_boat_the_value_of_its_own_time_out_steps():
     """Up to 3 time-outs per boat in 9 steps, at random steps: the values after the
     rollout are those of each time-out's own observation and carry, 0 at every other step."""

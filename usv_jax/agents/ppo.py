@@ -70,6 +70,12 @@ class PPOConfig(UpdateBudget):
     lstm_size: int = static(128, "LSTM cell width")
     embed: int = static(64, "tanh input layer before the LSTM (0: none)")
     log_std_init: float = static(-0.5, "initial log-std of the policy's exploration noise (before tanh)")
+    noise_correlation: float = static(
+        0.0,
+        "AR(1) coefficient of the exploration noise from one step to the next, in [0, 1) (0: white "
+        "noise; 0.9: a deviation lasts about 10 steps); each action keeps the policy's distribution "
+        "(usv_jax.agents.rollout)",
+    )
     anneal_lr: bool = static(True, "decay the learning rate linearly to 0 over the run")
     clip_value: bool = static(True, "clip the value update like the policy ratio")
     normalize_advantage: bool = static(True, "normalise advantages per minibatch")
@@ -148,6 +154,7 @@ class PPOConfig(UpdateBudget):
             V.non_negative(_OWNER, name, getattr(self, name))
         V.positive(_OWNER, "teacher_anneal", self.teacher_anneal)
         V.in_range(_OWNER, "critic_warmup", self.critic_warmup, 0.0, 1.0)
+        V.in_range(_OWNER, "noise_correlation", self.noise_correlation, 0.0, 1.0, high_open=True)
 
     @property
     def replay_ratio(self) -> float:
@@ -257,7 +264,7 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
         rnd_state = None
         if cfg.use_rnd:
             params["rnd"], rnd_state = curiosity.init_rnd(k_rnd, obs_size, B, rnd_net)
-        rollout = init_rollout(env, env_params, policy, k_roll, B, teacher)
+        rollout = init_rollout(env, env_params, policy, k_roll, B, teacher, cfg.noise_correlation)
         return PPOState(params, tx.init(params), rollout, rnd_state, jnp.int32(0), jnp.int32(0))
 
     def loss_fn(params, mb: Minibatch, teacher_weight):
@@ -330,6 +337,7 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
             bonus_fn,
             cfg.bootstrap_timeouts,
             teacher,
+            cfg.noise_correlation,
         )
 
         # 2. Advantages: extrinsic GAE, plus the weighted non-episodic intrinsic one with RND.

@@ -13,6 +13,18 @@ one for the usual T below the limit.
 
 Episode statistics are reduced over boats inside the scan (sums and counts per step), so
 nothing per boat per step leaves the device but the training batch itself.
+
+Exploration noise can be correlated in time (``noise_correlation`` rho > 0): the standard
+normal noise of each boat follows eps_t = rho eps_{t-1} + sqrt(1 - rho^2) z_t, drawn afresh
+at each episode's first step, and the pre-squash action is mean + std * eps_t.  Every
+step's noise is still N(0, 1), so each action has the policy's own marginal distribution
+and its log-probability is the policy's, as the loss assumes; what changes is that a
+deviation lasts about 1 / (1 - rho) steps, so a rollout explores whole manoeuvres (a turn
+held for seconds) where white noise, smoothed by the rudder's rate limit and the hull,
+averages out.  This is the AR(1) form of the correlated ("coloured") action noise of
+Hollenstein, Martius & Piater (2024, "Colored noise in PPO", AAAI) and of Ornstein-
+Uhlenbeck noise in DDPG; rho = 0 (default) is the usual white noise, drawn exactly as
+before.
 """
 
 from __future__ import annotations
@@ -34,6 +46,7 @@ class RolloutState:
     carry: object  # recurrent carry [B, ...] (None for feed-forward networks)
     key: jax.Array
     teacher_carry: object = None  # the teacher's carry [B, ...] (None without a teacher)
+    noise: jax.Array = None  # [B, A] last step's standard-normal exploration noise (None: white noise)
 
 
 @struct.dataclass
@@ -49,13 +62,25 @@ class Batch:
     teacher_action: jax.Array = None  # [T, B, A] the teacher's action on obs (None without one)
 
 
-def init_rollout(env, env_params, policy: Policy, key, num_boats: int, teacher=None) -> RolloutState:
+def init_rollout(
+    env, env_params, policy: Policy, key, num_boats: int, teacher=None, noise_correlation: float = 0.0
+) -> RolloutState:
     k_env, k_next = jax.random.split(key)
     obs, env_state = env.reset_batch(k_env, num_boats, env_params)
     teacher_carry = None if teacher is None else teacher.init_carry(num_boats)
+    # Every boat starts an episode, so the first step draws fresh noise whatever is held here.
+    noise = jnp.zeros((num_boats, env.action_size), jnp.float32) if noise_correlation else None
     return RolloutState(
-        env_state, obs, jnp.ones((num_boats,), bool), policy.initial_carry(num_boats), k_next, teacher_carry
+        env_state, obs, jnp.ones((num_boats,), bool), policy.initial_carry(num_boats), k_next, teacher_carry, noise
     )
+
+
+def correlated_noise(key, previous, reset, rho: float):
+    """One step of the AR(1) standard-normal noise [B, A] (see the module docstring): fresh
+    N(0, 1) where ``reset`` [B] marks an episode's first step, else rho x ``previous`` plus
+    the innovation that keeps the variance at 1."""
+    z = jax.random.normal(key, previous.shape, previous.dtype)
+    return jnp.where(reset[:, None], z, rho * previous + (1.0 - rho * rho) ** 0.5 * z)
 
 
 def collect(
@@ -70,6 +95,7 @@ def collect(
     bonus_fn=None,
     bootstrap_timeouts: bool = True,
     teacher=None,
+    noise_correlation: float = 0.0,
 ):
     """Run ``length`` steps of all boats.  Returns (rollout state, Batch, last values [B, V],
     carry at the start of the rollout, episode stats summed over the rollout).
@@ -77,14 +103,22 @@ def collect(
     the rule of rejax and PureJaxRL, for comparisons with them.  A ``teacher`` (an object
     with ``init_carry`` and ``act(None, carry, obs, reset, env_state) -> (carry, action)``, e.g.
     :class:`~usv_jax.agents.colreg_pilot.ColregPilot`) labels every observation the policy
-    acts on with its own action (``Batch.teacher_action``); it does not act."""
+    acts on with its own action (``Batch.teacher_action``); it does not act.
+    ``noise_correlation`` (static, in [0, 1)) is rho of the module docstring; the rollout
+    state must then come from ``init_rollout`` with the same value."""
     start_carry = rs.carry
 
     def step(state, _):
         rs, pending = state
         key, k_act, k_env = jax.random.split(rs.key, 3)
         carry, pi, values = policy.step(params, rs.carry, rs.obs, rs.reset)
-        raw, log_prob = pi.sample_raw(k_act)
+        noise = rs.noise
+        if noise_correlation:  # static: white noise is drawn as it always was
+            noise = correlated_noise(k_act, rs.noise, rs.reset, noise_correlation)
+            raw = pi.mean + jnp.exp(pi.log_std) * noise
+            log_prob = pi.log_prob_raw(raw)
+        else:
+            raw, log_prob = pi.sample_raw(k_act)
         obs, env_state, reward, _, truncated, info = env.step_batch(k_env, rs.env_state, squash(raw), env_params)
         done = info["done"]
         bonus = bonus_fn(info["final_obs"]) if bonus_fn is not None else jnp.zeros_like(reward)
@@ -95,7 +129,7 @@ def collect(
             tr = tr.replace(teacher_action=teacher_action)
         pending, slot = pending.hold(truncated, info["final_obs"], carry) if bootstrap_timeouts else (pending, None)
         stats = step_stats(info)
-        return (RolloutState(env_state, obs, done, carry, key, teacher_carry), pending), (tr, slot, stats)
+        return (RolloutState(env_state, obs, done, carry, key, teacher_carry, noise), pending), (tr, slot, stats)
 
     pending = None
     if bootstrap_timeouts:
