@@ -24,7 +24,7 @@ over seeds) beat the best learned students' so far (38.5 of 100, the kickstarted
 
 Result (2026-12-23, 2-core AMD EPYC, 6-15 min per variant; experiments/COLREG_STUDY.md; files
 in ``experiments/results/colreg/finetune/``): from the students' 21.5 of 100, the variants
-below ended at 5.0-33.5 (best: ``--log-std-init -3.0 --teacher-coef 5``, 33.5), none
+below ended at 4.5-33.5 (best: ``--log-std-init -3.0 --teacher-coef 5``, 33.5), none
 above 38.5, so none was sailed on a test suite.  The deterministic policy's held-out
 success swings by 0.2-0.6 between evaluations 262k steps apart in every variant, so the
 last iterate of two seeds does not rank them.
@@ -61,6 +61,14 @@ and at -4.0 (5.0):
         --json $R/finetune_l1_l.json
     $F --log-std-init -3.0 --teacher-coef 1 --out runs/finetune_l1_m --json $R/finetune_l1_m.json
     $F --log-std-init -4.0 --teacher-coef 5 --out runs/finetune_l1_n --json $R/finetune_l1_n.json
+
+Exploration noise correlated in time (AR(1), rho 0.9; 2026-12-23, eleventh session), at k's
+noise (11.5) and at log-std -3.5 (4.5):
+
+    $F --log-std-init -3.0 --teacher-coef 5 --set agent.noise_correlation=0.9 --out runs/finetune_l1_o \
+        --json $R/finetune_l1_o.json
+    $F --log-std-init -3.5 --teacher-coef 5 --set agent.noise_correlation=0.9 --out runs/finetune_l1_p \
+        --json $R/finetune_l1_p.json
 
 ``--table FILE...`` prints the table rows of result files (the README's and
 ``experiments/COLREG_STUDY.md``'s).
