@@ -394,6 +394,50 @@ def test_colreg_stand_on_term_penalises_any_turn_and_exempts_the_cpa_term_before
     assert straight["colreg_cpa"] == 0.0 and straight["colreg_port"] == 0.0
 
 
+def test_end_on_violation_ends_the_episode_as_a_failure_at_the_step_a_rule_is_broken():
+    """``USVEnv(end_on_violation=True)`` on the crossing from port (own ship stands on):
+    a hard turn away ends the episode, as a failure with the collision penalty and
+    ``info["violation"]``, at exactly the step where the plain env's online verdict first
+    marks the encounter broken; holding course and speed goes on; the held-out suites never
+    end on a violation; and the option is refused where there are no target vessels."""
+    from usv_jax import USVEnv
+    from usv_jax.training.config import EnvConfig
+
+    plain = USVEnv("colreg_headon", pool_size=4, n_rays=16)
+    ending = USVEnv("colreg_headon", pool_size=4, n_rays=16, end_on_violation=True)
+    state, _ = _crossing_from_port(plain, 50.0)
+    hold = float(state.vessel.n) / float(plain.vessel.n_max)
+    params = plain.default_params
+    step_plain, step_ending = jax.jit(plain.step), jax.jit(ending.step)
+
+    def sail(rudder, steps=12):
+        s, broke_at, ended_at = state, None, None
+        for t in range(steps):
+            a, k = jnp.array([hold, rudder]), jax.random.key(t)
+            _, s_next, r_plain, term_plain, *_ = step_plain(k, s, a, params)
+            _, _, r_end, term, trunc, info = step_ending(k, s, a, params)
+            assert not bool(term_plain)
+            if broke_at is None and bool(s_next.encounter_broken[0]):
+                broke_at = t
+            if bool(term):
+                ended_at = t
+                assert bool(info["violation"]) and not bool(info["success"]) and not bool(trunc)
+                assert float(info["reward_terms"]["collision"]) == -1.0
+                assert float(r_end) == pytest.approx(float(r_plain) - params.reward.collision, abs=1e-3)
+                break
+            assert not bool(info["violation"]) and float(r_end) == pytest.approx(float(r_plain), abs=1e-5)
+            s = s_next
+        return broke_at, ended_at
+
+    broke_at, ended_at = sail(-1.0)
+    assert broke_at is not None and ended_at == broke_at
+    assert sail(0.0) == (None, None)
+    cfg = EnvConfig(scenario="colreg_headon", n_rays=16, end_on_violation=True)
+    assert cfg.make()[0].end_on_violation and not cfg.make_eval("colreg_headon_val")[0].end_on_violation
+    with pytest.raises(ValueError, match=r"USVEnv.end_on_violation=True is invalid: .*here scenario='open_water'"):
+        USVEnv("open_water", pool_size=2, n_rays=16, end_on_violation=True)
+
+
 def test_colreg_extremis_term_penalises_only_a_port_turn_once_the_stand_on_target_is_close():
     """The same crossing from port, 15 m from the meeting point (the target within the
     25 m extremis range): the stand-on term no longer counts, and ``colreg_extremis`` costs

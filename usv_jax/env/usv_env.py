@@ -172,6 +172,17 @@ class USVEnv(BatchAPI):
             scenario; 0 (default): every target keeps course and speed.  Traffic families
             only; the held-out suites of ``EnvConfig.make_eval`` always use 0 (the case
             that Rule 17 leaves to own ship).
+        end_on_violation: a training device for the traffic families: an episode ends, as a
+            failure with the collision penalty, at the step own ship breaks a rule of an
+            encounter (the online checks of :func:`usv_jax.world.colreg.update_verdicts`:
+            passing closer than the safe distance, a port turn in a head-on or give-way
+            encounter, a stand-on course or speed not held beyond the extremis range, a
+            port turn in extremis).  ``info["violation"]`` marks those ends.  The rules
+            become constraints that no return can trade away (Constraints as
+            Terminations, Chane-Sane et al. 2024, CoRL), where a penalty per step leaves an
+            early turn away, safe and cheap, as the easy optimum.  False (default): a
+            broken rule is only counted; the held-out suites of ``EnvConfig.make_eval``
+            always use False, so that they judge a whole episode.
         n_rays, fov_deg, max_range: lidar (180 rays over 180 deg).  ``max_range`` [m]
             None (default): 50 m for the obstacle families; for the traffic families the
             COLREG classifier's encounter range (``ColregParams.range_max``, 120 m), so
@@ -240,6 +251,7 @@ class USVEnv(BatchAPI):
         target_obs: str = "none",
         target_range: float | None = None,
         target_yield: float = 0.0,
+        end_on_violation: bool = False,
         n_rays: int = 180,
         fov_deg: float = 180.0,
         max_range: float | None = None,
@@ -330,6 +342,12 @@ class USVEnv(BatchAPI):
                 f"for a family with target vessels {scn.TRAFFIC_FAMILIES} (here scenario={scenario!r})"
             )
         self.target_yield = float(target_yield)
+        if not isinstance(end_on_violation, bool) or (end_on_violation and not self.has_traffic):
+            raise ValueError(
+                f"USVEnv.end_on_violation={end_on_violation!r} is invalid: True or False, True only for a "
+                f"family with target vessels {scn.TRAFFIC_FAMILIES} (here scenario={scenario!r})"
+            )
+        self.end_on_violation = end_on_violation
         if max_range is None:
             max_range = self.colreg_params.range_max if self.has_traffic else DEFAULT_MAX_RANGE
         self.lidar = lidar.LidarParams(n_rays=n_rays, fov_deg=float(fov_deg), max_range=float(max_range))
@@ -566,10 +584,8 @@ class USVEnv(BatchAPI):
         t = state.step + 1
         truncated = ~terminated & (t >= params.max_steps)
         heading_error = jnp.arctan2(dy, dx) - vs.psi
-        terms = reward_terms(
-            state.goal_distance, goal_distance, clearance, heading_error, vs.u, vs.v, success, failure, params.reward
-        )
         verdicts = (state.encounter_broken, state.encounter_turned, state.encounter_extremis)
+        violation = jnp.zeros((), bool)
         if self.has_traffic:  # static: scenarios without target vessels compute nothing more
             v_ground = jnp.stack(vs.ground_velocity(dist))
             colreg_terms, encounter, encounter_heading, encounter_speed, verdicts = colreg.reward_terms(
@@ -587,13 +603,20 @@ class USVEnv(BatchAPI):
                 verdicts,
                 terminated | truncated,
             )
-            terms.update(colreg_terms)
+            if self.end_on_violation:  # static: a rule broken at this step ends the episode as a failure
+                violation = jnp.any(verdicts[0] & ~state.encounter_broken & (encounter != colreg.NONE)) & ~terminated
+                failure, terminated, truncated = failure | violation, terminated | violation, truncated & ~violation
         else:
             encounter, encounter_heading, encounter_speed = (
                 state.encounter,
                 state.encounter_heading,
                 state.encounter_speed,
             )
+        terms = reward_terms(
+            state.goal_distance, goal_distance, clearance, heading_error, vs.u, vs.v, success, failure, params.reward
+        )
+        if self.has_traffic:
+            terms.update(colreg_terms)
         reward = total_reward(terms, params.reward)
         obs = self._observe(vs, state.goal, reading, params, obstacles, encounter, encounter_heading)
         if self.goal_cue_steps is not None:
@@ -635,5 +658,6 @@ class USVEnv(BatchAPI):
             "scenario_index": state.scenario_index,
             "clearance": clearance,
             "invalid_action": invalid,
+            "violation": violation,
         }
         return next_obs, next_state, reward, terminated, truncated, info

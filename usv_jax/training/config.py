@@ -65,11 +65,14 @@ class _EnvConfigMethods:
 
     def make_eval(self, suite: str):
         """The held-out suite ``suite`` of :data:`~usv_jax.world.scenarios.EVAL_SUITES`; its
-        target vessels keep course and speed (``target_yield`` 0), whatever training used."""
+        target vessels keep course and speed (``target_yield`` 0) and a broken rule does not
+        end an episode (``end_on_violation`` False), whatever training used."""
         if suite not in scn.EVAL_SUITES:
             raise ValueError(f"suite={suite!r} is unknown: choose one of {sorted(scn.EVAL_SUITES)}")
         family, seeds = scn.EVAL_SUITES[suite]
-        return self.make(scenario_seeds=seeds, allow_eval_seeds=True, scenario=family, target_yield=0.0)
+        return self.make(
+            scenario_seeds=seeds, allow_eval_seeds=True, scenario=family, target_yield=0.0, end_on_violation=False
+        )
 
 
 def _env_fields():
