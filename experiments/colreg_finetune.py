@@ -24,7 +24,8 @@ over seeds) beat the best learned students' so far (38.5 of 100, the kickstarted
 
 Result (2026-12-23, 2-core AMD EPYC, 6-15 min per variant; experiments/COLREG_STUDY.md; files
 in ``experiments/results/colreg/finetune/``): from the students' 21.5 of 100, the variants
-below ended at 4.5-33.5 (best: ``--log-std-init -3.0 --teacher-coef 5``, 33.5), none
+below ended at 4.5-36.5 (best: ``--log-std-init -3.0 --teacher-coef 5`` with
+``env.end_on_violation=true``, 36.5), none
 above 38.5, so none was sailed on a test suite.  The deterministic policy's held-out
 success swings by 0.2-0.6 between evaluations 262k steps apart in every variant, so the
 last iterate of two seeds does not rank them.
@@ -69,6 +70,14 @@ noise (11.5) and at log-std -3.5 (4.5):
         --json $R/finetune_l1_o.json
     $F --log-std-init -3.5 --teacher-coef 5 --set agent.noise_correlation=0.9 --out runs/finetune_l1_p \
         --json $R/finetune_l1_p.json
+
+Every broken rule ending the training episode (``env.end_on_violation``, the same day), 1M
+steps (36.5, the best fine-tuning) and 3M (28.0):
+
+    $F --log-std-init -3.0 --teacher-coef 5 --set env.end_on_violation=true --out runs/finetune_l1_q \
+        --json $R/finetune_l1_q.json
+    $F --log-std-init -3.0 --teacher-coef 5 --set env.end_on_violation=true --total-steps 3e6 \
+        --out runs/finetune_l1_r --json $R/finetune_l1_r.json
 
 ``--table FILE...`` prints the table rows of result files (the README's and
 ``experiments/COLREG_STUDY.md``'s).
