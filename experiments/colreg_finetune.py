@@ -85,7 +85,11 @@ steps (36.5, the best fine-tuning) and 3M (28.0):
         --out runs/finetune_l1_q --json $R/finetune_l1_q_best.json
 
 (the last evaluates q's runs again, each seed's best in-run evaluation: 39.5, so ``--test``
-sailed the test suites and ``imazu``: 12 / 11 and 15 / 12 cases passed / compliant.)
+sailed the test suites and ``imazu``: 12 / 11 and 15 / 12 cases passed / compliant.)  q with
+imitation weight 1 (37.0):
+
+    $F --log-std-init -3.0 --teacher-coef 1 --set env.end_on_violation=true --out runs/finetune_l1_s \
+        --json $R/finetune_l1_s.json
 
 ``--table FILE...`` prints the table rows of result files (the README's and
 ``experiments/COLREG_STUDY.md``'s).
