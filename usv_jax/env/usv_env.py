@@ -10,14 +10,16 @@ API (gymnax 1.0 style)::
 - ``action`` in [-1, 1]^2: propeller command (+1 full ahead, -1 full astern) and rudder
   command (+1 hard to starboard); the actuators follow with their rate limits.
 - ``terminated``: goal reached (within ``success_radius``), hull contact, or leaving the
-  area.  ``truncated``: the time limit ``max_steps`` was reached without termination.
+  area (and, with ``end_on_violation``, a broken COLREG rule).  ``truncated``: the time
+  limit ``max_steps`` was reached without termination.
 - Auto-reset inside ``step``: when an episode ends the returned ``obs`` and ``state``
   belong to a fresh episode, and ``info["final_obs"]`` holds the observation of the
   state the episode ended in (bootstrap from it on truncation).
 - ``info``: ``success``, ``collision``, ``out_of_area``, ``reward_terms`` (every term of
   :mod:`usv_jax.env.reward`, unweighted), ``final_obs``, and the episode's running
   ``episode_return``, ``episode_length`` (steps), ``path_length`` [m] and
-  ``straight_line`` [m] (start to goal) as of this step.
+  ``straight_line`` [m] (start to goal) as of this step; ``violation``: the episode
+  ended at this step on a broken rule (``end_on_violation``; always False without it).
 
 Design choices:
 - Resets are cheap: scenarios come from a pool generated once per env (host side, feasible
