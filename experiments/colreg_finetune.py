@@ -91,6 +91,11 @@ imitation weight 1 (37.0):
     $F --log-std-init -3.0 --teacher-coef 1 --set env.end_on_violation=true --out runs/finetune_l1_s \
         --json $R/finetune_l1_s.json
 
+and b with the constraint (30.0):
+
+    $F --log-std-init -1.6 --teacher-coef 5 --set env.end_on_violation=true --out runs/finetune_l1_t \
+        --json $R/finetune_l1_t.json
+
 ``--table FILE...`` prints the table rows of result files (the README's and
 ``experiments/COLREG_STUDY.md``'s).
 """

@@ -40,7 +40,11 @@ colreg_kickstart_held_converging_rule17 --field agent.epochs --values 4``; files
 0.02; imitation loss 0.078 at the end, against 0.101 with 2 epochs).
 Every broken rule ending the training episode as a failure (``--field env.end_on_violation
 --values true``; files in ``tuning_kickstart_converging/end_on_violation/``, 2026-12-23, 9 min
-here): 37.5 (20.5 + 17.0; success 0.77 / 0.91, collisions 0.22 / 0.09; stand-on 0.04 / 0.00).
+here): 37.5 (20.5 + 17.0; success 0.77 / 0.91, collisions 0.22 / 0.09; stand-on 0.04 / 0.00);
+with the stand-on-first pilot as teacher (``--setting colreg_kickstart_held_converging_rule17
+--field env.end_on_violation --values true``; files in
+``tuning_kickstart_converging/rule17_end_on_violation/``): 35.5 (19.0 + 16.5; stand-on 0.04 /
+0.00), against 37.5 without the constraint.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
