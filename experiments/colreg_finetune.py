@@ -96,6 +96,13 @@ and b with the constraint (30.0):
     $F --log-std-init -1.6 --teacher-coef 5 --set env.end_on_violation=true --out runs/finetune_l1_t \
         --json $R/finetune_l1_t.json
 
+q with the CPA term (39.5, and 39.5 with ``--pick best``: a tie with the bar, not sailed):
+
+    $F --log-std-init -3.0 --teacher-coef 5 --set env.end_on_violation=true --set env.reward.colreg_cpa=1.0 \
+        --out runs/finetune_l1_v --json $R/finetune_l1_v.json
+    $F --log-std-init -3.0 --teacher-coef 5 --set env.end_on_violation=true --set env.reward.colreg_cpa=1.0 \
+        --pick best --test --out runs/finetune_l1_v --json $R/finetune_l1_v_best.json
+
 ``--table FILE...`` prints the table rows of result files (the README's and
 ``experiments/COLREG_STUDY.md``'s).
 """
