@@ -23,15 +23,15 @@ Pick rule, fixed before any run: a fine-tuned student is sailed on the test suit
 over seeds) beat the best learned students' so far (38.5 of 100, the kickstarted ones, until
 variant q with ``--pick best`` reached 39.5 on 2026-12-23: the bar is now that).
 
-Result (2026-12-23, 2-core AMD EPYC, 6-15 min per variant; experiments/COLREG_STUDY.md; files
+Result (2026-12-23, 2-core AMD EPYC, 6-17 min per variant; experiments/COLREG_STUDY.md; files
 in ``experiments/results/colreg/finetune/``): from the students' 21.5 of 100, the variants
-below ended at 4.5-36.5 (best: ``--log-std-init -3.0 --teacher-coef 5`` with
-``env.end_on_violation=true``, 36.5), none
-above 38.5; that one with each seed's best in-run evaluation (``--pick best``) 39.5, so it was
-sailed on the test suites once (``imazu``: 12 and 15 cases passed, 11 and 12 compliantly,
-below the best learned policy's 21 and 14).  The deterministic policy's held-out
-success swings by 0.2-0.6 between evaluations 262k steps apart in every variant, so the
-last iterate of two seeds does not rank them.
+below ended at 4.5-39.5.  The first above the bar of 38.5 was ``--log-std-init -3.0
+--teacher-coef 5`` with ``env.end_on_violation=true`` (36.5) evaluated at each seed's best
+in-run policy (``--pick best``): 39.5, so it was sailed on the test suites once (``imazu``:
+12 and 15 cases passed, 11 and 12 compliantly, below the best learned policy's 21 and 14),
+and 39.5 became the bar; the same with ``env.reward.colreg_cpa=1.0`` tied it (39.5).  The
+deterministic policy's held-out success swings by 0.2-0.6 between evaluations 262k steps
+apart in every variant, so the last iterate of two seeds does not rank them.
 
     python experiments/colreg_dagger.py --out runs/dagger_course180_l1 --steering course \
         --course-range-deg 180 --rounds 0 --updates 1000 --loss l1
@@ -102,6 +102,9 @@ q with the CPA term (39.5, and 39.5 with ``--pick best``: a tie with the bar, no
         --out runs/finetune_l1_v --json $R/finetune_l1_v.json
     $F --log-std-init -3.0 --teacher-coef 5 --set env.end_on_violation=true --set env.reward.colreg_cpa=1.0 \
         --pick best --test --out runs/finetune_l1_v --json $R/finetune_l1_v_best.json
+
+and at 2.0 (30.0, 32.0 with ``--pick best``), the same two commands with ``env.reward.colreg_cpa=2.0``,
+``--out runs/finetune_l1_w`` and ``--json $R/finetune_l1_w.json`` / ``$R/finetune_l1_w_best.json``.
 
 ``--table FILE...`` prints the table rows of result files (the README's and
 ``experiments/COLREG_STUDY.md``'s).
