@@ -194,7 +194,7 @@ class PendingTimeouts:
 def step_stats(info) -> dict:
     """Sums over boats of the episodes that ended in this step (see :func:`episode_means`)."""
     d = info["done"].astype(jnp.float32)
-    return {
+    stats = {
         "episodes": jnp.sum(d),
         "success": jnp.sum(d * info["success"]),
         "collision": jnp.sum(d * info["collision"]),
@@ -202,6 +202,9 @@ def step_stats(info) -> dict:
         "episode_length": jnp.sum(d * info["episode_length"]),
         "path_length": jnp.sum(d * info["path_length"] * info["success"]),
     }
+    if "violation" in info:  # USVEnv(end_on_violation=True): episodes ended by a broken rule
+        stats["violation"] = jnp.sum(d * info["violation"])
+    return stats
 
 
 def gae(values, last_value, rewards, dones, gamma, lam):
@@ -232,8 +235,9 @@ def episode_means(stats: dict) -> dict:
     n = stats["episodes"]
     safe = jnp.maximum(n, 1.0)
     out = {"episodes": n}
-    for k in ("success", "collision", "episode_return", "episode_length"):
-        out[k] = jnp.where(n > 0, stats[k] / safe, jnp.nan)
+    for k in ("success", "collision", "episode_return", "episode_length", "violation"):
+        if k in stats:
+            out[k] = jnp.where(n > 0, stats[k] / safe, jnp.nan)
     out["path_length"] = jnp.where(
         stats["success"] > 0, stats["path_length"] / jnp.maximum(stats["success"], 1.0), jnp.nan
     )

@@ -18,8 +18,9 @@ API (gymnax 1.0 style)::
 - ``info``: ``success``, ``collision``, ``out_of_area``, ``reward_terms`` (every term of
   :mod:`usv_jax.env.reward`, unweighted), ``final_obs``, and the episode's running
   ``episode_return``, ``episode_length`` (steps), ``path_length`` [m] and
-  ``straight_line`` [m] (start to goal) as of this step; ``violation``: the episode
-  ended at this step on a broken rule (``end_on_violation``; always False without it).
+  ``straight_line`` [m] (start to goal) as of this step; with ``end_on_violation``,
+  ``violation``: the episode ended at this step on a broken rule (training metrics then
+  have a ``violation`` column, the share of episodes that ended so).
 
 Design choices:
 - Resets are cheap: scenarios come from a pool generated once per env (host side, feasible
@@ -587,7 +588,6 @@ class USVEnv(BatchAPI):
         truncated = ~terminated & (t >= params.max_steps)
         heading_error = jnp.arctan2(dy, dx) - vs.psi
         verdicts = (state.encounter_broken, state.encounter_turned, state.encounter_extremis)
-        violation = jnp.zeros((), bool)
         if self.has_traffic:  # static: scenarios without target vessels compute nothing more
             v_ground = jnp.stack(vs.ground_velocity(dist))
             colreg_terms, encounter, encounter_heading, encounter_speed, verdicts = colreg.reward_terms(
@@ -660,6 +660,7 @@ class USVEnv(BatchAPI):
             "scenario_index": state.scenario_index,
             "clearance": clearance,
             "invalid_action": invalid,
-            "violation": violation,
         }
+        if self.end_on_violation:  # static: the key exists only where a violation can end an episode
+            info["violation"] = violation
         return next_obs, next_state, reward, terminated, truncated, info
