@@ -606,19 +606,21 @@ class USVEnv(BatchAPI):
                 terminated | truncated,
             )
             if self.end_on_violation:  # static: a rule broken at this step ends the episode as a failure
-                violation = jnp.any(verdicts[0] & ~state.encounter_broken & (encounter != colreg.NONE)) & ~terminated
+                # Any broken verdict is new: an earlier break would have ended the episode.
+                violation = jnp.any(verdicts[0]) & ~terminated
                 failure, terminated, truncated = failure | violation, terminated | violation, truncated & ~violation
         else:
+            colreg_terms = {}
             encounter, encounter_heading, encounter_speed = (
                 state.encounter,
                 state.encounter_heading,
                 state.encounter_speed,
             )
+        # After the COLREG verdicts: with end_on_violation they can make this step a failure.
         terms = reward_terms(
             state.goal_distance, goal_distance, clearance, heading_error, vs.u, vs.v, success, failure, params.reward
         )
-        if self.has_traffic:
-            terms.update(colreg_terms)
+        terms.update(colreg_terms)
         reward = total_reward(terms, params.reward)
         obs = self._observe(vs, state.goal, reading, params, obstacles, encounter, encounter_heading)
         if self.goal_cue_steps is not None:
