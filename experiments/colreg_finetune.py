@@ -113,6 +113,7 @@ and at 2.0 (30.0, 32.0 with ``--pick best``), the same two commands with ``env.r
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import pickle
@@ -163,10 +164,12 @@ def test_figures(algo, params, cfg) -> dict:
 
 def students_figures(algo, starts, cfg, students_dir, round_, seeds) -> dict:
     """``colreg_dagger.evaluate`` of the students before fine-tuning, kept beside them
-    (``students_eval_round<R>.json``) for the env configuration it was sailed with: every
+    (``students_eval_round<R>.json``) for the env configuration it was sailed with (the
+    held-out one: training devices such as ``end_on_violation`` do not change it): every
     variant starts from the same students, and their evaluation takes minutes."""
     path = os.path.join(students_dir, f"students_eval_round{round_}.json")
-    env = {k: v for k, v in to_dict(cfg)["env"].items() if k != "reward"}  # no figure is a return
+    env = to_dict(dataclasses.replace(cfg, env=cfg.env.for_evaluation()))["env"]
+    env = {k: v for k, v in env.items() if k != "reward"}  # no figure is a return
     key = {"seeds": seeds, "env": env}
     if os.path.exists(path):
         with open(path) as f:

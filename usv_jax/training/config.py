@@ -36,6 +36,9 @@ ALGOS = tuple(registry.ALGOS)
 # USVEnv keywords that a run config does not set: the pool of a held-out suite is chosen
 # by ``make_eval``, never by the user.
 _NOT_CONFIG = ("self", "scenario_seeds", "allow_eval_seeds")
+# Training devices that a held-out suite never uses, whatever training did: targets keep
+# course and speed, and a broken rule does not end an episode.
+_EVAL_OPTIONS = {"target_yield": 0.0, "end_on_violation": False}
 
 
 def _field(default, help: str):
@@ -63,16 +66,19 @@ class _EnvConfigMethods:
             params = _replace_path(params, path.split("."), value)
         return env, params
 
+    def for_evaluation(self):
+        """This config as the held-out suites use it: its target vessels keep course and
+        speed (``target_yield`` 0) and a broken rule does not end an episode
+        (``end_on_violation`` False), whatever training used."""
+        return dataclasses.replace(self, **_EVAL_OPTIONS)
+
     def make_eval(self, suite: str):
-        """The held-out suite ``suite`` of :data:`~usv_jax.world.scenarios.EVAL_SUITES`; its
-        target vessels keep course and speed (``target_yield`` 0) and a broken rule does not
-        end an episode (``end_on_violation`` False), whatever training used."""
+        """The held-out suite ``suite`` of :data:`~usv_jax.world.scenarios.EVAL_SUITES`, with
+        :meth:`for_evaluation`'s options."""
         if suite not in scn.EVAL_SUITES:
             raise ValueError(f"suite={suite!r} is unknown: choose one of {sorted(scn.EVAL_SUITES)}")
         family, seeds = scn.EVAL_SUITES[suite]
-        return self.make(
-            scenario_seeds=seeds, allow_eval_seeds=True, scenario=family, target_yield=0.0, end_on_violation=False
-        )
+        return self.for_evaluation().make(scenario_seeds=seeds, allow_eval_seeds=True, scenario=family)
 
 
 def _env_fields():
