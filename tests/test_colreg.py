@@ -401,6 +401,7 @@ def test_end_on_violation_ends_the_episode_as_a_failure_at_the_step_a_rule_is_br
     marks the encounter broken; holding course and speed goes on; the held-out suites never
     end on a violation; and the option is refused where there are no target vessels."""
     from usv_jax import USVEnv
+    from usv_jax.agents.rollout import episode_means, step_stats
     from usv_jax.training.config import EnvConfig
 
     plain = USVEnv("colreg_headon", pool_size=4, n_rays=16)
@@ -411,8 +412,6 @@ def test_end_on_violation_ends_the_episode_as_a_failure_at_the_step_a_rule_is_br
     step_plain, step_ending = jax.jit(plain.step), jax.jit(ending.step)
 
     def sail(rudder, steps=12):
-        from usv_jax.agents.rollout import episode_means, step_stats
-
         s, broke_at, ended_at = state, None, None
         for t in range(steps):
             a, k = jnp.array([hold, rudder]), jax.random.key(t)
@@ -427,7 +426,6 @@ def test_end_on_violation_ends_the_episode_as_a_failure_at_the_step_a_rule_is_br
                 assert float(info["reward_terms"]["collision"]) == -1.0
                 assert float(r_end) == pytest.approx(float(r_plain) - params.reward.collision, abs=1e-3)
                 # The training metrics count it: one episode ended, by a violation.
-                info = {**info, "done": term | trunc}
                 assert float(episode_means(step_stats(info))["violation"]) == 1.0
                 break
             assert not bool(info["violation"]) and float(r_end) == pytest.approx(float(r_plain), abs=1e-5)
