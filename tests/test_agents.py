@@ -622,6 +622,27 @@ def test_a_kickstarted_ppo_imitates_the_colreg_pilot_while_the_weight_lasts():
         ppo.make_algorithm(cfg, *EnvConfig(scenario="colreg_headon", n_rays=8, pool_size=8).make())
 
 
+def test_near_targets_the_kickstarting_loss_reads_the_planners_labels_and_skips_the_unlabelled():
+    """agent.teacher_planner_boats=K: the planning pilot relabels, each step, the K boats
+    nearest a target within teacher_planner_range (usv_jax.agents.near_target_teacher), and
+    the loss averages over labelled steps only: the NaN of "no label" reaches neither the
+    loss nor the parameters.  Bad settings name the field."""
+    env, params = EnvConfig(
+        scenario="colreg_headon", n_rays=8, pool_size=8, ray_velocity=True, target_obs="ais_encounter_heading"
+    ).make()
+    small = dict(num_boats=8, rollout_len=16, minibatches=2, hidden=(16,), teacher="colreg_pilot", total_steps=8 * 16 * 3)
+    cfg = ppo.PPOConfig(**small, teacher_planner_boats=2, teacher_planner_range=200.0)
+    state, m = jax.jit(make_train(ppo.make_algorithm(cfg, env, params)))(jax.random.key(0))
+    assert np.isfinite(np.asarray(m["teacher_loss"])).all() and np.asarray(m["teacher_loss"]).min() > 0
+    assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(state.params))
+    with pytest.raises(ValueError, match=r"teacher_planner_boats=2 is invalid with teacher='none'"):
+        ppo.PPOConfig(**{**small, "teacher": "none"}, teacher_planner_boats=2)
+    with pytest.raises(ValueError, match=r"teacher_planner_boats=9 is invalid"):
+        ppo.PPOConfig(**small, teacher_planner_boats=9)
+    with pytest.raises(ValueError, match=r"teacher_planner_range=0.0 is invalid"):
+        ppo.PPOConfig(**small, teacher_planner_boats=2, teacher_planner_range=0.0)
+
+
 def test_a_run_starts_from_a_saved_policy_and_its_teacher_is_that_policy_frozen(open_water, tmp_path):
     """agent.init_policy=FILE: every seed starts from the file's parameters (the exploration
     noise from log_std_init); agent.teacher=init_policy labels each rollout step with that

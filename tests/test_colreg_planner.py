@@ -234,3 +234,42 @@ def test_a_course_steering_planner_sails_the_rudder_planners_track(planner):
     assert np.abs(actions["course"][:, :, 1]).max() < 1.0  # ... within the course action's range
     np.testing.assert_allclose(tracks["course"], tracks["rudder"], atol=2e-3)
     assert not np.allclose(actions["course"][:, :, 1], actions["rudder"][:, :, 1], atol=0.05)
+
+
+class _ConstantTeacher:
+    """A base teacher labelling every boat (0.5, -0.5)."""
+
+    def init_carry(self, n):
+        return jnp.zeros((n,))
+
+    def act(self, params, carry, obs, reset, env_state=None):
+        return carry, jnp.tile(jnp.array([[0.5, -0.5]]), (obs.shape[0], 1))
+
+
+def test_near_a_target_the_planner_labels_the_nearest_boats_and_the_others_that_near_get_none(planner):
+    import copy
+
+    from usv_jax.agents.near_target_teacher import NearTargetPlanner
+
+    receding = copy.copy(planner)
+    receding.commit = False
+    # Boats with a give-way target 10 m, 20 m and 30 m off their starboard bow, and one in open water.
+    obs = jnp.stack(
+        [_obs(planner, 0.0, (d / 2**0.5, d / 2**0.5, -2.0, -2.0), C.GIVE_WAY) for d in (20.0, 10.0, 30.0)]
+        + [_obs(planner, 0.0)]
+    )
+    reset = jnp.ones((4,), bool)
+    _, planned = receding.act(None, receding.init_carry(4), obs, reset)
+    base = np.tile([0.5, -0.5], (4, 1))
+    # Two boats labelled within 25 m: the two nearest, by the planner; the rest by the base.
+    _, label = NearTargetPlanner(_ConstantTeacher(), receding, 2, 25.0).act(None, jnp.zeros(4), obs, reset)
+    np.testing.assert_allclose(np.asarray(label), np.concatenate([planned[:2], base[2:]]), atol=1e-6)
+    assert float(planned[1, 1]) > 0.5  # the planner turns to starboard there, unlike the base
+    # One boat labelled within 40 m: the nearest; the other two that near get no label.
+    _, label = NearTargetPlanner(_ConstantTeacher(), receding, 1, 40.0).act(None, jnp.zeros(4), obs, reset)
+    label = np.asarray(label)
+    np.testing.assert_allclose(label[1], planned[1], atol=1e-6)
+    assert np.isnan(label[[0, 2]]).all()
+    np.testing.assert_array_equal(label[3], base[3])
+    with pytest.raises(ValueError, match="commit=False"):
+        NearTargetPlanner(_ConstantTeacher(), planner, 1, 40.0)

@@ -41,6 +41,8 @@ from usv_jax.agents.colreg_pilot import PILOTS, ColregPilot
 from usv_jax.agents.common import Algorithm, UpdateBudget, adam, leaf, static
 from usv_jax.agents.distributions import LOG_STD_MAX, LOG_STD_MIN
 from usv_jax.agents.networks import NETWORKS, build_actor_critic, policy_of
+from usv_jax.agents.colreg_planner import ColregPlanner
+from usv_jax.agents.near_target_teacher import NearTargetPlanner
 from usv_jax.agents.plan_teacher import PlanTeacher
 from usv_jax.agents.rollout import RolloutState, collect, episode_means, gae, init_rollout
 
@@ -93,6 +95,15 @@ class PPOConfig(UpdateBudget):
     teacher_plans: str = static(
         "", "with teacher=colreg_plans: the JSON file of per-scenario plans (imazu_feasibility.py --pool)"
     )
+    teacher_planner_boats: int = static(
+        0,
+        "with a teacher: boats per rollout step whose label is instead the planning pilot's "
+        "(usv_jax.agents.near_target_teacher: the nearest to a target within teacher_planner_range; "
+        "the other boats that near get no label); 0: none",
+    )
+    teacher_planner_range: float = static(
+        40.0, "with teacher_planner_boats: the range [m] of the nearest target within which the planner labels"
+    )
     init_policy: str = static(
         "",
         "a file of policy parameters to start from (usv_jax.agents.start_policy.save; empty: a random "
@@ -129,6 +140,14 @@ class PPOConfig(UpdateBudget):
             raise ValueError(
                 f"{_OWNER}.teacher_plans={self.teacher_plans!r} is invalid with teacher={self.teacher!r}: "
                 "give a plan file exactly when teacher=colreg_plans"
+            )
+        V.integers(_OWNER, self, ("teacher_planner_boats",), minimum=0)
+        V.in_range(_OWNER, "teacher_planner_boats", self.teacher_planner_boats, 0, self.num_boats)
+        V.positive(_OWNER, "teacher_planner_range", self.teacher_planner_range)
+        if self.teacher_planner_boats and self.teacher == "none":
+            raise ValueError(
+                f"{_OWNER}.teacher_planner_boats={self.teacher_planner_boats} is invalid with teacher='none': "
+                "the planner relabels a teacher's labels near targets, so name a teacher (e.g. init_policy)"
             )
         if self.teacher == "init_policy" and not self.init_policy:
             raise ValueError(
@@ -237,10 +256,15 @@ def make_teacher(cfg: PPOConfig, env, env_params, policy=None, start=None):
     if cfg.teacher == "none":
         return None
     if cfg.teacher == "init_policy":
-        return start_policy.StartPolicyTeacher(policy, start)
-    if cfg.teacher == "colreg_plans":
-        return PlanTeacher.from_file(cfg.teacher_plans, env, env_params)
-    return ColregPilot.named(cfg.teacher, env, env_params)
+        teacher = start_policy.StartPolicyTeacher(policy, start)
+    elif cfg.teacher == "colreg_plans":
+        teacher = PlanTeacher.from_file(cfg.teacher_plans, env, env_params)
+    else:
+        teacher = ColregPilot.named(cfg.teacher, env, env_params)
+    if cfg.teacher_planner_boats:
+        planner = ColregPlanner.for_env(env, env_params, commit=False)
+        teacher = NearTargetPlanner(teacher, planner, cfg.teacher_planner_boats, cfg.teacher_planner_range)
+    return teacher
 
 
 def _critic_side(path) -> bool:
@@ -301,7 +325,13 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
             "rnd_loss": rnd_loss,
         }
         if teacher is not None:  # kickstarting: the squared distance of the policy's mode action
-            info["teacher_loss"] = jnp.mean(jnp.sum((pi.mode() - d.teacher_action) ** 2, -1))
+            if cfg.teacher_planner_boats:  # static: NaN labels are "no label" (near_target_teacher)
+                labelled = ~jnp.isnan(d.teacher_action[..., 0])
+                # The NaN is replaced before the difference, so that no NaN reaches the gradient.
+                err = jnp.sum((pi.mode() - jnp.nan_to_num(d.teacher_action)) ** 2, -1)
+                info["teacher_loss"] = jnp.sum(jnp.where(labelled, err, 0.0)) / jnp.maximum(jnp.sum(labelled), 1)
+            else:
+                info["teacher_loss"] = jnp.mean(jnp.sum((pi.mode() - d.teacher_action) ** 2, -1))
             total = total + teacher_weight * info["teacher_loss"]
         return total, info
 
