@@ -630,7 +630,9 @@ def test_near_targets_the_kickstarting_loss_reads_the_planners_labels_and_skips_
     env, params = EnvConfig(
         scenario="colreg_headon", n_rays=8, pool_size=8, ray_velocity=True, target_obs="ais_encounter_heading"
     ).make()
-    small = dict(num_boats=8, rollout_len=16, minibatches=2, hidden=(16,), teacher="colreg_pilot", total_steps=8 * 16 * 3)
+    small = dict(
+        num_boats=8, rollout_len=16, minibatches=2, hidden=(16,), teacher="colreg_pilot", total_steps=8 * 16 * 3
+    )
     cfg = ppo.PPOConfig(**small, teacher_planner_boats=2, teacher_planner_range=200.0)
     state, m = jax.jit(make_train(ppo.make_algorithm(cfg, env, params)))(jax.random.key(0))
     assert np.isfinite(np.asarray(m["teacher_loss"])).all() and np.asarray(m["teacher_loss"]).min() > 0

@@ -38,11 +38,11 @@ from flax import struct
 from usv_jax import _validation as V
 from usv_jax.agents import curiosity, shuffle, start_policy
 from usv_jax.agents.colreg_pilot import PILOTS, ColregPilot
+from usv_jax.agents.colreg_planner import ColregPlanner
 from usv_jax.agents.common import Algorithm, UpdateBudget, adam, leaf, static
 from usv_jax.agents.distributions import LOG_STD_MAX, LOG_STD_MIN
-from usv_jax.agents.networks import NETWORKS, build_actor_critic, policy_of
-from usv_jax.agents.colreg_planner import ColregPlanner
 from usv_jax.agents.near_target_teacher import NearTargetPlanner
+from usv_jax.agents.networks import NETWORKS, build_actor_critic, policy_of
 from usv_jax.agents.plan_teacher import PlanTeacher
 from usv_jax.agents.rollout import RolloutState, collect, episode_means, gae, init_rollout
 
