@@ -291,7 +291,9 @@ def main():
         tuned.append(jax.tree.map(lambda x: np.asarray(x[0]), params_by_seed))
     from usv_jax.agents import ppo
 
-    algo = ppo.make_algorithm(cfg.agent.replace(teacher="none", init_policy=""), *cfg.env.make())
+    algo = ppo.make_algorithm(
+        cfg.agent.replace(teacher="none", init_policy="", teacher_planner_boats=0), *cfg.env.make()
+    )
     result = {
         "args": vars(args),
         "students": students_figures(algo, starts, cfg, args.students, args.round, seeds),

@@ -633,7 +633,7 @@ def test_near_targets_the_kickstarting_loss_reads_the_planners_labels_and_skips_
     small = dict(
         num_boats=8, rollout_len=16, minibatches=2, hidden=(16,), teacher="colreg_pilot", total_steps=8 * 16 * 3
     )
-    cfg = ppo.PPOConfig(**small, teacher_planner_boats=2, teacher_planner_range=200.0)
+    cfg = ppo.PPOConfig(**small, teacher_planner_boats=2, teacher_planner_range=200.0, teacher_planner_pick="random")
     state, m = jax.jit(make_train(ppo.make_algorithm(cfg, env, params)))(jax.random.key(0))
     assert np.isfinite(np.asarray(m["teacher_loss"])).all() and np.asarray(m["teacher_loss"]).min() > 0
     assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(state.params))
@@ -641,6 +641,10 @@ def test_near_targets_the_kickstarting_loss_reads_the_planners_labels_and_skips_
         ppo.PPOConfig(**{**small, "teacher": "none"}, teacher_planner_boats=2)
     with pytest.raises(ValueError, match=r"teacher_planner_boats=9 is invalid"):
         ppo.PPOConfig(**small, teacher_planner_boats=9)
+    with pytest.raises(
+        ValueError, match=r"teacher_planner_pick='far' is invalid: choose one of \('nearest', 'random'\)"
+    ):
+        ppo.PPOConfig(**small, teacher_planner_boats=2, teacher_planner_pick="far")
     with pytest.raises(ValueError, match=r"teacher_planner_range=0.0 is invalid"):
         ppo.PPOConfig(**small, teacher_planner_boats=2, teacher_planner_range=0.0)
 

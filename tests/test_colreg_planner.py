@@ -271,5 +271,18 @@ def test_near_a_target_the_planner_labels_the_nearest_boats_and_the_others_that_
     np.testing.assert_allclose(label[1], planned[1], atol=1e-6)
     assert np.isnan(label[[0, 2]]).all()
     np.testing.assert_array_equal(label[3], base[3])
+    # Drawn at random: one of the three near boats each step, a different one over steps.
+    teacher = NearTargetPlanner(_ConstantTeacher(), receding, 1, 40.0, pick="random")
+    carry, chosen = teacher.init_carry(4), set()
+    for _ in range(12):
+        carry, label = teacher.act(None, carry, obs, reset)
+        label = np.asarray(label)
+        (i,) = np.flatnonzero(~np.isnan(label[:3, 0]))
+        np.testing.assert_allclose(label[i], planned[i], atol=1e-6)
+        np.testing.assert_array_equal(label[3], base[3])
+        chosen.add(int(i))
+    assert chosen == {0, 1, 2}
     with pytest.raises(ValueError, match="commit=False"):
         NearTargetPlanner(_ConstantTeacher(), planner, 1, 40.0)
+    with pytest.raises(ValueError, match="pick='farthest' is invalid"):
+        NearTargetPlanner(_ConstantTeacher(), receding, 1, 40.0, pick="farthest")

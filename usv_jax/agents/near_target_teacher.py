@@ -6,8 +6,12 @@ boat-step (a search over some 900 whole manoeuvres), far too much to label every
 rollout.  The steps that decide Rule 17 are few: those within some tens of metres of a
 target.  :class:`NearTargetPlanner` wraps another teacher (``base``, e.g. the run's frozen
 start, :class:`usv_jax.agents.start_policy.StartPolicyTeacher`) and, at every step, asks the
-planner only about the ``boats`` boats nearest a target in sight within ``range_m`` metres
-(fewer where fewer are that near): their label is the planner's action.  The other boats
+planner only about ``boats`` of the boats with a target in sight within ``range_m`` metres
+(fewer where fewer are that near): their label is the planner's action.  ``pick="nearest"``
+asks about the boats nearest their target; with many boats near targets those are mostly
+boats already in extremis or past it, so ``pick="random"`` draws the boats uniformly among
+those near a target, each step afresh (from per-boat keys in the teacher's carry), and the
+labels cover the whole approach.  The other boats
 near a target get no label (NaN, which the kickstarting loss leaves out: the base teacher
 there would pull towards the behaviour the planner is meant to correct), and boats with no
 target that near keep the base teacher's label.  The planner plans afresh each step
@@ -36,29 +40,46 @@ def nearest_target_range(obs, planner) -> jax.Array:
     return jax.vmap(one)(obs)
 
 
-def label_mask(near_range, boats: int, range_m: float):
+PICKS = ("nearest", "random")
+
+
+def label_mask(near_range, boats: int, range_m: float, priority=None):
     """(indices [boats] of the boats the planner labels, whether each index is a real pick,
-    and [B] whether a boat is near a target at all): the ``boats`` nearest within ``range_m``."""
+    and [B] whether a boat is near a target at all): of the boats within ``range_m``, the
+    ``boats`` nearest, or with ``priority`` [B] those of highest priority."""
     near = near_range < range_m
-    _, idx = jax.lax.top_k(jnp.where(near, -near_range, -jnp.inf), boats)
+    score = -near_range if priority is None else priority
+    _, idx = jax.lax.top_k(jnp.where(near, score, -jnp.inf), boats)
     return idx, near[idx], near
 
 
 class NearTargetPlanner:
-    """``base``'s labels, the planner's on the ``boats`` boats nearest a target within
-    ``range_m`` [m], and no label (NaN) on the other boats that near (module docstring)."""
+    """``base``'s labels, the planner's on ``boats`` boats with a target within ``range_m``
+    [m] (the nearest, or drawn at random: ``pick``), and no label (NaN) on the other boats
+    that near (module docstring)."""
 
-    def __init__(self, base, planner, boats: int, range_m: float):
+    def __init__(self, base, planner, boats: int, range_m: float, pick: str = "nearest"):
         if getattr(planner, "commit", False):
             raise ValueError("NearTargetPlanner needs a planner with commit=False (its labels must not carry state)")
-        self.base, self.planner, self.boats, self.range_m = base, planner, int(boats), float(range_m)
+        if pick not in PICKS:
+            raise ValueError(f"NearTargetPlanner.pick={pick!r} is invalid: choose one of {PICKS}")
+        self.base, self.planner, self.boats, self.range_m, self.pick = base, planner, int(boats), float(range_m), pick
 
     def init_carry(self, n: int):
-        return self.base.init_carry(n)
+        if self.pick == "nearest":
+            return self.base.init_carry(n)
+        return self.base.init_carry(n), jax.random.split(jax.random.key(0), n)
 
     def act(self, params, carry, obs, reset, env_state=None):
+        priority = None
+        if self.pick == "random":
+            carry, keys = carry
+            keys, draw = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
+            priority = jax.vmap(jax.random.uniform)(draw)
         carry, label = self.base.act(params, carry, obs, reset, env_state)
-        idx, picked, near = label_mask(nearest_target_range(obs, self.planner), self.boats, self.range_m)
+        if self.pick == "random":
+            carry = (carry, keys)
+        idx, picked, near = label_mask(nearest_target_range(obs, self.planner), self.boats, self.range_m, priority)
         k = self.boats
         _, planned = self.planner.act(None, self.planner.init_carry(k), obs[idx], jnp.ones((k,), bool))
         label = jnp.where(near[:, None], jnp.nan, label)

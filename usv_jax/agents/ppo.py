@@ -41,6 +41,7 @@ from usv_jax.agents.colreg_pilot import PILOTS, ColregPilot
 from usv_jax.agents.colreg_planner import ColregPlanner
 from usv_jax.agents.common import Algorithm, UpdateBudget, adam, leaf, static
 from usv_jax.agents.distributions import LOG_STD_MAX, LOG_STD_MIN
+from usv_jax.agents.near_target_teacher import PICKS as PLANNER_PICKS
 from usv_jax.agents.near_target_teacher import NearTargetPlanner
 from usv_jax.agents.networks import NETWORKS, build_actor_critic, policy_of
 from usv_jax.agents.plan_teacher import PlanTeacher
@@ -104,6 +105,11 @@ class PPOConfig(UpdateBudget):
     teacher_planner_range: float = static(
         40.0, "with teacher_planner_boats: the range [m] of the nearest target within which the planner labels"
     )
+    teacher_planner_pick: str = static(
+        "nearest",
+        "with teacher_planner_boats: which boats near a target the planner labels each step: the nearest to "
+        "their target, or random (drawn afresh each step, so the labels cover the whole approach)",
+    )
     init_policy: str = static(
         "",
         "a file of policy parameters to start from (usv_jax.agents.start_policy.save; empty: a random "
@@ -144,6 +150,10 @@ class PPOConfig(UpdateBudget):
         V.integers(_OWNER, self, ("teacher_planner_boats",), minimum=0)
         V.in_range(_OWNER, "teacher_planner_boats", self.teacher_planner_boats, 0, self.num_boats)
         V.positive(_OWNER, "teacher_planner_range", self.teacher_planner_range)
+        if self.teacher_planner_pick not in PLANNER_PICKS:
+            raise ValueError(
+                f"{_OWNER}.teacher_planner_pick={self.teacher_planner_pick!r} is invalid: choose one of {PLANNER_PICKS}"
+            )
         if self.teacher_planner_boats and self.teacher == "none":
             raise ValueError(
                 f"{_OWNER}.teacher_planner_boats={self.teacher_planner_boats} is invalid with teacher='none': "
@@ -263,7 +273,9 @@ def make_teacher(cfg: PPOConfig, env, env_params, policy=None, start=None):
         teacher = ColregPilot.named(cfg.teacher, env, env_params)
     if cfg.teacher_planner_boats:
         planner = ColregPlanner.for_env(env, env_params, commit=False)
-        teacher = NearTargetPlanner(teacher, planner, cfg.teacher_planner_boats, cfg.teacher_planner_range)
+        teacher = NearTargetPlanner(
+            teacher, planner, cfg.teacher_planner_boats, cfg.teacher_planner_range, cfg.teacher_planner_pick
+        )
     return teacher
 
 
