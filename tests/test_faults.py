@@ -23,6 +23,9 @@ from usv_jax.runner import train  # noqa: E402
 from usv_jax.training.runs import load_run  # noqa: E402
 
 HELPER = os.path.join(os.path.dirname(__file__), "helpers", "faulty_run.py")
+# One worker runs this module (pytest-xdist --dist loadgroup): the reference run is trained
+# once, not once per worker (about 40 s each on a 2-core machine).
+pytestmark = pytest.mark.xdist_group("faults_reference")
 
 
 @pytest.fixture(scope="module")

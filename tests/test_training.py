@@ -37,6 +37,11 @@ def tiny_config(**changes):
     return tiny_lstm_config(6, 40, agent_changes={"rnd_weight": 0.1}, log_every=2, eval_every=1, **changes)
 
 
+# The tests of the one full run share a worker (pytest-xdist --dist loadgroup), so that
+# the run is trained once, not once per worker.
+FULL_RUN_GROUP = pytest.mark.xdist_group("training_full_run")
+
+
 @pytest.fixture(scope="module")
 def full_run(tmp_path_factory):
     out = str(tmp_path_factory.mktemp("runs") / "full")
@@ -44,6 +49,7 @@ def full_run(tmp_path_factory):
     return out, summary
 
 
+@FULL_RUN_GROUP
 def test_run_directory_holds_metrics_checkpoint_summary_and_plots(full_run):
     out, summary = full_run
     for name in (
@@ -68,6 +74,7 @@ def test_run_directory_holds_metrics_checkpoint_summary_and_plots(full_run):
     assert len(rows) == 1 + 3 * 2  # header + 3 chunks x 2 seeds
 
 
+@FULL_RUN_GROUP
 def test_resumed_run_ends_with_identical_parameters(full_run, tmp_path):
     out_full, _ = full_run
     out = str(tmp_path / "resumed")
@@ -230,6 +237,7 @@ def _policy_actions_match(run_dir, path, seed, boats=5, steps=6):
     return exported
 
 
+@FULL_RUN_GROUP
 def test_exported_lstm_policy_acts_like_the_training_policy(full_run, tmp_path):
     out, _ = full_run
     path = str(tmp_path / "policy.bin")
@@ -304,6 +312,7 @@ def _strict_json(path):
         return json.loads(f.read(), parse_constant=refuse)
 
 
+@FULL_RUN_GROUP
 def test_resume_extends_a_finished_run_and_refuses_other_changes(full_run, tmp_path, capsys):
     import shutil
 
@@ -353,6 +362,7 @@ def test_bad_output_directories_and_values_get_one_line_before_anything_is_writt
     assert (cfg.agent.use_rnd, cfg.agent.clip_value, cfg.shard) == (False, False, False)
 
 
+@FULL_RUN_GROUP
 def test_eval_on_another_suite_writes_beside_the_run_own_result(full_run, capsys):
     out, _ = full_run
     own = open(os.path.join(out, "eval.json")).read()
