@@ -106,6 +106,14 @@ q with the CPA term (39.5, and 39.5 with ``--pick best``: a tie with the bar, no
 and at 2.0 (30.0, 32.0 with ``--pick best``), the same two commands with ``env.reward.colreg_cpa=2.0``,
 ``--out runs/finetune_l1_w`` and ``--json $R/finetune_l1_w.json`` / ``$R/finetune_l1_w_best.json``.
 
+The planner's labels for 8 boats a step near a target (``agent.teacher_planner_boats``; 2026-12-24,
+twelfth session), those nearest their target (22.0) and drawn at random among those near (16.5):
+
+    $F --log-std-init -3.0 --teacher-coef 5 --set env.end_on_violation=true --set agent.teacher_planner_boats=8 \
+        --out runs/finetune_l1_x --json $R/finetune_l1_x.json
+    $F --log-std-init -3.0 --teacher-coef 5 --set env.end_on_violation=true --set agent.teacher_planner_boats=8 \
+        --set agent.teacher_planner_pick=random --out runs/finetune_l1_y --json $R/finetune_l1_y.json
+
 ``--table FILE...`` prints the table rows of result files (the README's and
 ``experiments/COLREG_STUDY.md``'s).
 """
