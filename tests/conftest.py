@@ -13,6 +13,11 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # 2-device helper) inherit it through the environment.
 _OWN_CACHE = "JAX_COMPILATION_CACHE_DIR" not in os.environ
 _CACHE = os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="usv_jax_test_xla_"))
+# Every program is cached, however quick its compile, here and (through the environment) in
+# the subprocesses, whose defaults would skip programs compiled in under a second: a
+# fault-injection helper run takes 11 s instead of 13 s once the cache holds its programs.
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
 jax.config.update("jax_compilation_cache_dir", _CACHE)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)

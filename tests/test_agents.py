@@ -637,6 +637,10 @@ def test_near_targets_the_kickstarting_loss_reads_the_planners_labels_and_skips_
     state, m = jax.jit(make_train(ppo.make_algorithm(cfg, env, params)))(jax.random.key(0))
     assert np.isfinite(np.asarray(m["teacher_loss"])).all() and np.asarray(m["teacher_loss"]).min() > 0
     assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(state.params))
+    with pytest.raises(ValueError, match=r"teacher_planner_boats=2: ColregPlanner needs env .* target_obs='ais_enc"):
+        ppo.make_algorithm(
+            cfg, *EnvConfig(scenario="colreg_headon", n_rays=8, pool_size=8, target_obs="ais_encounter").make()
+        )
     with pytest.raises(ValueError, match=r"teacher_planner_boats=2 is invalid with teacher='none'"):
         ppo.PPOConfig(**{**small, "teacher": "none"}, teacher_planner_boats=2)
     with pytest.raises(ValueError, match=r"teacher_planner_boats=9 is invalid"):

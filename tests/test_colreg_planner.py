@@ -1,5 +1,6 @@
 """The planning COLREG pilot: own ship's response tables, and picks judged by the rules."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -26,6 +27,23 @@ def planner():
         from_present_state=True,
         start_family=FAMILY,
     )
+
+
+class _Compiled:
+    """The planner's ``act``, ``score`` and ``pick``, compiled once for the module: its
+    search over every candidate runs slowly op by op."""
+
+    def __init__(self, planner):
+        self.planner = planner
+        self.act, self.score, self.pick = (jax.jit(f) for f in (planner.act, planner.score, planner.pick))
+
+    def __getattr__(self, name):  # everything else is the planner's own
+        return getattr(self.planner, name)
+
+
+@pytest.fixture(scope="module")
+def compiled(planner):
+    return _Compiled(planner)
 
 
 def _obs(planner, goal_deg=0.0, target=None, kind=C.NONE):
@@ -56,7 +74,8 @@ def test_the_response_tables_run_straight_turn_to_starboard_and_slow_down(planne
     assert astern[8, 3] < 0.8 * u0 and abs(astern[8, 2]) < 0.01  # full astern, rudder amidships
 
 
-def test_the_planner_gives_way_to_starboard_now_and_stands_on_for_a_target_passing_ahead(planner):
+def test_the_planner_gives_way_to_starboard_now_and_stands_on_for_a_target_passing_ahead(compiled):
+    planner = compiled
     n_plans = len(PLANS)
     # No target, goal 20 deg to starboard: steer for it at the cruise propeller, no plan.
     carry, action = planner.act(None, planner.init_carry(1), _obs(planner, 20.0)[None], jnp.array([True]))
@@ -88,8 +107,10 @@ def test_the_planner_gives_way_to_starboard_now_and_stands_on_for_a_target_passi
     assert int(carry.mode[0]) == 0 and abs(float(action[0, 1])) < 0.05
 
 
-def test_the_planner_steers_for_a_goal_astern_and_stops_counting_at_the_goal(planner):
+def test_the_planner_steers_for_a_goal_astern_and_stops_counting_at_the_goal(compiled):
     from usv_jax.agents.colreg_planner import GOAL_BEARINGS
+
+    planner = compiled
 
     # The goal 150 deg to starboard: the seek table for it turns her round to starboard,
     # and with nothing in sight she steers for it without a plan.
@@ -107,8 +128,10 @@ def test_the_planner_steers_for_a_goal_astern_and_stops_counting_at_the_goal(pla
     assert float(unsafe[-1]) == 0 and float(short[-1]) == 0
 
 
-def test_a_stand_on_vessel_defers_a_turn_that_breaks_rule_17_while_a_later_one_is_as_safe(planner):
+def test_a_stand_on_vessel_defers_a_turn_that_breaks_rule_17_while_a_later_one_is_as_safe(compiled):
     import copy
+
+    planner = compiled
 
     # A target from the port bow on a collision course, 85 m off (they meet in 30 s):
     # holding on is predicted unsafe, every turn before the extremis range breaks Rule 17,
@@ -119,9 +142,9 @@ def test_a_stand_on_vessel_defers_a_turn_that_breaks_rule_17_while_a_later_one_i
     assert float(unsafe[-1]) > 0 and int(broken[-1]) == 0
     best, now = planner.pick(stand_on)
     assert float(unsafe[best]) == 0 and int(broken[best]) == 1 and not bool(now)
-    eager = copy.copy(planner)
+    eager = copy.copy(planner.planner)
     eager.defer_breaking = False
-    assert bool(eager.pick(stand_on)[1])
+    assert bool(_Compiled(eager).pick(stand_on)[1])
 
 
 def test_bad_planner_settings_name_the_field(planner):
@@ -147,16 +170,19 @@ def test_bad_planner_settings_name_the_field(planner):
         ColregPlanner(*both, (0.0,))
 
 
-def test_without_commit_the_planner_plans_afresh_every_step(planner):
+def test_without_commit_the_planner_plans_afresh_every_step(compiled):
     import copy
+
+    planner = compiled
 
     # Giving way 30 m off: the pick starts now, and the committing planner then sails its
     # plan whatever it sees next (here: the target gone); the receding one acts on what
     # it sees, as a fresh planner would.
     give_way = _obs(planner, 0.0, (30.0, 30.0, -2.0, -2.0), C.GIVE_WAY)
     clear = _obs(planner, 0.0)
-    receding = copy.copy(planner)
+    receding = copy.copy(planner.planner)
     receding.commit = False
+    receding = _Compiled(receding)
     first = jnp.array([True])
     for p in (planner, receding):
         carry, action = p.act(None, p.init_carry(1), give_way[None], first)
@@ -259,23 +285,28 @@ def test_near_a_target_the_planner_labels_the_nearest_boats_and_the_others_that_
         + [_obs(planner, 0.0)]
     )
     reset = jnp.ones((4,), bool)
-    _, planned = receding.act(None, receding.init_carry(4), obs, reset)
+
+    def labels(teacher, carry):  # compiled: the planner's search runs slowly op by op
+        return jax.jit(teacher.act, static_argnums=0)(None, carry, obs, reset)
+
+    _, planned = labels(receding, receding.init_carry(4))
     base = np.tile([0.5, -0.5], (4, 1))
     # Two boats labelled within 25 m: the two nearest, by the planner; the rest by the base.
-    _, label = NearTargetPlanner(_ConstantTeacher(), receding, 2, 25.0).act(None, jnp.zeros(4), obs, reset)
+    _, label = labels(NearTargetPlanner(_ConstantTeacher(), receding, 2, 25.0), jnp.zeros(4))
     np.testing.assert_allclose(np.asarray(label), np.concatenate([planned[:2], base[2:]]), atol=1e-6)
     assert float(planned[1, 1]) > 0.5  # the planner turns to starboard there, unlike the base
     # One boat labelled within 40 m: the nearest; the other two that near get no label.
-    _, label = NearTargetPlanner(_ConstantTeacher(), receding, 1, 40.0).act(None, jnp.zeros(4), obs, reset)
+    _, label = labels(NearTargetPlanner(_ConstantTeacher(), receding, 1, 40.0), jnp.zeros(4))
     label = np.asarray(label)
     np.testing.assert_allclose(label[1], planned[1], atol=1e-6)
     assert np.isnan(label[[0, 2]]).all()
     np.testing.assert_array_equal(label[3], base[3])
     # Drawn at random: one of the three near boats each step, a different one over steps.
     teacher = NearTargetPlanner(_ConstantTeacher(), receding, 1, 40.0, pick="random")
+    act = jax.jit(teacher.act, static_argnums=0)
     carry, chosen = teacher.init_carry(4), set()
     for _ in range(12):
-        carry, label = teacher.act(None, carry, obs, reset)
+        carry, label = act(None, carry, obs, reset)
         label = np.asarray(label)
         (i,) = np.flatnonzero(~np.isnan(label[:3, 0]))
         np.testing.assert_allclose(label[i], planned[i], atol=1e-6)

@@ -272,7 +272,10 @@ def make_teacher(cfg: PPOConfig, env, env_params, policy=None, start=None):
     else:
         teacher = ColregPilot.named(cfg.teacher, env, env_params)
     if cfg.teacher_planner_boats:
-        planner = ColregPlanner.for_env(env, env_params, commit=False)
+        try:
+            planner = ColregPlanner.for_env(env, env_params, commit=False)
+        except ValueError as e:  # name the setting that asked for the planner
+            raise ValueError(f"{_OWNER}.teacher_planner_boats={cfg.teacher_planner_boats}: {e}") from None
         teacher = NearTargetPlanner(
             teacher, planner, cfg.teacher_planner_boats, cfg.teacher_planner_range, cfg.teacher_planner_pick
         )
