@@ -114,6 +114,8 @@ twelfth session), those nearest their target (22.0) and drawn at random among th
     $F --log-std-init -3.0 --teacher-coef 5 --set env.end_on_violation=true --set agent.teacher_planner_boats=8 \
         --set agent.teacher_planner_pick=random --out runs/finetune_l1_y --json $R/finetune_l1_y.json
 
+(with ``--pick best --test`` and ``--json $R/finetune_l1_{x,y}_best.json``: 36.5 and 32.5; ``--test`` refused.)
+
 ``--table FILE...`` prints the table rows of result files (the README's and
 ``experiments/COLREG_STUDY.md``'s).
 """
