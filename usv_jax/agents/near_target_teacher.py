@@ -1,22 +1,23 @@
 """A kickstarting teacher whose labels near a target vessel are the planning pilot's.
 
 The planner (:class:`usv_jax.agents.colreg_planner.ColregPlanner`) stands on and times its
-extremis turn where the learned students do not, but it costs about 14 ms of CPU per
-boat-step (a search over some 900 whole manoeuvres), far too much to label every step of a
-rollout.  The steps that decide Rule 17 are few: those within some tens of metres of a
-target.  :class:`NearTargetPlanner` wraps another teacher (``base``, e.g. the run's frozen
-start, :class:`usv_jax.agents.start_policy.StartPolicyTeacher`) and, at every step, asks the
+extremis turn where the learned students do not, but it labels only about 67 boat-steps a
+second on a 2-core AMD EPYC (``experiments/bench_teachers.py``; a search over some 2,300
+whole manoeuvres each), far too few to label every step of a rollout.  The steps that
+decide Rule 17 are few: those within some tens of metres of a target.
+:class:`NearTargetPlanner` wraps another teacher (``base``, e.g. the run's frozen start,
+:class:`usv_jax.agents.start_policy.StartPolicyTeacher`) and, at every step, asks the
 planner only about ``boats`` of the boats with a target in sight within ``range_m`` metres
 (fewer where fewer are that near): their label is the planner's action.  ``pick="nearest"``
 asks about the boats nearest their target; with many boats near targets those are mostly
 boats already in extremis or past it, so ``pick="random"`` draws the boats uniformly among
 those near a target, each step afresh (from per-boat keys in the teacher's carry), and the
-labels cover the whole approach.  The other boats
-near a target get no label (NaN, which the kickstarting loss leaves out: the base teacher
-there would pull towards the behaviour the planner is meant to correct), and boats with no
-target that near keep the base teacher's label.  The planner plans afresh each step
-(``commit=False``, a receding horizon), so its label is a function of the observation alone,
-as a DAgger expert's must be: the boats it labels change from step to step.
+labels cover the whole approach.  The other boats near a target get no label (NaN, which
+the kickstarting loss leaves out: the base teacher there would pull towards the behaviour
+the planner is meant to correct), and boats with no target that near keep the base
+teacher's label.  The planner plans afresh each step (``commit=False``, a receding
+horizon), so its label is a function of the observation alone, as a DAgger expert's must
+be: the boats it labels change from step to step.
 
 The contract is the rollout's teacher contract (``init_carry``, ``act``); the labels are
 ``[B, A]`` with NaN rows for "no label".

@@ -99,8 +99,8 @@ class PPOConfig(UpdateBudget):
     teacher_planner_boats: int = static(
         0,
         "with a teacher: boats per rollout step whose label is instead the planning pilot's "
-        "(usv_jax.agents.near_target_teacher: the nearest to a target within teacher_planner_range; "
-        "the other boats that near get no label); 0: none",
+        "(usv_jax.agents.near_target_teacher: boats with a target within teacher_planner_range, chosen "
+        "by teacher_planner_pick; the other boats that near get no label); 0: none",
     )
     teacher_planner_range: float = static(
         40.0, "with teacher_planner_boats: the range [m] of the nearest target within which the planner labels"
