@@ -340,13 +340,15 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
             "rnd_loss": rnd_loss,
         }
         if teacher is not None:  # kickstarting: the squared distance of the policy's mode action
+            label = d.teacher_action
             if cfg.teacher_planner_boats:  # static: NaN labels are "no label" (near_target_teacher)
-                labelled = ~jnp.isnan(d.teacher_action[..., 0])
-                # The NaN is replaced before the difference, so that no NaN reaches the gradient.
-                err = jnp.sum((pi.mode() - jnp.nan_to_num(d.teacher_action)) ** 2, -1)
+                labelled = ~jnp.isnan(label[..., 0])
+                label = jnp.nan_to_num(label)  # before the difference, so that no NaN reaches the gradient
+            err = jnp.sum((pi.mode() - label) ** 2, -1)
+            if cfg.teacher_planner_boats:
                 info["teacher_loss"] = jnp.sum(jnp.where(labelled, err, 0.0)) / jnp.maximum(jnp.sum(labelled), 1)
             else:
-                info["teacher_loss"] = jnp.mean(jnp.sum((pi.mode() - d.teacher_action) ** 2, -1))
+                info["teacher_loss"] = jnp.mean(err)
             total = total + teacher_weight * info["teacher_loss"]
         return total, info
 
