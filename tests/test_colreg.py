@@ -26,6 +26,10 @@ def test_cpa_of_a_crossing_and_of_parallel_ships():
     assert float(tcpa) == 0.0 and float(dcpa) == pytest.approx(np.hypot(10, 5))
     grad = jax.grad(lambda v: C.cpa(jnp.array([10.0, 5.0]), v)[1])(jnp.zeros(2))
     assert np.all(np.isfinite(np.asarray(grad)))
+    # cpa_ahead: the same ahead of the CPA; once it is behind, the range (it only opens).
+    assert [float(x) for x in C.cpa_ahead(jnp.array([40.0, 30.0]), jnp.array([-2.0, 0.0]))] == pytest.approx([20, 30])
+    tcpa, dcpa = C.cpa_ahead(jnp.array([-40.0, 30.0]), jnp.array([-2.0, 0.0]))  # passed abeam 20 s ago
+    assert float(tcpa) == pytest.approx(-20.0) and float(dcpa) == pytest.approx(50.0)
 
 
 @pytest.mark.parametrize(
@@ -585,6 +589,19 @@ def test_target_observation_lists_seen_targets_nearest_first_in_the_body_frame()
     np.testing.assert_allclose(turned[:, 12], [-4.0, 10 / 15, 0, 0, 0], atol=1e-5)
     with pytest.raises(ValueError, match="entry_heading=None"):
         O.encode_targets("ais_encounter_heading", *args)
+    # With what an ARPA radar shows: range / 120 m, TCPA / 60 s and DCPA / 120 m.  The ship
+    # astern closes at 0.5 m/s straight on (CPA 0 m in 40 s); the crossing one, relative
+    # velocity (-1.5, -2) m/s from 40 m ahead, is closest after 80 / 6.25 = 12.8 s, at
+    # (-19.2, 14.4) m: 24 m.  A target whose CPA is behind reads its range as the DCPA.
+    arpa = np.asarray(O.encode_targets("ais_encounter_heading_cpa", *args, entry)).reshape(5, 16)
+    assert O.target_block_size("ais_encounter_heading_cpa") == 16
+    np.testing.assert_array_equal(arpa[:, :13], turned)
+    np.testing.assert_allclose(arpa[0, 13:], [20 / 120, 40 / 60, 0.0], atol=1e-5)
+    np.testing.assert_allclose(arpa[1, 13:], [40 / 120, 12.8 / 60, 24 / 120], atol=1e-5)
+    np.testing.assert_array_equal(arpa[2:], 0.0)
+    opening = (own, jnp.array([0.0, 2.6]), *args[2:])  # now a little faster than the ship astern
+    away = np.asarray(O.encode_targets("ais_encounter_heading_cpa", *opening, entry)).reshape(5, 16)
+    np.testing.assert_allclose(away[0, 13:], [20 / 120, -1.0, 20 / 120], atol=1e-5)  # tcpa -200 s, clipped
 
 
 def test_target_range_lists_targets_beyond_the_encounter_range_on_its_own_scale():
@@ -624,7 +641,7 @@ def test_the_env_appends_the_target_list_with_the_encounter_types_it_latched():
     plain = USVEnv("colreg_crossing", pool_size=2, n_rays=16)
     env = USVEnv("colreg_crossing", pool_size=2, n_rays=16, target_obs="ais_encounter_heading")
     slots = env.pool.n_polygons
-    for mode in ("ais_encounter", "ais_encounter_heading"):
+    for mode in ("ais_encounter", "ais_encounter_heading", "ais_encounter_heading_cpa"):
         sized = USVEnv("colreg_crossing", pool_size=2, n_rays=16, target_obs=mode)
         assert sized.observation_size == plain.observation_size + slots * O.target_block_size(mode)
     obs, state = env.reset_to(0)
@@ -848,17 +865,21 @@ def test_a_pilot_steering_a_course_sets_the_course_the_rudder_pilot_steers_for()
 
 
 def test_the_pilot_reads_a_target_list_with_the_heading_entry_alike():
-    """target_obs="ais_encounter_heading" adds one entry per target slot; the pilot skips it
-    and acts as on the list without it."""
+    """target_obs="ais_encounter_heading" adds one entry per target slot and
+    "ais_encounter_heading_cpa" three more; the pilot skips them and acts as on the list
+    without them."""
     from usv_jax.agents.colreg_pilot import ColregPilot
 
     obs = _pilot_obs(10.0, (50.0, -50.0, -2.0, 2.0), C.STAND_ON, (60.0, 60.0, -2.0, -2.0), C.GIVE_WAY)
     blocks = np.asarray(obs[0, 16:]).reshape(2, 12)
     widened = np.concatenate([np.asarray(obs[0, :16]), np.concatenate([blocks, [[0.7], [-1.3]]], 1).ravel()])
     actions = []
-    for target_obs, o in (("ais_encounter", obs), ("ais_encounter_heading", jnp.asarray(widened)[None])):
+    arpa = np.concatenate([np.asarray(obs[0, :16]), np.concatenate([blocks, [[0.7], [-1.3]], np.ones((2, 3))], 1).ravel()])
+    lists = (("ais_encounter", obs), ("ais_encounter_heading", jnp.asarray(widened)[None]))
+    for target_obs, o in lists + (("ais_encounter_heading_cpa", jnp.asarray(arpa)[None]),):
         pilot = ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, cruise_throttle=0.7, target_obs=target_obs)
         actions.append(np.asarray(pilot.act(None, pilot.init_carry(1), o, jnp.array([True]))[1]))
     np.testing.assert_array_equal(actions[0], actions[1])
+    np.testing.assert_array_equal(actions[0], actions[2])
     with pytest.raises(ValueError, match=r"ColregPilot.target_obs='ais' is invalid"):
         ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, target_obs="ais")

@@ -65,8 +65,9 @@ _DEG = np.pi / 180.0
 STAND_ON_SPEEDS = (1.0, 0.85, 1.15)
 CRUISE = 0  # the index of the present speed in STAND_ON_SPEEDS
 # Target lists the pilot reads: it needs the latched encounter types; the heading entry of
-# "ais_encounter_heading" (own heading against the encounter's entry) it keeps itself.
-PILOT_TARGET_OBS = ("ais_encounter", "ais_encounter_heading")
+# "ais_encounter_heading" (own heading against the encounter's entry) it keeps itself, the
+# CPA entries of "ais_encounter_heading_cpa" it computes itself.
+PILOT_TARGET_OBS = ("ais_encounter", "ais_encounter_heading", "ais_encounter_heading_cpa")
 # The named pilots (PPOConfig.teacher): their options beyond the defaults.
 # ``colreg_pilot_rule17`` stands on before it gives way (``rule17_first``); its deadlines
 # were the pick on colreg_converging_val + colreg_mixed_val (most episodes passed and
@@ -97,13 +98,6 @@ def read_targets(obs, offset: int, n_targets: int, block: int, range_max: float,
     kind = jnp.where(jnp.any(t[:, 7:12] > 0.5, -1), jnp.argmax(t[:, 7:12], -1) + 1, colreg.NONE)
     turned = t[:, 12] if block > 12 else jnp.zeros((n_targets,), obs.dtype)
     return t[:, 0] > 0.5, jnp.linalg.norm(p, axis=-1), p, t[:, 3:5] * design_speed, kind, turned
-
-
-def _cpa_ahead(p_rel, v_rel):
-    """:func:`usv_jax.world.colreg.cpa`, with the range itself as the DCPA of a target
-    whose CPA is already behind (it only opens from here)."""
-    tcpa, dcpa = colreg.cpa(p_rel, v_rel)
-    return tcpa, jnp.where(tcpa <= 0.0, jnp.linalg.norm(p_rel, axis=-1), dcpa)
 
 
 @struct.dataclass
@@ -222,10 +216,10 @@ class ColregPilot:
         cos, sin = jnp.cos(theta), jnp.sin(theta)
         own_c = jnp.stack([cos * own[0] - sin * own[1], sin * own[0] + cos * own[1]], -1)  # [C, 2]
         v_c = (v_rel + own)[None, None] - speeds[:, None, None, None] * own_c[None, :, None, :]  # [S, C, K, 2]
-        tcpa_c, dcpa_all = _cpa_ahead(p, v_c)  # [S, C, K]
+        tcpa_c, dcpa_all = colreg.cpa_ahead(p, v_c)  # [S, C, K]
         dcpa_c, tcpa_1 = dcpa_all[CRUISE], tcpa_c[CRUISE]  # at the present speed
         clear_c = (dcpa_c >= self.clear) | (tcpa_1 <= 0.0)  # [C, K]
-        tcpa, dcpa = _cpa_ahead(p, v_rel)
+        tcpa, dcpa = colreg.cpa_ahead(p, v_rel)
         ahead = seen & (tcpa > 0.0)
 
         rules_turn = ahead & ((kind == colreg.HEAD_ON) | (kind == colreg.GIVE_WAY))

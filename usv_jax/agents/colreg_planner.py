@@ -72,6 +72,9 @@ from usv_jax.env.usv_env import COURSE_RANGE, STEERING, course_action
 from usv_jax.world import colreg
 
 _DEG = np.pi / 180.0
+# Target lists the planner reads: it needs own heading against each encounter's entry; the
+# CPA entries of "ais_encounter_heading_cpa" it predicts itself.
+PLANNER_TARGET_OBS = ("ais_encounter_heading", "ais_encounter_heading_cpa")
 # Goal distances [m] and bearings [deg] the steer-for-the-goal tables are sailed for.
 GOAL_DISTANCES = (50.0, 100.0, 150.0, 200.0, 300.0)
 # All round: after a turn the goal may lie abaft the beam or astern.
@@ -247,10 +250,13 @@ class ColregPlanner:
         seek_features=None,
         steering: str = "rudder",
         course_range: float = COURSE_RANGE,
+        target_obs: str = "ais_encounter_heading",
     ):
+        if target_obs not in PLANNER_TARGET_OBS:
+            raise ValueError(f"ColregPlanner.target_obs={target_obs!r} is invalid: choose one of {PLANNER_TARGET_OBS}")
         self.offset = 8 + n_rays * (2 if ray_velocity else 1)
         self.n_targets = n_targets
-        self.block = target_block_size("ais_encounter_heading")
+        self.block = target_block_size(target_obs)
         self.range_max, self.u0, self.length, self.dt = float(range_max), float(design_speed), float(length), float(dt)
         self.cp = colreg_params
         self.seek, self.table = jnp.asarray(seek_table), jnp.asarray(plan_table)
@@ -320,9 +326,9 @@ class ColregPlanner:
         the plans that damp the yaw from now for 5, 10 or 20 s, then steer for the goal
         (:data:`DAMP_FIRST`): a planner that plans afresh mid-turn can then end the turn
         and hold her heading, where every other plan begins with a rudder held."""
-        if env.obs_mode != "ego" or env.target_obs != "ais_encounter_heading":
+        if env.obs_mode != "ego" or env.target_obs not in PLANNER_TARGET_OBS:
             raise ValueError(
-                "ColregPlanner needs env obs_mode='ego' and target_obs='ais_encounter_heading' "
+                f"ColregPlanner needs env obs_mode='ego' and target_obs of {PLANNER_TARGET_OBS} "
                 f"(here obs_mode={env.obs_mode!r}, target_obs={env.target_obs!r})"
             )
         if env.start_speed <= 0.0:
@@ -354,6 +360,7 @@ class ColregPlanner:
                 "success_radius": float(params.success_radius),
                 "steering": env.steering,
                 "course_range": env.course_range,
+                "target_obs": env.target_obs,
                 **kw,
             },
         )

@@ -28,6 +28,12 @@ one block per target slot, nearest first, zeros for slots with no target within
   feed-forward policy sees neither her heading over ground nor that course, so it can
   hold a zero turn rate but not correct a drift back (an autopilot's set course is the
   same information).
+  ``"ais_encounter_heading_cpa"`` adds three more, what an ARPA radar shows of each target:
+  its range / range_max, its time to the closest point of approach / ``TCPA_SCALE`` (60 s)
+  clipped to [-1, 1], and the distance at that point / range_max (the range itself once
+  the point is behind).  Rule 17's timing (hold on until the range is short and the
+  passing distance too small) is a threshold on these, where from position and velocity a
+  network has to form the quotient tcpa = -p.v / |v|^2 itself.
 """
 
 from __future__ import annotations
@@ -40,16 +46,22 @@ from usv_jax.world import colreg
 GOAL_SCALE = 200.0
 POSITION_SCALE = 100.0
 MODES = ("ego", "paper")
-TARGET_OBS = ("none", "ais", "ais_encounter", "ais_encounter_heading")
+TARGET_OBS = ("none", "ais", "ais_encounter", "ais_encounter_heading", "ais_encounter_heading_cpa")
 _AIS_FEATURES = 7  # seen, position (2), velocity (2), relative course (2)
+_CPA_FEATURES = 3  # range, tcpa, dcpa
+TCPA_SCALE = 60.0  # [s] the time to CPA entry's unit; longer times are all "not yet"
 
 
 def target_block_size(target_obs: str) -> int:
     """Entries per target slot of ``target_obs``."""
     with_types = _AIS_FEATURES + len(colreg.ENCOUNTERS) - 1
-    return {"none": 0, "ais": _AIS_FEATURES, "ais_encounter": with_types, "ais_encounter_heading": with_types + 1}[
-        target_obs
-    ]
+    return {
+        "none": 0,
+        "ais": _AIS_FEATURES,
+        "ais_encounter": with_types,
+        "ais_encounter_heading": with_types + 1,
+        "ais_encounter_heading_cpa": with_types + 1 + _CPA_FEATURES,
+    }[target_obs]
 
 
 def observation_size(mode: str, n_rays: int, ray_velocity: bool, target_obs: str = "none", n_targets: int = 0) -> int:
@@ -83,10 +95,10 @@ def encode_targets(
     course = heading - s.psi
     cols = [seen.astype(jnp.float32), bx / range_max, by / range_max, vx / design_speed, vy / design_speed]
     block = jnp.stack([*cols, jnp.cos(course), jnp.sin(course)], axis=-1)
-    if target_obs in ("ais_encounter", "ais_encounter_heading"):
+    if target_obs.startswith("ais_encounter"):
         kinds = jnp.arange(1, len(colreg.ENCOUNTERS))
         block = jnp.concatenate([block, (encounter[:, None] == kinds).astype(jnp.float32)], axis=-1)
-    if target_obs == "ais_encounter_heading":
+    if target_obs.startswith("ais_encounter_heading"):
         if entry_heading is None:
             raise ValueError(
                 "entry_heading=None: target_obs='ais_encounter_heading' needs own heading at each "
@@ -94,6 +106,10 @@ def encode_targets(
             )
         turned = jnp.clip(colreg.wrap(s.psi - entry_heading) / min_alteration, -4.0, 4.0)
         block = jnp.concatenate([block, jnp.where(encounter != colreg.NONE, turned, 0.0)[:, None]], axis=-1)
+    if target_obs == "ais_encounter_heading_cpa":
+        tcpa, dcpa = colreg.cpa_ahead(jnp.stack([px, py], axis=-1), velocity - ground_velocity)
+        arpa = [distance / range_max, jnp.clip(tcpa / TCPA_SCALE, -1.0, 1.0), dcpa / range_max]
+        block = jnp.concatenate([block, jnp.stack(arpa, axis=-1)], axis=-1)
     block = jnp.where(seen[:, None], block, 0.0)
     # Nearest first, so that a slot's meaning does not depend on the scenario's order.
     order = jnp.argsort(jnp.where(seen, distance, jnp.inf))

@@ -158,11 +158,12 @@ class USVEnv(BatchAPI):
         scenario_seeds: explicit seeds instead (e.g. ``EVAL_SUITES[...]``).
         obs_mode: ``"ego"`` (default) or ``"paper"``; see :mod:`usv_jax.env.observation`.
         ray_velocity: add each ray's closing speed to the ego observation.
-        target_obs: ``"none"`` (default), ``"ais"``, ``"ais_encounter"`` or
-            ``"ais_encounter_heading"``: the traffic families' target vessels as a list in
-            the ego observation (relative position, velocity and course; with the latched
-            COLREG encounter type; and with own heading change since that encounter's
-            entry), see :mod:`usv_jax.env.observation`.
+        target_obs: ``"none"`` (default), ``"ais"``, ``"ais_encounter"``,
+            ``"ais_encounter_heading"`` or ``"ais_encounter_heading_cpa"``: the traffic
+            families' target vessels as a list in the ego observation (relative position,
+            velocity and course; with the latched COLREG encounter type; with own heading
+            change since that encounter's entry; and with range, TCPA and DCPA), see
+            :mod:`usv_jax.env.observation`.
         target_range: how far [m] the target list reaches (an AIS receiver's range), and
             its position scale.  None (default): the classifier's encounter range
             (``ColregParams.range_max``, 120 m), so a target is listed once its encounter

@@ -96,6 +96,13 @@ def cpa(p_rel, v_rel):
     return tcpa, jnp.sqrt(jnp.sum(closest * closest, axis=-1))
 
 
+def cpa_ahead(p_rel, v_rel):
+    """:func:`cpa`, with the range itself as the DCPA of a target whose CPA is already
+    behind (tcpa <= 0: from here the range only opens)."""
+    tcpa, dcpa = cpa(p_rel, v_rel)
+    return tcpa, jnp.where(tcpa <= 0.0, jnp.sqrt(jnp.sum(p_rel * p_rel, axis=-1)), dcpa)
+
+
 def geometry(p_os, psi_os, v_os, p_ts, psi_ts, v_ts) -> dict:
     """Encounter geometry of a target (positions [m, last axis 2], headings [rad], world
     velocities over ground [m/s]): range, beta, alpha, tcpa, dcpa."""
