@@ -864,6 +864,36 @@ def test_a_pilot_steering_a_course_sets_the_course_the_rudder_pilot_steers_for()
         ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, steering="tiller")
 
 
+def test_standing_on_reads_the_latched_stand_on_and_overtaken_encounters_of_seen_targets():
+    """colreg_pilot.standing_on (the kickstarting loss's stand-on weight reads it): true
+    where a seen target's latched encounter is stand-on or overtaken, in any slot, for a
+    batch of any leading shape; None for an observation without encounter types."""
+    from types import SimpleNamespace
+
+    from usv_jax.agents.colreg_pilot import standing_on
+
+    def layout(target_obs):
+        lidar, pool = SimpleNamespace(n_rays=4), SimpleNamespace(n_polygons=2)
+        return SimpleNamespace(obs_mode="ego", target_obs=target_obs, lidar=lidar, ray_velocity=True, pool=pool)
+
+    near, far = (50.0, -50.0, -2.0, 2.0), (60.0, 60.0, -2.0, -2.0)
+    cases = [
+        (_pilot_obs(0.0, near, C.STAND_ON), True),
+        (_pilot_obs(0.0, near, C.GIVE_WAY, far, C.HEAD_ON), False),
+        (_pilot_obs(0.0, near, C.GIVE_WAY, far, C.OVERTAKEN), True),  # the second slot's
+        (_pilot_obs(0.0, near, C.OVERTAKING), False),
+        (_pilot_obs(0.0), False),
+    ]
+    obs = jnp.concatenate([o for o, _ in cases]).reshape(len(cases), 1, -1)  # [batch, time, obs]
+    got = np.asarray(standing_on(layout("ais_encounter"))(obs))
+    assert got.shape == (len(cases), 1)
+    np.testing.assert_array_equal(got[:, 0], [want for _, want in cases])
+    unseen = np.asarray(obs[0, 0]).copy()
+    unseen[16] = 0.0  # the stand-on target no longer seen
+    assert not bool(standing_on(layout("ais_encounter"))(jnp.asarray(unseen)))
+    assert standing_on(layout("ais")) is None and standing_on(layout("none")) is None
+
+
 def test_the_pilot_reads_a_target_list_with_the_heading_entry_alike():
     """target_obs="ais_encounter_heading" adds one entry per target slot and
     "ais_encounter_heading_cpa" three more; the pilot skips them and acts as on the list

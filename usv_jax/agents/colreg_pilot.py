@@ -100,6 +100,25 @@ def read_targets(obs, offset: int, n_targets: int, block: int, range_max: float,
     return t[:, 0] > 0.5, jnp.linalg.norm(p, axis=-1), p, t[:, 3:5] * design_speed, kind, turned
 
 
+def standing_on(env):
+    """For ``env`` (ego observation with a target list of :data:`PILOT_TARGET_OBS`): a
+    function of observations ``[..., obs]`` to bool ``[...]``, whether own ship stands on
+    (a seen target's latched encounter is stand-on or overtaken: Rule 17 asks her to keep
+    course and speed).  None where the observation has no encounter types."""
+    if env.obs_mode != "ego" or env.target_obs not in PILOT_TARGET_OBS:
+        return None
+    offset = 8 + env.lidar.n_rays * (2 if env.ray_velocity else 1)
+    n_targets, block = env.pool.n_polygons, obs_lib.target_block_size(env.target_obs)
+
+    def stands_on(obs):
+        flat = obs.reshape(-1, obs.shape[-1])
+        seen, _, _, _, kind, _ = jax.vmap(lambda o: read_targets(o, offset, n_targets, block, 1.0, 1.0))(flat)
+        on = seen & ((kind == colreg.STAND_ON) | (kind == colreg.OVERTAKEN))
+        return jnp.any(on, axis=-1).reshape(obs.shape[:-1])
+
+    return stands_on
+
+
 @struct.dataclass
 class PilotCarry:
     psi: jax.Array  # [n] heading estimate since the episode began [rad, + = starboard]

@@ -37,7 +37,7 @@ from flax import struct
 
 from usv_jax import _validation as V
 from usv_jax.agents import curiosity, shuffle, start_policy
-from usv_jax.agents.colreg_pilot import PILOTS, ColregPilot
+from usv_jax.agents.colreg_pilot import PILOTS, ColregPilot, standing_on
 from usv_jax.agents.colreg_planner import ColregPlanner
 from usv_jax.agents.common import Algorithm, UpdateBudget, adam, leaf, static
 from usv_jax.agents.distributions import LOG_STD_MAX, LOG_STD_MIN
@@ -109,6 +109,12 @@ class PPOConfig(UpdateBudget):
         "nearest",
         "with teacher_planner_boats: which boats near a target the planner labels each step: the nearest to "
         "their target, or random (drawn afresh each step, so the labels cover the whole approach)",
+    )
+    teacher_stand_on_weight: float = static(
+        1.0,
+        "with a teacher: the imitation error's weight on the steps where own ship stands on (a stand-on "
+        "or overtaken encounter latched in the target list: Rule 17's hold, then its extremis turn), "
+        "relative to the other steps' 1; 1: a plain mean",
     )
     init_policy: str = static(
         "",
@@ -182,6 +188,12 @@ class PPOConfig(UpdateBudget):
         for name in ("clip_eps", "ent_coef", "vf_coef", "rnd_weight", "rnd_coef", "teacher_coef"):
             V.non_negative(_OWNER, name, getattr(self, name))
         V.positive(_OWNER, "teacher_anneal", self.teacher_anneal)
+        V.positive(_OWNER, "teacher_stand_on_weight", self.teacher_stand_on_weight)
+        if self.teacher_stand_on_weight != 1.0 and self.teacher == "none":
+            raise ValueError(
+                f"{_OWNER}.teacher_stand_on_weight={self.teacher_stand_on_weight} is invalid with teacher='none': "
+                "it weighs the imitation loss, which needs a teacher"
+            )
         V.in_range(_OWNER, "critic_warmup", self.critic_warmup, 0.0, 1.0)
         V.in_range(_OWNER, "noise_correlation", self.noise_correlation, 0.0, 1.0, high_open=True)
 
@@ -294,6 +306,14 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
     policy = policy_of(actor_critic(cfg, env.action_size, obs_size))
     rnd_net = curiosity.RNDNet()
     tx = adam(cfg.lr, cfg.max_grad_norm, cfg.num_updates * cfg.epochs * M, cfg.anneal_lr)
+    stands_on = None
+    if cfg.teacher_stand_on_weight != 1.0:  # static
+        stands_on = standing_on(env)
+        if stands_on is None:
+            raise ValueError(
+                f"{_OWNER}.teacher_stand_on_weight={cfg.teacher_stand_on_weight} needs env obs_mode='ego' and a "
+                f"target list with encounter types (here obs_mode={env.obs_mode!r}, target_obs={env.target_obs!r})"
+            )
     start = start_params(cfg, policy, obs_size)
     teacher = make_teacher(cfg, env, env_params, policy, start)
 
@@ -345,8 +365,13 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
                 labelled = ~jnp.isnan(label[..., 0])
                 label = jnp.nan_to_num(label)  # before the difference, so that no NaN reaches the gradient
             err = jnp.sum((pi.mode() - label) ** 2, -1)
-            if cfg.teacher_planner_boats:
-                info["teacher_loss"] = jnp.sum(jnp.where(labelled, err, 0.0)) / jnp.maximum(jnp.sum(labelled), 1)
+            if cfg.teacher_planner_boats or stands_on is not None:  # static: a weighted mean
+                weight = jnp.ones_like(err)
+                if stands_on is not None:
+                    weight = jnp.where(stands_on(d.obs), cfg.teacher_stand_on_weight, 1.0)
+                if cfg.teacher_planner_boats:
+                    weight = jnp.where(labelled, weight, 0.0)
+                info["teacher_loss"] = jnp.sum(weight * err) / jnp.maximum(jnp.sum(weight), 1.0)
             else:
                 info["teacher_loss"] = jnp.mean(err)
             total = total + teacher_weight * info["teacher_loss"]
