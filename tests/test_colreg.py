@@ -904,7 +904,8 @@ def test_the_pilot_reads_a_target_list_with_the_heading_entry_alike():
     blocks = np.asarray(obs[0, 16:]).reshape(2, 12)
     widened = np.concatenate([np.asarray(obs[0, :16]), np.concatenate([blocks, [[0.7], [-1.3]]], 1).ravel()])
     actions = []
-    arpa = np.concatenate([np.asarray(obs[0, :16]), np.concatenate([blocks, [[0.7], [-1.3]], np.ones((2, 3))], 1).ravel()])
+    arpa_blocks = np.concatenate([blocks, [[0.7], [-1.3]], np.ones((2, 3))], 1)
+    arpa = np.concatenate([np.asarray(obs[0, :16]), arpa_blocks.ravel()])
     lists = (("ais_encounter", obs), ("ais_encounter_heading", jnp.asarray(widened)[None]))
     for target_obs, o in lists + (("ais_encounter_heading_cpa", jnp.asarray(arpa)[None]),):
         pilot = ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, cruise_throttle=0.7, target_obs=target_obs)
