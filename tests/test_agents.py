@@ -622,44 +622,48 @@ def test_a_kickstarted_ppo_imitates_the_colreg_pilot_while_the_weight_lasts():
         ppo.make_algorithm(cfg, *EnvConfig(scenario="colreg_headon", n_rays=8, pool_size=8).make())
 
 
-def test_the_stand_on_weight_trains_and_names_its_field_when_it_cannot_apply():
-    """agent.teacher_stand_on_weight=W weighs the imitation error W times on the steps where
-    own ship stands on (colreg_pilot.standing_on, tested in test_colreg): a run stays finite;
-    without a teacher, or without encounter types in the observation, the setting is
-    refused by name."""
-    env, params = EnvConfig(
-        scenario="colreg_crossing", n_rays=8, pool_size=8, ray_velocity=True, target_obs="ais_encounter"
-    ).make()
-    small = dict(
-        num_boats=8, rollout_len=16, minibatches=2, hidden=(16,), teacher="colreg_pilot", total_steps=8 * 16 * 3
-    )
-    cfg = ppo.PPOConfig(**small, teacher_stand_on_weight=10.0)
-    state, m = jax.jit(make_train(ppo.make_algorithm(cfg, env, params)))(jax.random.key(0))
-    assert np.isfinite(np.asarray(m["teacher_loss"])).all() and np.asarray(m["teacher_loss"]).min() > 0
-    assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(state.params))
+def test_the_imitation_loss_is_the_mean_or_the_weighted_mean_and_the_stand_on_weight_names_its_field():
+    """ppo.imitation_loss: the plain mean; with weights (the stand-on weight on the steps
+    where own ship stands on, 0 on steps without a label) the weighted mean.
+    agent.teacher_stand_on_weight without a teacher, or without encounter types in the
+    observation, is refused by name (colreg_pilot.standing_on, the mask, is tested in
+    test_colreg; the near-target test below trains with the weight on)."""
+    err = jnp.array([[1.0, 2.0], [3.0, 4.0]])
+    assert float(ppo.imitation_loss(err)) == pytest.approx(2.5)
+    weight = jnp.array([[1.0, 10.0], [0.0, 1.0]])  # a stand-on step at 10, an unlabelled one
+    assert float(ppo.imitation_loss(err, weight)) == pytest.approx((1 + 20 + 4) / 12)
+    assert float(ppo.imitation_loss(err, jnp.zeros_like(err))) == 0.0  # nothing labelled: no loss
+    small = dict(num_boats=8, rollout_len=16, minibatches=2, hidden=(16,), total_steps=8 * 16 * 3)
     with pytest.raises(ValueError, match=r"teacher_stand_on_weight=10.0 needs env obs_mode='ego' and a target list"):
         ppo.make_algorithm(
-            ppo.PPOConfig(**{**small, "teacher": "colreg_plans"}, teacher_plans="x.json", teacher_stand_on_weight=10.0),
+            ppo.PPOConfig(**small, teacher="colreg_plans", teacher_plans="x.json", teacher_stand_on_weight=10.0),
             *EnvConfig(scenario="colreg_crossing", n_rays=8, pool_size=8, target_obs="ais").make(),
         )
     with pytest.raises(ValueError, match=r"teacher_stand_on_weight=10.0 is invalid with teacher='none'"):
-        ppo.PPOConfig(**{**small, "teacher": "none"}, teacher_stand_on_weight=10.0)
+        ppo.PPOConfig(**small, teacher_stand_on_weight=10.0)
     with pytest.raises(ValueError, match=r"teacher_stand_on_weight=0.0 is invalid"):
-        ppo.PPOConfig(**small, teacher_stand_on_weight=0.0)
+        ppo.PPOConfig(**small, teacher="colreg_pilot", teacher_stand_on_weight=0.0)
 
 
 def test_near_targets_the_kickstarting_loss_reads_the_planners_labels_and_skips_the_unlabelled():
     """agent.teacher_planner_boats=K: the planning pilot relabels, each step, the K boats
     nearest a target within teacher_planner_range (usv_jax.agents.near_target_teacher), and
     the loss averages over labelled steps only: the NaN of "no label" reaches neither the
-    loss nor the parameters.  Bad settings name the field."""
+    loss nor the parameters (here with the stand-on weight on as well: both weigh the
+    loss).  Bad settings name the field."""
     env, params = EnvConfig(
         scenario="colreg_headon", n_rays=8, pool_size=8, ray_velocity=True, target_obs="ais_encounter_heading"
     ).make()
     small = dict(
         num_boats=8, rollout_len=16, minibatches=2, hidden=(16,), teacher="colreg_pilot", total_steps=8 * 16 * 3
     )
-    cfg = ppo.PPOConfig(**small, teacher_planner_boats=2, teacher_planner_range=200.0, teacher_planner_pick="random")
+    cfg = ppo.PPOConfig(
+        **small,
+        teacher_planner_boats=2,
+        teacher_planner_range=200.0,
+        teacher_planner_pick="random",
+        teacher_stand_on_weight=4.0,
+    )
     state, m = jax.jit(make_train(ppo.make_algorithm(cfg, env, params)))(jax.random.key(0))
     assert np.isfinite(np.asarray(m["teacher_loss"])).all() and np.asarray(m["teacher_loss"]).min() > 0
     assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(state.params))

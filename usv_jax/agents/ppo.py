@@ -294,6 +294,15 @@ def make_teacher(cfg: PPOConfig, env, env_params, policy=None, start=None):
     return teacher
 
 
+def imitation_loss(err, weight=None):
+    """The kickstarting loss from the per-step squared errors ``err`` [...] of the policy's
+    mode action to the teacher's label: their mean, or with per-step weights ``weight``
+    (0 where a step has no label) the weighted mean (0 where no step has any weight)."""
+    if weight is None:
+        return jnp.mean(err)
+    return jnp.sum(weight * err) / jnp.maximum(jnp.sum(weight), 1.0)
+
+
 def _critic_side(path) -> bool:
     """Whether the parameter at ``path`` is the critic head's or RND's (what learns in the
     critic's warm-up)."""
@@ -365,15 +374,12 @@ def make_algorithm(cfg: PPOConfig, env, env_params) -> Algorithm:
                 labelled = ~jnp.isnan(label[..., 0])
                 label = jnp.nan_to_num(label)  # before the difference, so that no NaN reaches the gradient
             err = jnp.sum((pi.mode() - label) ** 2, -1)
-            if cfg.teacher_planner_boats or stands_on is not None:  # static: a weighted mean
-                weight = jnp.ones_like(err)
-                if stands_on is not None:
-                    weight = jnp.where(stands_on(d.obs), cfg.teacher_stand_on_weight, 1.0)
-                if cfg.teacher_planner_boats:
-                    weight = jnp.where(labelled, weight, 0.0)
-                info["teacher_loss"] = jnp.sum(weight * err) / jnp.maximum(jnp.sum(weight), 1.0)
-            else:
-                info["teacher_loss"] = jnp.mean(err)
+            weight = None  # static below: None is the plain mean
+            if stands_on is not None:
+                weight = jnp.where(stands_on(d.obs), cfg.teacher_stand_on_weight, 1.0)
+            if cfg.teacher_planner_boats:
+                weight = jnp.where(labelled, 1.0 if weight is None else weight, 0.0)
+            info["teacher_loss"] = imitation_loss(err, weight)
             total = total + teacher_weight * info["teacher_loss"]
         return total, info
 
