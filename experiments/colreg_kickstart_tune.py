@@ -45,6 +45,14 @@ with the stand-on-first pilot as teacher (``--setting colreg_kickstart_held_conv
 --field env.end_on_violation --values true``; files in
 ``tuning_kickstart_converging/rule17_end_on_violation/``): 35.5 (19.0 + 16.5; stand-on 0.04 /
 0.00), against 37.5 without the constraint.
+Each target's range, TCPA and DCPA in the list (``--field env.target_obs --values
+ais_encounter_heading_cpa``; files in ``tuning_kickstart_converging/target_obs_cpa/``,
+2026-12-24, 12 min here): 37.0 (19.5 + 17.5; stand-on 0.04 / 0.00), against 38.0 with the
+heading entry alone; the imitation weighted 10 times on stand-on steps with the
+stand-on-first pilot (``--setting colreg_kickstart_held_converging_rule17 --field
+agent.teacher_stand_on_weight --values 10``; files in
+``tuning_kickstart_converging/rule17_stand_on_weight_10/``, 10 min): 34.5 (18.5 + 16.0;
+stand-on 0.03 / 0.02), against 37.5 unweighted.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
