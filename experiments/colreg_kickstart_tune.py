@@ -57,7 +57,8 @@ stand-on 0.03 / 0.02), against 37.5 unweighted.
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
 Other settings and fields the same way: ``--setting`` (a key of ``colreg_study.REWARDS``,
-trained on its family), ``--field`` and ``--values`` (the values tried), ``--suites``
+trained on its family), ``--field`` and ``--values`` (the values tried), ``--also`` (further
+overrides, the same for every value), ``--suites``
 (validation suites only; the first one is evaluated during training, the others after):
 
     python experiments/colreg_kickstart_tune.py --out runs/coef_val --setting colreg_kickstart_held_converging \
@@ -83,6 +84,7 @@ def main():
     ap.add_argument("--field", default="agent.teacher_anneal", help="the override varied")
     ap.add_argument("--values", default="0.5,100", help="comma-separated values of --field")
     ap.add_argument("--suites", default="colreg_mixed_val", help="comma-separated validation suites")
+    ap.add_argument("--also", nargs="*", default=[], help="further overrides for every value (key=value)")
     args = ap.parse_args()
     suites = args.suites.split(",")
     if any(not s.endswith("_val") for s in suites):
@@ -99,7 +101,7 @@ def main():
             *("--scenario", colreg_study.train_scenario(args.setting)),
             *("--seeds", "2", "--seed", "100", "--total-steps", str(protocol.TOTAL_STEPS), "--eval-every", "0"),
             *("--eval-suite", suites[0], "--out", out),
-            *("--set", *sets, f"{args.field}={value}"),
+            *("--set", *sets, *args.also, f"{args.field}={value}"),
         ]
         print(" ".join(cmd), flush=True)
         subprocess.run(cmd, check=True)
