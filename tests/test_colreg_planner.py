@@ -165,6 +165,8 @@ def test_bad_planner_settings_name_the_field(planner):
         ColregPlanner(*layout, (0.0,), margin_m=-1.0)
     with pytest.raises(ValueError, match=r"ColregPlanner.steering='wheel' is invalid: choose one of"):
         ColregPlanner(*layout, (0.0,), steering="wheel")
+    with pytest.raises(ValueError, match=r"ColregPlanner.target_obs='ais' is invalid: choose one of"):
+        ColregPlanner(*layout, (0.0,), target_obs="ais")
     both = (*layout[:8], planner.seek, planner.table, *layout[10:])
     with pytest.raises(
         ValueError, match=r"ColregPlanner.start_features and seek_features are required with tables from 2"
