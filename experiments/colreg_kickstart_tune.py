@@ -52,7 +52,12 @@ heading entry alone; the imitation weighted 10 times on stand-on steps with the
 stand-on-first pilot (``--setting colreg_kickstart_held_converging_rule17 --field
 agent.teacher_stand_on_weight --values 10``; files in
 ``tuning_kickstart_converging/rule17_stand_on_weight_10/``, 10 min): 34.5 (18.5 + 16.0;
-stand-on 0.03 / 0.02), against 37.5 unweighted.
+stand-on 0.03 / 0.02), against 37.5 unweighted; with the heading entry as well (``--also
+env.target_obs=ais_encounter_heading``; files in ``rule17_stand_on_weight_10_heading/``):
+35.5 (stand-on 0.04 / 0.02).  Eight epochs of eight minibatches (``--setting
+colreg_kickstart_held_converging_rule17 --field agent.epochs --values 8 --also
+agent.minibatches=8``; files in ``rule17_epochs_8_minibatches_8/``, 20 min): 38.5 (21.5 +
+17.0; stand-on 0.11 / 0.02, the imitation loss at the end 0.059 / 0.073).
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
