@@ -57,7 +57,10 @@ env.target_obs=ais_encounter_heading``; files in ``rule17_stand_on_weight_10_hea
 35.5 (stand-on 0.04 / 0.02).  Eight epochs of eight minibatches (``--setting
 colreg_kickstart_held_converging_rule17 --field agent.epochs --values 8 --also
 agent.minibatches=8``; files in ``rule17_epochs_8_minibatches_8/``, 20 min): 38.5 (21.5 +
-17.0; stand-on 0.11 / 0.02, the imitation loss at the end 0.059 / 0.073).
+17.0; stand-on 0.11 / 0.02, the imitation loss at the end 0.059 / 0.073); sixteen of sixteen
+(``--values 16 --also agent.minibatches=16``; files in ``rule17_epochs_16_minibatches_16/``,
+38 min): 36.0 (stand-on 0.07 / 0.02; the imitation loss rising from 0.073 to 0.10 as the
+update's approximate KL grows to about 1.0).
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
