@@ -107,7 +107,7 @@ def standing_on(env):
     course and speed).  None where the observation has no encounter types."""
     if env.obs_mode != "ego" or env.target_obs not in PILOT_TARGET_OBS:
         return None
-    offset = 8 + env.lidar.n_rays * (2 if env.ray_velocity else 1)
+    offset = obs_lib.observation_size("ego", env.lidar.n_rays, env.ray_velocity)  # where the target list starts
     n_targets, block = env.pool.n_polygons, obs_lib.target_block_size(env.target_obs)
 
     def stands_on(obs):
@@ -160,7 +160,7 @@ class ColregPilot:
     ):
         if target_obs not in PILOT_TARGET_OBS:
             raise ValueError(f"ColregPilot.target_obs={target_obs!r} is invalid: choose one of {PILOT_TARGET_OBS}")
-        self.offset = 8 + n_rays * (2 if ray_velocity else 1)
+        self.offset = obs_lib.observation_size("ego", n_rays, ray_velocity)  # where the target list starts
         self.block = obs_lib.target_block_size(target_obs)
         self.n_targets = n_targets
         self.range_max, self.u0, self.length, self.dt = float(range_max), float(design_speed), float(length), float(dt)

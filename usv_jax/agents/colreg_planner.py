@@ -67,7 +67,7 @@ from usv_jax.agents.plan_teacher import seek_and_damp
 from usv_jax.dynamics.actuators import course_error_for
 from usv_jax.dynamics.disturbances import Disturbance
 from usv_jax.dynamics.integrate import VesselState, vessel_step
-from usv_jax.env.observation import GOAL_SCALE, target_block_size
+from usv_jax.env.observation import GOAL_SCALE, observation_size, target_block_size
 from usv_jax.env.usv_env import COURSE_RANGE, STEERING, course_action
 from usv_jax.world import colreg
 
@@ -254,7 +254,7 @@ class ColregPlanner:
     ):
         if target_obs not in PLANNER_TARGET_OBS:
             raise ValueError(f"ColregPlanner.target_obs={target_obs!r} is invalid: choose one of {PLANNER_TARGET_OBS}")
-        self.offset = 8 + n_rays * (2 if ray_velocity else 1)
+        self.offset = observation_size("ego", n_rays, ray_velocity)  # where the target list starts
         self.n_targets = n_targets
         self.block = target_block_size(target_obs)
         self.range_max, self.u0, self.length, self.dt = float(range_max), float(design_speed), float(length), float(dt)
