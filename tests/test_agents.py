@@ -617,7 +617,8 @@ def test_a_kickstarted_ppo_imitates_the_colreg_pilot_while_the_weight_lasts():
     with pytest.raises(
         ValueError,
         match=r"PPOConfig.teacher='colreg_pilot'\) needs env obs_mode='ego' and "
-        r"target_obs of \('ais_encounter', 'ais_encounter_heading', 'ais_encounter_heading_cpa'\)",
+        r"target_obs of \('ais_encounter', 'ais_encounter_heading', 'ais_encounter_heading_cpa', "
+        r"'ais_encounter_heading_cpa_extremis'\)",
     ):
         ppo.make_algorithm(cfg, *EnvConfig(scenario="colreg_headon", n_rays=8, pool_size=8).make())
 

@@ -602,6 +602,18 @@ def test_target_observation_lists_seen_targets_nearest_first_in_the_body_frame()
     opening = (own, jnp.array([0.0, 2.6]), *args[2:])  # now a little faster than the ship astern
     away = np.asarray(O.encode_targets("ais_encounter_heading_cpa", *opening, entry)).reshape(5, 16)
     np.testing.assert_allclose(away[0, 13:], [20 / 120, -1.0, 20 / 120], atol=1e-5)  # tcpa -200 s, clipped
+    # With Rule 17(b)'s switch: 1 where own ship stands on for the target and it is within
+    # 25 m (the overtaken ship astern at 20 m), 0 for the stand-on one at 40 m; within a
+    # 50 m extremis range both; a give-way target as near reads 0 (she acts from the start).
+    name = "ais_encounter_heading_cpa_extremis"
+    assert O.target_block_size(name) == 17
+    switch = np.asarray(O.encode_targets(name, *args, entry)).reshape(5, 17)
+    np.testing.assert_array_equal(switch[:, :16], arpa)
+    np.testing.assert_array_equal(switch[:, 16], [1, 0, 0, 0, 0])
+    wider = np.asarray(O.encode_targets(name, *args, entry, P.min_alteration, 50.0)).reshape(5, 17)
+    np.testing.assert_array_equal(wider[:, 16], [1, 1, 0, 0, 0])
+    give_way = (*args[:3], jnp.array([C.STAND_ON, C.GIVE_WAY, 0, 0, 0], jnp.int32), *args[4:])
+    np.testing.assert_array_equal(np.asarray(O.encode_targets(name, *give_way, entry)).reshape(5, 17)[:, 16], 0)
 
 
 def test_target_range_lists_targets_beyond_the_encounter_range_on_its_own_scale():
@@ -641,7 +653,7 @@ def test_the_env_appends_the_target_list_with_the_encounter_types_it_latched():
     plain = USVEnv("colreg_crossing", pool_size=2, n_rays=16)
     env = USVEnv("colreg_crossing", pool_size=2, n_rays=16, target_obs="ais_encounter_heading")
     slots = env.pool.n_polygons
-    for mode in ("ais_encounter", "ais_encounter_heading", "ais_encounter_heading_cpa"):
+    for mode in O.TARGET_OBS[2:]:
         sized = USVEnv("colreg_crossing", pool_size=2, n_rays=16, target_obs=mode)
         assert sized.observation_size == plain.observation_size + slots * O.target_block_size(mode)
     obs, state = env.reset_to(0)
@@ -896,8 +908,8 @@ def test_standing_on_reads_the_latched_stand_on_and_overtaken_encounters_of_seen
 
 def test_the_pilot_reads_a_target_list_with_the_heading_entry_alike():
     """target_obs="ais_encounter_heading" adds one entry per target slot and
-    "ais_encounter_heading_cpa" three more; the pilot skips them and acts as on the list
-    without them."""
+    "ais_encounter_heading_cpa" three more and "..._extremis" one more; the pilot skips them
+    and acts as on the list without them."""
     from usv_jax.agents.colreg_pilot import ColregPilot
 
     obs = _pilot_obs(10.0, (50.0, -50.0, -2.0, 2.0), C.STAND_ON, (60.0, 60.0, -2.0, -2.0), C.GIVE_WAY)
@@ -906,11 +918,14 @@ def test_the_pilot_reads_a_target_list_with_the_heading_entry_alike():
     actions = []
     arpa_blocks = np.concatenate([blocks, [[0.7], [-1.3]], np.ones((2, 3))], 1)
     arpa = np.concatenate([np.asarray(obs[0, :16]), arpa_blocks.ravel()])
+    switch = np.concatenate([np.asarray(obs[0, :16]), np.concatenate([arpa_blocks, [[1.0], [0.0]]], 1).ravel()])
     lists = (("ais_encounter", obs), ("ais_encounter_heading", jnp.asarray(widened)[None]))
-    for target_obs, o in lists + (("ais_encounter_heading_cpa", jnp.asarray(arpa)[None]),):
+    lists += (("ais_encounter_heading_cpa", jnp.asarray(arpa)[None]),)
+    for target_obs, o in lists + (("ais_encounter_heading_cpa_extremis", jnp.asarray(switch)[None]),):
         pilot = ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, cruise_throttle=0.7, target_obs=target_obs)
         actions.append(np.asarray(pilot.act(None, pilot.init_carry(1), o, jnp.array([True]))[1]))
     np.testing.assert_array_equal(actions[0], actions[1])
     np.testing.assert_array_equal(actions[0], actions[2])
+    np.testing.assert_array_equal(actions[0], actions[3])
     with pytest.raises(ValueError, match=r"ColregPilot.target_obs='ais' is invalid"):
         ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, target_obs="ais")

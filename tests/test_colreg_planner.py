@@ -154,7 +154,7 @@ def test_bad_planner_settings_name_the_field(planner):
     with pytest.raises(
         ValueError,
         match=r"ColregPlanner needs env obs_mode='ego' and target_obs of "
-        r"\('ais_encounter_heading', 'ais_encounter_heading_cpa'\)",
+        r"\('ais_encounter_heading', 'ais_encounter_heading_cpa', 'ais_encounter_heading_cpa_extremis'\)",
     ):
         env = USVEnv("colreg_crossing", pool_size=2, n_rays=4, target_obs="ais")
         ColregPlanner.for_env(env, env.default_params)

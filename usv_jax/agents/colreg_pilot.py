@@ -66,8 +66,13 @@ STAND_ON_SPEEDS = (1.0, 0.85, 1.15)
 CRUISE = 0  # the index of the present speed in STAND_ON_SPEEDS
 # Target lists the pilot reads: it needs the latched encounter types; the heading entry of
 # "ais_encounter_heading" (own heading against the encounter's entry) it keeps itself, the
-# CPA entries of "ais_encounter_heading_cpa" it computes itself.
-PILOT_TARGET_OBS = ("ais_encounter", "ais_encounter_heading", "ais_encounter_heading_cpa")
+# CPA entries of "ais_encounter_heading_cpa" and the extremis switch it computes itself.
+PILOT_TARGET_OBS = (
+    "ais_encounter",
+    "ais_encounter_heading",
+    "ais_encounter_heading_cpa",
+    "ais_encounter_heading_cpa_extremis",
+)
 # The named pilots (PPOConfig.teacher): their options beyond the defaults.
 # ``colreg_pilot_rule17`` stands on before it gives way (``rule17_first``); its deadlines
 # were the pick on colreg_converging_val + colreg_mixed_val (most episodes passed and

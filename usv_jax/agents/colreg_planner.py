@@ -73,8 +73,8 @@ from usv_jax.world import colreg
 
 _DEG = np.pi / 180.0
 # Target lists the planner reads: it needs own heading against each encounter's entry; the
-# CPA entries of "ais_encounter_heading_cpa" it predicts itself.
-PLANNER_TARGET_OBS = ("ais_encounter_heading", "ais_encounter_heading_cpa")
+# CPA entries of "ais_encounter_heading_cpa" and the extremis switch it predicts itself.
+PLANNER_TARGET_OBS = ("ais_encounter_heading", "ais_encounter_heading_cpa", "ais_encounter_heading_cpa_extremis")
 # Goal distances [m] and bearings [deg] the steer-for-the-goal tables are sailed for.
 GOAL_DISTANCES = (50.0, 100.0, 150.0, 200.0, 300.0)
 # All round: after a turn the goal may lie abaft the beam or astern.

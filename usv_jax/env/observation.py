@@ -34,6 +34,11 @@ one block per target slot, nearest first, zeros for slots with no target within
   the point is behind).  Rule 17's timing (hold on until the range is short and the
   passing distance too small) is a threshold on these, where from position and velocity a
   network has to form the quotient tcpa = -p.v / |v|^2 itself.
+  ``"ais_encounter_heading_cpa_extremis"`` adds one more, Rule 17(b)'s switch: 1 where own
+  ship stands on for that target (a latched stand-on or overtaken encounter) and its range
+  is under ``extremis_range`` (25 m), where the stand-on vessel must act, else 0.  The
+  rule asks for a step (hold the course, then turn hard), and from a range entry a smooth
+  network bends its course before the step; a step input lets one weight switch it.
 """
 
 from __future__ import annotations
@@ -46,7 +51,14 @@ from usv_jax.world import colreg
 GOAL_SCALE = 200.0
 POSITION_SCALE = 100.0
 MODES = ("ego", "paper")
-TARGET_OBS = ("none", "ais", "ais_encounter", "ais_encounter_heading", "ais_encounter_heading_cpa")
+TARGET_OBS = (
+    "none",
+    "ais",
+    "ais_encounter",
+    "ais_encounter_heading",
+    "ais_encounter_heading_cpa",
+    "ais_encounter_heading_cpa_extremis",
+)
 _AIS_FEATURES = 7  # seen, position (2), velocity (2), relative course (2)
 _CPA_FEATURES = 3  # range, tcpa, dcpa
 TCPA_SCALE = 60.0  # [s] the time to CPA entry's unit; longer times are all "not yet"
@@ -61,6 +73,7 @@ def target_block_size(target_obs: str) -> int:
         "ais_encounter": with_types,
         "ais_encounter_heading": with_types + 1,
         "ais_encounter_heading_cpa": with_types + 1 + _CPA_FEATURES,
+        "ais_encounter_heading_cpa_extremis": with_types + 1 + _CPA_FEATURES + 1,
     }[target_obs]
 
 
@@ -81,10 +94,12 @@ def encode_targets(
     design_speed,
     entry_heading=None,
     min_alteration=colreg.ColregParams.min_alteration,
+    extremis_range=colreg.ColregParams.extremis_range,
 ):
     """The target blocks of one boat (float32 [n_targets * block]); see the module docstring.
     ``encounter`` [P] is the env's latched encounter type per polygon slot, ``entry_heading``
-    [P] own heading at each one's entry [rad] (read by ``"ais_encounter_heading"`` only)."""
+    [P] own heading at each one's entry [rad] (read by the ``"ais_encounter_heading..."`` lists
+    only), ``min_alteration`` [rad] and ``extremis_range`` [m] the checks' thresholds."""
     s = vessel_state
     centres, heading, velocity, mask = colreg.targets_of(obstacles)
     px, py = centres[:, 0] - s.x, centres[:, 1] - s.y
@@ -106,10 +121,14 @@ def encode_targets(
             )
         turned = jnp.clip(colreg.wrap(s.psi - entry_heading) / min_alteration, -4.0, 4.0)
         block = jnp.concatenate([block, jnp.where(encounter != colreg.NONE, turned, 0.0)[:, None]], axis=-1)
-    if target_obs == "ais_encounter_heading_cpa":
+    if target_obs.startswith("ais_encounter_heading_cpa"):
         tcpa, dcpa = colreg.cpa_ahead(jnp.stack([px, py], axis=-1), velocity - ground_velocity)
         arpa = [distance / range_max, jnp.clip(tcpa / TCPA_SCALE, -1.0, 1.0), dcpa / range_max]
         block = jnp.concatenate([block, jnp.stack(arpa, axis=-1)], axis=-1)
+    if target_obs == "ais_encounter_heading_cpa_extremis":
+        stand_on = (encounter == colreg.STAND_ON) | (encounter == colreg.OVERTAKEN)
+        must_act = stand_on & (distance < extremis_range)
+        block = jnp.concatenate([block, must_act.astype(jnp.float32)[:, None]], axis=-1)
     block = jnp.where(seen[:, None], block, 0.0)
     # Nearest first, so that a slot's meaning does not depend on the scenario's order.
     order = jnp.argsort(jnp.where(seen, distance, jnp.inf))

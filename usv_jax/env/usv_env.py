@@ -159,10 +159,11 @@ class USVEnv(BatchAPI):
         obs_mode: ``"ego"`` (default) or ``"paper"``; see :mod:`usv_jax.env.observation`.
         ray_velocity: add each ray's closing speed to the ego observation.
         target_obs: ``"none"`` (default), ``"ais"``, ``"ais_encounter"``,
-            ``"ais_encounter_heading"`` or ``"ais_encounter_heading_cpa"``: the traffic
-            families' target vessels as a list in the ego observation (relative position,
-            velocity and course; with the latched COLREG encounter type; with own heading
-            change since that encounter's entry; and with range, TCPA and DCPA), see
+            ``"ais_encounter_heading"``, ``"ais_encounter_heading_cpa"`` or
+            ``"ais_encounter_heading_cpa_extremis"``: the traffic families' target vessels
+            as a list in the ego observation (relative position, velocity and course; with
+            the latched COLREG encounter type; with own heading change since that
+            encounter's entry; with range, TCPA and DCPA; and with Rule 17(b)'s switch), see
             :mod:`usv_jax.env.observation`.
         target_range: how far [m] the target list reaches (an AIS receiver's range), and
             its position scale.  None (default): the classifier's encounter range
@@ -428,6 +429,7 @@ class USVEnv(BatchAPI):
             params.vessel.design_speed,
             entry_heading,
             self.colreg_params.min_alteration,
+            self.colreg_params.extremis_range,
         )
         return jnp.concatenate([obs, targets])
 
