@@ -60,7 +60,12 @@ agent.minibatches=8``; files in ``rule17_epochs_8_minibatches_8/``, 20 min): 38.
 17.0; stand-on 0.11 / 0.02, the imitation loss at the end 0.059 / 0.073); sixteen of sixteen
 (``--values 16 --also agent.minibatches=16``; files in ``rule17_epochs_16_minibatches_16/``,
 38 min): 36.0 (stand-on 0.07 / 0.02; the imitation loss rising from 0.073 to 0.10 as the
-update's approximate KL grows to about 1.0).
+update's approximate KL grows to about 1.0).  Eight of eight with Rule 17(b)'s switch in the
+target list (``--setting colreg_kickstart_held_converging_rule17 --field env.target_obs --values
+ais_encounter_heading_cpa_extremis --also agent.epochs=8 agent.minibatches=8``; files in
+``rule17_epochs_8_extremis/``, 2026-12-24, 19 min): 43.0 (25 + 18; success 0.96, 0.90 / 0.98,
+0.92; stand-on 0.24, 0.14 / 0.04, 0.04), the first setting above the bar (39.5), trained as
+the study's piece ``colreg_kickstart_held_converging_extremis``.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 

@@ -105,6 +105,13 @@ REWARDS = {
     "colreg_kickstart_plans_converging": COLREG_REWARD + KICKSTART_PLANS_HELD,
     # The held imitation of the stand-on-first pilot (colreg_pilot_rule17) instead.
     "colreg_kickstart_held_converging_rule17": COLREG_REWARD + ("agent.teacher=colreg_pilot_rule17", *HELD_WEIGHT),
+    # That imitation with 8 epochs of 8 minibatches and Rule 17(b)'s switch in the target
+    # list: the first setting above the pick rule's bar on colreg_converging_val +
+    # colreg_mixed_val, seeds 100-101 (43.0 passed and compliant of 100, the bar 39.5;
+    # colreg_kickstart_tune.py).
+    "colreg_kickstart_held_converging_extremis": COLREG_REWARD
+    + ("agent.teacher=colreg_pilot_rule17", *HELD_WEIGHT, "agent.epochs=8", "agent.minibatches=8")
+    + ("env.target_obs=ais_encounter_heading_cpa_extremis",),
 }
 # Settings probed on the validation suites and not picked (colreg_kickstart_tune.py): never
 # trained as study pieces by default (``--rewards`` names them to train one anyway).
@@ -122,6 +129,8 @@ SETTING_NOTES = {
     "scenario (`agent.teacher=colreg_plans`: the manoeuvre a search found to pass that scenario by the rules)",
     "colreg_kickstart_held_converging_rule17": "the held imitation on `colreg_converging` of the stand-on-first "
     "pilot (`agent.teacher=colreg_pilot_rule17`)",
+    "colreg_kickstart_held_converging_extremis": "that imitation with 8 epochs of 8 minibatches an update and "
+    "Rule 17(b)'s switch in the target list (`env.target_obs=ais_encounter_heading_cpa_extremis`)",
 }
 # Pieces trained on another family than SCENARIO: ``colreg_converging`` (1-3 targets that
 # all meet own ship at one point at one time, in random directions: the construction of
@@ -132,6 +141,7 @@ PIECE_SCENARIO = {
     "colreg_kickstart_held_converging_course": "colreg_converging",
     "colreg_kickstart_plans_converging": "colreg_converging",
     "colreg_kickstart_held_converging_rule17": "colreg_converging",
+    "colreg_kickstart_held_converging_extremis": "colreg_converging",
 }
 
 
