@@ -66,6 +66,10 @@ ais_encounter_heading_cpa_extremis --also agent.epochs=8 agent.minibatches=8``; 
 ``rule17_epochs_8_extremis/``, 2026-12-24, 19 min): 43.0 (25 + 18; success 0.96, 0.90 / 0.98,
 0.92; stand-on 0.24, 0.14 / 0.04, 0.04), the first setting above the bar (39.5), trained as
 the study's piece ``colreg_kickstart_held_converging_extremis``.
+That piece with every broken rule ending the training episode (``--setting
+colreg_kickstart_held_converging_extremis --field env.end_on_violation --values true``; files
+in ``extremis_end_on_violation/``, 19 min): 41.5 (22.5 + 19.0; success 0.80, 0.78 / 0.94,
+0.96, collisions 0.14, 0.16 / 0.04, 0.02; stand-on 0.19, 0.08 / 0.08, 0.09), under 43.0.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
