@@ -75,7 +75,7 @@ in ``extremis_end_on_violation/``, 19 min): 41.5 (22.5 + 19.0; success 0.80, 0.7
 
 Other settings and fields the same way: ``--setting`` (a key of ``colreg_study.REWARDS``,
 trained on its family), ``--field`` and ``--values`` (the values tried), ``--also`` (further
-overrides, the same for every value), ``--suites``
+overrides, the same for every value), ``--algo`` (``lstm_ppo``, the default, or ``ppo``), ``--suites``
 (validation suites only; the first one is evaluated during training, the others after):
 
     python experiments/colreg_kickstart_tune.py --out runs/coef_val --setting colreg_kickstart_held_converging \
@@ -102,11 +102,12 @@ def main():
     ap.add_argument("--values", default="0.5,100", help="comma-separated values of --field")
     ap.add_argument("--suites", default="colreg_mixed_val", help="comma-separated validation suites")
     ap.add_argument("--also", nargs="*", default=[], help="further overrides for every value (key=value)")
+    ap.add_argument("--algo", default="lstm_ppo", choices=colreg_study.KICKSTART_ALGOS)
     args = ap.parse_args()
     suites = args.suites.split(",")
     if any(not s.endswith("_val") for s in suites):
         raise SystemExit(f"--suites={args.suites}: validation suites (*_val) only")
-    algo = "lstm_ppo"
+    algo = args.algo
     # The overrides the study's sweep gives this algorithm (its "lstm_ppo:agent.x=y" items resolved).
     study = protocol.study_overrides((algo,)) + colreg_study.TRAFFIC_ENV + colreg_study.REWARDS[args.setting]
     sets = protocol.sweep_config(algos=(algo,), overrides=study).overrides_for(algo)
