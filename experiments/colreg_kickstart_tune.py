@@ -70,6 +70,10 @@ That piece with every broken rule ending the training episode (``--setting
 colreg_kickstart_held_converging_extremis --field env.end_on_violation --values true``; files
 in ``extremis_end_on_violation/``, 19 min): 41.5 (22.5 + 19.0; success 0.80, 0.78 / 0.94,
 0.96, collisions 0.14, 0.16 / 0.04, 0.02; stand-on 0.19, 0.08 / 0.08, 0.09), under 43.0.
+PPO with the piece's setting (``--algo ppo --setting colreg_kickstart_held_converging_extremis
+--field agent.teacher_coef --values 1``, the default weight; files in ``ppo_extremis/``, 10 min):
+40.5 (22.0 + 18.5; success 0.84, 0.82 / 0.94, 0.94; collisions 0.12, 0.16 / 0.02, 0.06;
+stand-on 0.08, 0.11 / 0.04, 0.05), run after its test-suite piece, for the record.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
