@@ -74,6 +74,11 @@ PPO with the piece's setting (``--algo ppo --setting colreg_kickstart_held_conve
 --field agent.teacher_coef --values 1``, the default weight; files in ``ppo_extremis/``, 10 min):
 40.5 (22.0 + 18.5; success 0.84, 0.82 / 0.94, 0.94; collisions 0.12, 0.16 / 0.02, 0.06;
 stand-on 0.08, 0.11 / 0.04, 0.05), run after its test-suite piece, for the record.
+The piece's setting with the imitation weighted 10 times on stand-on steps (``--setting
+colreg_kickstart_held_converging_extremis --field agent.teacher_stand_on_weight --values 10``;
+files in ``extremis_stand_on_weight_10/``, 19 min): 45.0 (25.0 + 20.0; success 0.86, 0.86 /
+0.94, 0.94; collisions 0.14, 0.10 / 0.04, 0.04; stand-on 0.26, 0.19 / 0.08, 0.05), above the
+piece's 43.0: not yet trained as a study piece (the session ended).
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
