@@ -118,7 +118,7 @@ def standing_on(env):
     def stands_on(obs):
         flat = obs.reshape(-1, obs.shape[-1])
         seen, _, _, _, kind, _ = jax.vmap(lambda o: read_targets(o, offset, n_targets, block, 1.0, 1.0))(flat)
-        on = seen & ((kind == colreg.STAND_ON) | (kind == colreg.OVERTAKEN))
+        on = seen & colreg.stands_on(kind)
         return jnp.any(on, axis=-1).reshape(obs.shape[:-1])
 
     return stands_on
@@ -248,7 +248,7 @@ class ColregPilot:
 
         rules_turn = ahead & ((kind == colreg.HEAD_ON) | (kind == colreg.GIVE_WAY))
         must_act = rules_turn | (ahead & (kind == colreg.OVERTAKING))
-        stands = ahead & ((kind == colreg.STAND_ON) | (kind == colreg.OVERTAKEN))
+        stands = ahead & colreg.stands_on(kind)
         risky = dcpa < self.clear
         if self.rule17_first:
             # Rule 17 before Rules 13-16: while a target own ship stands on for is beyond

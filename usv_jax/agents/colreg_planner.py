@@ -441,7 +441,7 @@ class ColregPlanner:
         rule_ok = jnp.where(
             ((kind == colreg.HEAD_ON) | (kind == colreg.GIVE_WAY))[None],
             give_way_ok,
-            jnp.where(((kind == colreg.STAND_ON) | (kind == colreg.OVERTAKEN))[None], stand_on_ok, True),
+            jnp.where(colreg.stands_on(kind)[None], stand_on_ok, True),
         )
         need = cp.safe_distance + self.margin
         weight = jnp.where(kind == colreg.STAND_ON, self.stand_on_unsafe_weight, self.unsafe_weight)

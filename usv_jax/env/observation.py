@@ -126,8 +126,7 @@ def encode_targets(
         arpa = [distance / range_max, jnp.clip(tcpa / TCPA_SCALE, -1.0, 1.0), dcpa / range_max]
         block = jnp.concatenate([block, jnp.stack(arpa, axis=-1)], axis=-1)
     if target_obs == "ais_encounter_heading_cpa_extremis":
-        stand_on = (encounter == colreg.STAND_ON) | (encounter == colreg.OVERTAKEN)
-        must_act = stand_on & (distance < extremis_range)
+        must_act = colreg.stands_on(encounter) & (distance < extremis_range)
         block = jnp.concatenate([block, must_act.astype(jnp.float32)[:, None]], axis=-1)
     block = jnp.where(seen[:, None], block, 0.0)
     # Nearest first, so that a slot's meaning does not depend on the scenario's order.

@@ -43,6 +43,14 @@ from usv_jax.world.obstacles import polygon_centres
 
 NONE, HEAD_ON, GIVE_WAY, STAND_ON, OVERTAKING, OVERTAKEN = range(6)
 ENCOUNTERS = ("none", "head_on", "give_way", "stand_on", "overtaking", "overtaken")
+
+
+def stands_on(kinds):
+    """Where own ship is the stand-on vessel of a latched encounter type (a crossing from
+    port, or being overtaken): Rule 17 asks her to keep course and speed."""
+    return (kinds == STAND_ON) | (kinds == OVERTAKEN)
+
+
 # Why an encounter was judged non-compliant (the first failed check of :func:`compliance`).
 VIOLATIONS = (
     "no_apparent_turn",
@@ -303,7 +311,7 @@ def reward_terms(
     entry_speed = jnp.where(entered, speed_os, entry_speed)
     off_course = wrap(psi_os - entry_heading)  # + = to starboard of the entry heading
     give_way = mask & ((new == HEAD_ON) | (new == GIVE_WAY))
-    standing_on = mask & ((new == STAND_ON) | (new == OVERTAKEN)) & (ranges >= params.extremis_range)
+    standing_on = mask & stands_on(new) & (ranges >= params.extremis_range)
     in_extremis = mask & (new == STAND_ON) & (ranges < params.extremis_range)
     port = jnp.clip(-off_course / params.min_alteration, 0.0, 1.0)
     # From 0, not from the tolerance: a term that is flat inside the band leaves a policy
@@ -350,7 +358,7 @@ def update_verdicts(verdicts, kinds, entered, ranges, off_course, off_speed, par
     broken, turned, extremis = (jnp.where(entered, False, v) for v in verdicts)
     active = kinds != NONE
     give_way = (kinds == HEAD_ON) | (kinds == GIVE_WAY)
-    stand_on = (kinds == STAND_ON) | (kinds == OVERTAKEN)
+    stand_on = stands_on(kinds)
     extremis = extremis | (stand_on & (ranges < params.extremis_range))
     port = off_course <= -params.min_alteration
     drifted = (jnp.abs(off_course) > params.stand_on_tolerance) | (off_speed > params.speed_tolerance)
