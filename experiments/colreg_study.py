@@ -78,8 +78,8 @@ COLREG_REWARD = () if PICK is None or not PICK.get("weights") else reward_overri
 # run, not tuned); PPO and LSTM-PPO only.
 KICKSTART = ("agent.teacher=colreg_pilot",)
 # The same imitation with its weight held (it falls by 1% over the run): chosen over the
-# falling weight on colreg_mixed_val with seeds 100-101 (experiments/COLREG_STUDY.md).
-# The imitation weight held: it falls by 1% over the run.
+# falling weight on colreg_mixed_val with seeds 100-101 (experiments/COLREG_STUDY.md):
+# it falls by 1% over the run.
 HELD_WEIGHT = ("agent.teacher_anneal=100",)
 KICKSTART_HELD = (*KICKSTART, *HELD_WEIGHT)
 KICKSTART_ALGOS = ("ppo", "lstm_ppo")
@@ -93,6 +93,15 @@ PLAN_TEACHER = os.path.relpath(
     os.path.join(os.path.dirname(__file__), "results", "colreg", "plan_teacher_colreg_converging.json")
 )
 KICKSTART_PLANS_HELD = ("agent.teacher=colreg_plans", f"agent.teacher_plans={PLAN_TEACHER}", *HELD_WEIGHT)
+# The held imitation of the stand-on-first pilot (``colreg_pilot_rule17``).
+RULE17_HELD = ("agent.teacher=colreg_pilot_rule17", *HELD_WEIGHT)
+# With 8 epochs of 8 minibatches an update and Rule 17(b)'s switch in the target list.
+RULE17_HELD_EXTREMIS = (
+    *RULE17_HELD,
+    "agent.epochs=8",
+    "agent.minibatches=8",
+    "env.target_obs=ais_encounter_heading_cpa_extremis",
+)
 REWARDS = {
     "paper": (),
     "colreg": COLREG_REWARD,
@@ -104,14 +113,17 @@ REWARDS = {
     "colreg_kickstart_held_converging_course": COLREG_REWARD + KICKSTART_HELD + ("env.steering=course",),
     "colreg_kickstart_plans_converging": COLREG_REWARD + KICKSTART_PLANS_HELD,
     # The held imitation of the stand-on-first pilot (colreg_pilot_rule17) instead.
-    "colreg_kickstart_held_converging_rule17": COLREG_REWARD + ("agent.teacher=colreg_pilot_rule17", *HELD_WEIGHT),
+    "colreg_kickstart_held_converging_rule17": COLREG_REWARD + RULE17_HELD,
     # That imitation with 8 epochs of 8 minibatches and Rule 17(b)'s switch in the target
     # list: the first setting above the pick rule's bar on colreg_converging_val +
     # colreg_mixed_val, seeds 100-101 (43.0 passed and compliant of 100, the bar 39.5;
     # colreg_kickstart_tune.py).
-    "colreg_kickstart_held_converging_extremis": COLREG_REWARD
-    + ("agent.teacher=colreg_pilot_rule17", *HELD_WEIGHT, "agent.epochs=8", "agent.minibatches=8")
-    + ("env.target_obs=ais_encounter_heading_cpa_extremis",),
+    "colreg_kickstart_held_converging_extremis": COLREG_REWARD + RULE17_HELD_EXTREMIS,
+    # That setting with the imitation weighted 10 times on the steps where own ship stands
+    # on: above it on the same validation suites (45.0 against 43.0; colreg_kickstart_tune.py).
+    "colreg_kickstart_held_converging_extremis_sow": COLREG_REWARD
+    + RULE17_HELD_EXTREMIS
+    + ("agent.teacher_stand_on_weight=10",),
 }
 # Settings probed on the validation suites and not picked (colreg_kickstart_tune.py): never
 # trained as study pieces by default (``--rewards`` names them to train one anyway).
@@ -131,6 +143,8 @@ SETTING_NOTES = {
     "pilot (`agent.teacher=colreg_pilot_rule17`)",
     "colreg_kickstart_held_converging_extremis": "that imitation with 8 epochs of 8 minibatches an update and "
     "Rule 17(b)'s switch in the target list (`env.target_obs=ais_encounter_heading_cpa_extremis`)",
+    "colreg_kickstart_held_converging_extremis_sow": "that setting with the imitation weighted 10 times on the "
+    "steps where own ship stands on (`agent.teacher_stand_on_weight=10`)",
 }
 # Pieces trained on another family than SCENARIO: ``colreg_converging`` (1-3 targets that
 # all meet own ship at one point at one time, in random directions: the construction of
@@ -142,6 +156,7 @@ PIECE_SCENARIO = {
     "colreg_kickstart_plans_converging": "colreg_converging",
     "colreg_kickstart_held_converging_rule17": "colreg_converging",
     "colreg_kickstart_held_converging_extremis": "colreg_converging",
+    "colreg_kickstart_held_converging_extremis_sow": "colreg_converging",
 }
 
 
