@@ -642,16 +642,17 @@ def test_target_range_lists_targets_beyond_the_encounter_range_on_its_own_scale(
 def test_the_env_appends_the_target_list_with_the_encounter_types_it_latched():
     """``target_obs="ais_encounter"``: the observation grows by one block per target slot,
     and after a few steps the nearest target's one-hot type is the env's latched one;
-    ``"ais_encounter_heading"`` adds own heading change since the entry; the option is
-    refused where there are no target vessels or the layout is the paper's.  Only the
-    heading mode is stepped: its blocks begin with the ``ais_encounter`` ones
-    (``encode_targets``, tested above), so one compiled env covers both."""
+    ``"ais_encounter_heading"`` adds own heading change since the entry, and Rule 17(b)'s
+    switch (``..._cpa_extremis``) reads 1 exactly while she stands on for a target within
+    25 m; the option is refused where there are no target vessels or the layout is the
+    paper's.  Only the switch's mode is stepped: its blocks begin with the other modes'
+    (``encode_targets``, tested above), so one compiled env covers them."""
     from usv_jax import USVEnv
     from usv_jax.env import observation as O
     from usv_jax.training.config import TrainConfig, apply_overrides
 
     plain = USVEnv("colreg_crossing", pool_size=2, n_rays=16)
-    env = USVEnv("colreg_crossing", pool_size=2, n_rays=16, target_obs="ais_encounter_heading")
+    env = USVEnv("colreg_crossing", pool_size=2, n_rays=16, target_obs="ais_encounter_heading_cpa_extremis")
     slots = env.pool.n_polygons
     for mode in O.TARGET_OBS[2:]:
         sized = USVEnv("colreg_crossing", pool_size=2, n_rays=16, target_obs=mode)
@@ -675,12 +676,24 @@ def test_the_env_appends_the_target_list_with_the_encounter_types_it_latched():
     np.testing.assert_array_equal(blocks[1:], 0.0)
     # Own heading change since the entry: 0 on the way in (course held), to starboard (+)
     # once she turns starboard after it.
-    assert blocks[0, -1] == 0.0
+    heading, rng, switch = 12, 13, 16  # entries of a target's block: heading change, range, switch
+    assert blocks[0, heading] == 0.0
     for k in range(5):
         obs, state, *_ = step(jax.random.key(100 + k), state, jnp.array([action[0], 0.5]), env.default_params)
     turned = float(C.wrap(state.vessel.psi - state.encounter_heading[0])) / float(P.min_alteration)
-    last = np.asarray(obs[plain.observation_size :]).reshape(slots, -1)[0, -1]
+    last = np.asarray(obs[plain.observation_size :]).reshape(slots, -1)[0, heading]
     assert turned > 0.05 and last == pytest.approx(turned, abs=1e-5)
+    # The switch, on the crossing from port (own ship stands on) with course and speed held:
+    # 0 while the target is beyond 25 m, 1 from the step its range falls below.
+    state, _ = _crossing_from_port(env, 50.0)
+    seen = []
+    for t in range(40):
+        obs, state, *_ = step(jax.random.key(200 + t), state, action, env.default_params)
+        block = np.asarray(obs[plain.observation_size :]).reshape(slots, -1)[0]
+        stand_on = int(state.encounter[0]) == C.STAND_ON
+        assert block[switch] == float(stand_on and block[rng] * P.range_max < P.extremis_range)
+        seen.append(block[switch])
+    assert seen[0] == 0.0 and 1.0 in seen
     for bad in (dict(scenario="paper_simple"), dict(scenario="colreg_crossing", obs_mode="paper")):
         with pytest.raises(ValueError, match="target_obs='ais' is invalid"):
             USVEnv(**bad, pool_size=2, n_rays=16, target_obs="ais")
