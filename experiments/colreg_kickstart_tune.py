@@ -78,7 +78,10 @@ The piece's setting with the imitation weighted 10 times on stand-on steps (``--
 colreg_kickstart_held_converging_extremis --field agent.teacher_stand_on_weight --values 10``;
 files in ``extremis_stand_on_weight_10/``, 19 min): 45.0 (25.0 + 20.0; success 0.86, 0.86 /
 0.94, 0.94; collisions 0.14, 0.10 / 0.04, 0.04; stand-on 0.26, 0.19 / 0.08, 0.05), above the
-piece's 43.0: not yet trained as a study piece (the session ended).
+piece's 43.0: the study's piece ``colreg_kickstart_held_converging_extremis_sow``.  The weight
+30 (``--values 30``, the same command; files in ``extremis_stand_on_weight_30/``, 2026-12-24,
+19 min): 44.5 (25.5 + 19.0; success 0.80, 0.88 / 0.92, 0.86; collisions 0.14, 0.04 / 0.04,
+0.08; stand-on 0.25, 0.19 / 0.05, 0.04), under 45.0: not picked.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
