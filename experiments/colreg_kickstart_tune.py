@@ -82,6 +82,10 @@ piece's 43.0: the study's piece ``colreg_kickstart_held_converging_extremis_sow`
 30 (``--values 30``, the same command; files in ``extremis_stand_on_weight_30/``, 2026-12-24,
 19 min): 44.5 (25.5 + 19.0; success 0.80, 0.88 / 0.92, 0.86; collisions 0.14, 0.04 / 0.04,
 0.08; stand-on 0.25, 0.19 / 0.05, 0.04), under 45.0: not picked.
+The weight 10 with the course autopilot in place of the rudder
+(``--setting colreg_kickstart_held_converging_extremis_sow --field env.steering --values course``; files in
+``extremis_sow_course/``, 2026-12-24, 14 min): 40.0 (22.5 + 17.5; success 0.92, 0.92 / 0.98, 0.96;
+collisions 0.08, 0.08 / 0.02, 0.00; stand-on 0.18, 0.21 / 0.00, 0.00), safer but less compliant: not picked.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
