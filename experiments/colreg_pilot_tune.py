@@ -15,6 +15,20 @@ held by the env's autopilot with the same gains); ``--only 0,2`` sails some vari
     python experiments/colreg_pilot_tune.py --json experiments/results/colreg/pilot_tuning.json
     python experiments/colreg_pilot_tune.py --steering course --only 0 \
         --json experiments/results/colreg/pilot_tuning_course.json
+    python experiments/colreg_pilot_tune.py --round 2 --json experiments/results/colreg/pilot_tuning_round2.json
+
+The second round (2026-12-24, 2-core AMD EPYC, 3 min): a wider pass (``clear_m`` 35 and 45
+against 25) loses episodes (48 and 42 of 100, stand-on compliance on ``colreg_mixed_val``
+0.14 and 0.17 against 0.22), a larger least turn (``min_turn_deg`` 30 and 40 against 20)
+changes nothing (51): the pick stays ``colreg_pilot_rule17``.  The third round (``--round 3
+--json experiments/results/colreg/pilot_tuning_round3.json``, 2 min; of the pick's 36 stand-on
+encounters on ``colreg_converging_val``, 13 are "course not held" and 14 "unsafe",
+``colreg_violations.py --pilot colreg_pilot_rule17 --stand-on``): slowing or stopping in
+extremis, no port-ward course there or 20 deg of it, 48-51 (the eligible best, with the
+speeds 0.5 and 0 added, ties the pick at 51 with the same stand-on compliance, 0.222 and
+0.217, so the pick is kept); acting from 27.5 or 30 m, 48 and 39 (stand-on 0.08 from 30 m:
+the course is left before 25 m); from 22.5 or 20 m, 49 and 46 (stand-on 0.19 and 0.14:
+later is less safe).  Rule 17(b)'s action is not where this pilot loses.
 """
 
 from __future__ import annotations
@@ -47,6 +61,34 @@ VARIANTS = [
         for d, g in ((20.0, 20.0), (30.0, 30.0), (35.0, 35.0), (20.0, 35.0), (20.0, 45.0), (25.0, 35.0), (25.0, 45.0))
     ),
 ]
+# The second round, around the first round's pick (``colreg_pilot_rule17``): how wide the
+# pilot passes (``clear_m``) and how far it turns at least (``min_turn_deg``) when it gives
+# way.  Rule 16 asks for "early and substantial action"; in a multi-ship encounter a wider
+# give-way turn may leave a target that appears later (the list starts at 120 m) off its
+# collision course, so that no stand-on encounter forms with it.
+RULE17 = {"rule17_first": True, "deadline_m": 20.0, "give_way_deadline_m": 35.0}
+ROUNDS = {
+    "1": VARIANTS,
+    "2": [RULE17 | {"clear_m": c, "min_turn_deg": t} for c in (25.0, 35.0, 45.0) for t in (20.0, 30.0, 40.0)],
+    # Rule 17(b)'s action: half of the pick's stand-on violations on colreg_converging_val
+    # are "unsafe" (held to 25 m, then passed within 10 m), so how it acts in extremis:
+    # slowing down or stopping as well, no port-ward course at all, or acting from a
+    # little farther out (the heading still within 5 deg of its entry at 25 m) or nearer
+    # (a student that anticipates the teacher's turn then turns at about 25 m).
+    "3": [
+        RULE17 | options
+        for options in (
+            {"extremis_speeds": (1.0, 0.5, 0.0)},
+            {"extremis_speeds": (1.0, 0.85, 1.15, 0.5, 0.0)},
+            {"extremis_turn_deg": 0.0},
+            {"extremis_turn_deg": -20.0},
+            {"extremis_m": 27.5},
+            {"extremis_m": 30.0},
+            {"extremis_m": 22.5},
+            {"extremis_m": 20.0},
+        )
+    ],
+}
 
 
 def sail_variants(make_pilot, variants, envs, episodes: int = 50) -> list:
@@ -89,15 +131,18 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--min-success", type=float, default=0.9)
     ap.add_argument("--steering", default="rudder", help="USVEnv.steering of the suites")
-    ap.add_argument("--only", default=None, help="comma-separated indices into VARIANTS")
+    ap.add_argument("--round", default="1", choices=tuple(ROUNDS), help="which variants: ROUNDS")
+    ap.add_argument("--only", default=None, help="comma-separated indices into the round's variants")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     envs = {suite: colreg_study.pilot_eval_env(suite, (f"env.steering={args.steering}",)) for suite in SUITES}
-    variants = VARIANTS if args.only is None else [VARIANTS[int(i)] for i in args.only.split(",")]
+    pool = ROUNDS[args.round]
+    variants = pool if args.only is None else [pool[int(i)] for i in args.only.split(",")]
     rows = sail_variants(ColregPilot.for_env, variants, envs)
     pick = best_eligible(rows, SUITES, args.min_success)
     print("columns per suite: success, passed, compliance, stand-on compliance, passed and compliant")
-    print(f"pick (success >= {args.min_success} on both): {json.dumps(pick['options'])}")
+    chosen = json.dumps(pick["options"]) if pick else "none (no variant is eligible)"
+    print(f"pick (success >= {args.min_success} on both): {chosen}")
     if args.json:
         write_json(
             args.json, {"suites": SUITES, "steering": args.steering, "rows": rows, "pick": pick, "jax": jax.__version__}
