@@ -86,6 +86,11 @@ The weight 10 with the course autopilot in place of the rudder
 (``--setting colreg_kickstart_held_converging_extremis_sow --field env.steering --values course``; files in
 ``extremis_sow_course/``, 2026-12-24, 14 min): 40.0 (22.5 + 17.5; success 0.92, 0.92 / 0.98, 0.96;
 collisions 0.08, 0.08 / 0.02, 0.00; stand-on 0.18, 0.21 / 0.00, 0.00), safer but less compliant: not picked.
+Three times the imitation weight with it (``--field agent.teacher_coef --values 3``; files in
+``extremis_sow_coef_3/``, 13 min): 44.5 (25.5 + 19.0; success 0.86, 0.88 / 0.92, 0.92; collisions
+0.12, 0.08 / 0.06, 0.04; stand-on 0.30, 0.22 / 0.10, 0.04): not picked.  Within one setting the
+two seeds' totals differ by up to 5 (sow 30: 47 and 42; the course: 42 and 38), so the
+differences of 0.5-1.0 among these last settings are within the seeds' spread.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
