@@ -124,6 +124,12 @@ REWARDS = {
     "colreg_kickstart_held_converging_extremis_sow": COLREG_REWARD
     + RULE17_HELD_EXTREMIS
     + ("agent.teacher_stand_on_weight=10",),
+    # That setting with half the training pool's give-way targets yielding (standing on then
+    # pays in the return as well as in the imitation; the held-out suites never yield):
+    # above it on the same validation suites (46.5 against 45.0; colreg_kickstart_tune.py).
+    "colreg_kickstart_held_converging_extremis_sow_yield": COLREG_REWARD
+    + RULE17_HELD_EXTREMIS
+    + ("agent.teacher_stand_on_weight=10", "env.target_yield=0.5"),
 }
 # Settings probed on the validation suites and not picked (colreg_kickstart_tune.py): never
 # trained as study pieces by default (``--rewards`` names them to train one anyway).
@@ -145,6 +151,8 @@ SETTING_NOTES = {
     "Rule 17(b)'s switch in the target list (`env.target_obs=ais_encounter_heading_cpa_extremis`)",
     "colreg_kickstart_held_converging_extremis_sow": "that setting with the imitation weighted 10 times on the "
     "steps where own ship stands on (`agent.teacher_stand_on_weight=10`)",
+    "colreg_kickstart_held_converging_extremis_sow_yield": "that setting with half the training targets the rules "
+    "ask to manoeuvre doing so (`env.target_yield=0.5`; never on the held-out suites)",
 }
 # Pieces trained on another family than SCENARIO: ``colreg_converging`` (1-3 targets that
 # all meet own ship at one point at one time, in random directions: the construction of
@@ -157,6 +165,7 @@ PIECE_SCENARIO = {
     "colreg_kickstart_held_converging_rule17": "colreg_converging",
     "colreg_kickstart_held_converging_extremis": "colreg_converging",
     "colreg_kickstart_held_converging_extremis_sow": "colreg_converging",
+    "colreg_kickstart_held_converging_extremis_sow_yield": "colreg_converging",
 }
 
 
