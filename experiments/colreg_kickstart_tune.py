@@ -91,6 +91,11 @@ Three times the imitation weight with it (``--field agent.teacher_coef --values 
 0.12, 0.08 / 0.06, 0.04; stand-on 0.30, 0.22 / 0.10, 0.04): not picked.  Within one setting the
 two seeds' totals differ by up to 5 (sow 30: 47 and 42; the course: 42 and 38), so the
 differences of 0.5-1.0 among these last settings are within the seeds' spread.
+Half the training pool's give-way targets yielding (``--field env.target_yield --values 0.5``;
+files in ``extremis_sow_yield_0.5/``, 2026-12-24, 14 min; the validation suites never yield):
+46.5 (25.0 + 21.5; success 0.92, 0.88 / 0.92, 0.98; collisions 0.04, 0.08 / 0.06, 0.02;
+stand-on 0.22, 0.19 / 0.09, 0.09), above 45.0 by the pick rule, if by less than the seeds'
+spread: the study's piece ``colreg_kickstart_held_converging_extremis_sow_yield``.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
