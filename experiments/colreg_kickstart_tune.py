@@ -102,7 +102,9 @@ spread: the study's piece ``colreg_kickstart_held_converging_extremis_sow_yield`
 Other settings and fields the same way: ``--setting`` (a key of ``colreg_study.REWARDS``,
 trained on its family), ``--field`` and ``--values`` (the values tried), ``--also`` (further
 overrides, the same for every value), ``--algo`` (``lstm_ppo``, the default, or ``ppo``), ``--suites``
-(validation suites only; the first one is evaluated during training, the others after):
+(validation suites only; the first one is evaluated during training, the others after),
+``--seed`` (the first of the two training seeds, 100 by default: another pair measures how
+far a setting's score moves with its seeds):
 
     python experiments/colreg_kickstart_tune.py --out runs/coef_val --setting colreg_kickstart_held_converging \
         --field agent.teacher_coef --values 1,4 --suites colreg_converging_val,colreg_mixed_val
@@ -129,7 +131,10 @@ def main():
     ap.add_argument("--suites", default="colreg_mixed_val", help="comma-separated validation suites")
     ap.add_argument("--also", nargs="*", default=[], help="further overrides for every value (key=value)")
     ap.add_argument("--algo", default="lstm_ppo", choices=colreg_study.KICKSTART_ALGOS)
+    ap.add_argument("--seed", type=int, default=100, help="the first of the 2 training seeds (100 and up)")
     args = ap.parse_args()
+    if args.seed < 100:
+        raise SystemExit(f"--seed={args.seed}: validation runs train seeds 100 and up (the study's pieces train 0-4)")
     suites = args.suites.split(",")
     if any(not s.endswith("_val") for s in suites):
         raise SystemExit(f"--suites={args.suites}: validation suites (*_val) only")
@@ -143,7 +148,7 @@ def main():
         cmd = [
             *(sys.executable, "-m", "usv_jax.cli", "train", "--algo", algo),
             *("--scenario", colreg_study.train_scenario(args.setting)),
-            *("--seeds", "2", "--seed", "100", "--total-steps", str(protocol.TOTAL_STEPS), "--eval-every", "0"),
+            *("--seeds", "2", "--seed", str(args.seed), "--total-steps", str(protocol.TOTAL_STEPS), "--eval-every", "0"),
             *("--eval-suite", suites[0], "--out", out),
             *("--set", *sets, *args.also, f"{args.field}={value}"),
         ]
