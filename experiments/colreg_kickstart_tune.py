@@ -148,7 +148,8 @@ def main():
         cmd = [
             *(sys.executable, "-m", "usv_jax.cli", "train", "--algo", algo),
             *("--scenario", colreg_study.train_scenario(args.setting)),
-            *("--seeds", "2", "--seed", str(args.seed), "--total-steps", str(protocol.TOTAL_STEPS), "--eval-every", "0"),
+            *("--seeds", "2", "--seed", str(args.seed)),
+            *("--total-steps", str(protocol.TOTAL_STEPS), "--eval-every", "0"),
             *("--eval-suite", suites[0], "--out", out),
             *("--set", *sets, *args.also, f"{args.field}={value}"),
         ]
