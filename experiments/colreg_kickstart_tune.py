@@ -102,7 +102,9 @@ again with the next pair of seeds (``--seed 102``, the same commands; files in
 100-101), the weight 10 47.5 (45.0), yielding targets 43.5 (46.5).  Over the four seeds: 41.25,
 46.25 and 45.0, so the weight 10 leads and yielding targets fall behind it, as on ``imazu``
 (passed and compliant, LSTM-PPO's IQM: 14.7, 16.0, 14.0).  A pair of seeds moves a setting's
-total by 2.5-3.5 here: two seeds cannot rank settings 1.5 apart.
+total by 2.5-3.5 here: two seeds cannot rank settings 1.5 apart.  The weight 30 and three
+times the imitation weight with seeds 102-103 (files in ``seeds_102_103/``): 45.0 and 43.5,
+over four seeds 44.75 and 44.0, under the weight 10's 46.25.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
