@@ -98,7 +98,7 @@ stand-on 0.22, 0.19 / 0.09, 0.09), above 45.0 by the pick rule, if by less than 
 spread: the study's piece ``colreg_kickstart_held_converging_extremis_sow_yield``.
 Its pieces did worse on the test suites than the weight 10's, so the three picks were sailed
 again with the next pair of seeds (``--seed 102``, the same commands; files in
-``seeds_102_103/``, 2026-12-24, 7 min each): the switch's setting 39.5 (against 43.0 with seeds
+``seeds_102_103/``, 2026-12-24, 7-9 min each): the switch's setting 39.5 (against 43.0 with seeds
 100-101), the weight 10 47.5 (45.0), yielding targets 43.5 (46.5).  Over the four seeds: 41.25,
 46.25 and 45.0, so the weight 10 leads and yielding targets fall behind it, as on ``imazu``
 (passed and compliant, LSTM-PPO's IQM: 14.7, 16.0, 14.0).  A pair of seeds moves a setting's
