@@ -46,7 +46,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 import colreg_study  # noqa: E402
 
 from usv_jax import evaluation  # noqa: E402
-from usv_jax.agents.colreg_pilot import ColregPilot  # noqa: E402
+from usv_jax.agents.colreg_pilot import PILOTS, ColregPilot  # noqa: E402
 from usv_jax.training.runs import write_json  # noqa: E402
 
 SUITES = ("colreg_converging_val", "colreg_mixed_val")
@@ -66,7 +66,7 @@ VARIANTS = [
 # way.  Rule 16 asks for "early and substantial action"; in a multi-ship encounter a wider
 # give-way turn may leave a target that appears later (the list starts at 120 m) off its
 # collision course, so that no stand-on encounter forms with it.
-RULE17 = {"rule17_first": True, "deadline_m": 20.0, "give_way_deadline_m": 35.0}
+RULE17 = PILOTS["colreg_pilot_rule17"]
 ROUNDS = {
     "1": VARIANTS,
     "2": [RULE17 | {"clear_m": c, "min_turn_deg": t} for c in (25.0, 35.0, 45.0) for t in (20.0, 30.0, 40.0)],

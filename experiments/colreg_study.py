@@ -102,6 +102,8 @@ RULE17_HELD_EXTREMIS = (
     "agent.minibatches=8",
     "env.target_obs=ais_encounter_heading_cpa_extremis",
 )
+# With the imitation weighted 10 times on the steps where own ship stands on.
+RULE17_HELD_EXTREMIS_SOW = (*RULE17_HELD_EXTREMIS, "agent.teacher_stand_on_weight=10")
 REWARDS = {
     "paper": (),
     "colreg": COLREG_REWARD,
@@ -121,15 +123,13 @@ REWARDS = {
     "colreg_kickstart_held_converging_extremis": COLREG_REWARD + RULE17_HELD_EXTREMIS,
     # That setting with the imitation weighted 10 times on the steps where own ship stands
     # on: above it on the same validation suites (45.0 against 43.0; colreg_kickstart_tune.py).
-    "colreg_kickstart_held_converging_extremis_sow": COLREG_REWARD
-    + RULE17_HELD_EXTREMIS
-    + ("agent.teacher_stand_on_weight=10",),
+    "colreg_kickstart_held_converging_extremis_sow": COLREG_REWARD + RULE17_HELD_EXTREMIS_SOW,
     # That setting with half the training pool's give-way targets yielding (standing on then
     # pays in the return as well as in the imitation; the held-out suites never yield):
     # above it on the same validation suites (46.5 against 45.0; colreg_kickstart_tune.py).
     "colreg_kickstart_held_converging_extremis_sow_yield": COLREG_REWARD
-    + RULE17_HELD_EXTREMIS
-    + ("agent.teacher_stand_on_weight=10", "env.target_yield=0.5"),
+    + RULE17_HELD_EXTREMIS_SOW
+    + ("env.target_yield=0.5",),
 }
 # Settings probed on the validation suites and not picked (colreg_kickstart_tune.py): never
 # trained as study pieces by default (``--rewards`` names them to train one anyway).
