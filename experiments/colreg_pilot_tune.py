@@ -28,7 +28,15 @@ extremis, no port-ward course there or 20 deg of it, 48-51 (the eligible best, w
 speeds 0.5 and 0 added, ties the pick at 51 with the same stand-on compliance, 0.222 and
 0.217, so the pick is kept); acting from 27.5 or 30 m, 48 and 39 (stand-on 0.08 from 30 m:
 the course is left before 25 m); from 22.5 or 20 m, 49 and 46 (stand-on 0.19 and 0.14:
-later is less safe).  Rule 17(b)'s action is not where this pilot loses.
+later is less safe).  Rule 17(b)'s action is not where this pilot loses.  The fourth round
+(``--round 4 --env env.target_range=200 --json
+experiments/results/colreg/pilot_tuning_round4.json``, 1.3 min): foresight does not help
+either.  The pick itself with the longer list: 51 (27 + 24; success 0.92 / 0.88, one
+episode less on each than with the 120 m list); classifying out to 140, 160 or 200 m
+(``anticipate_m``): 51 each (26 + 25; success 0.88-0.90 / 0.84-0.88, stand-on compliance
+0.22 / 0.19-0.23).  The late-entry drifts it was meant for stay (``colreg_converging_val``
+episodes 19, 21 and 36 still leave the course 1-3 steps after entry): they begin while the
+pilot turns for an off-bow goal at the start, and the risk only appears with that turn.
 """
 
 from __future__ import annotations
@@ -88,6 +96,14 @@ ROUNDS = {
             {"extremis_m": 20.0},
         )
     ],
+    # Foresight (``anticipate_m``): the pick's stand-on encounters that begin late on
+    # colreg_converging_val (entered at 114-120 m, steps 5-54) often drift within 1-3 steps
+    # of entry: the encounter began in the middle of a give-way turn for another target.
+    # With the target list reaching farther than the checks' 120 m (``--env
+    # env.target_range=200``), the pilot classifies what it sees itself and acts on an
+    # encounter before the checks begin it: the give-way turn is made early and the
+    # stand-on hold begins before the entry.  The first row is the pick with the longer list.
+    "4": [RULE17, *(RULE17 | {"anticipate_m": a} for a in (140.0, 160.0, 200.0))],
 }
 
 
@@ -133,9 +149,11 @@ def main():
     ap.add_argument("--steering", default="rudder", help="USVEnv.steering of the suites")
     ap.add_argument("--round", default="1", choices=tuple(ROUNDS), help="which variants: ROUNDS")
     ap.add_argument("--only", default=None, help="comma-separated indices into the round's variants")
+    ap.add_argument("--env", nargs="*", default=[], help="more overrides of the suites' env, env.x=y")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    envs = {suite: colreg_study.pilot_eval_env(suite, (f"env.steering={args.steering}",)) for suite in SUITES}
+    extra = (f"env.steering={args.steering}", *args.env)
+    envs = {suite: colreg_study.pilot_eval_env(suite, extra) for suite in SUITES}
     pool = ROUNDS[args.round]
     variants = pool if args.only is None else [pool[int(i)] for i in args.only.split(",")]
     rows = sail_variants(ColregPilot.for_env, variants, envs)
@@ -144,9 +162,8 @@ def main():
     chosen = json.dumps(pick["options"]) if pick else "none (no variant is eligible)"
     print(f"pick (success >= {args.min_success} on both): {chosen}")
     if args.json:
-        write_json(
-            args.json, {"suites": SUITES, "steering": args.steering, "rows": rows, "pick": pick, "jax": jax.__version__}
-        )
+        out = {"suites": SUITES, "steering": args.steering, "env": args.env, "rows": rows, "pick": pick}
+        write_json(args.json, out | {"jax": jax.__version__})
 
 
 if __name__ == "__main__":

@@ -786,26 +786,27 @@ def test_targets_that_yield_make_standing_on_safe_and_leave_the_held_out_suites_
         USVEnv("colreg_crossing", pool_size=2, target_yield=1.5)
 
 
-def _pilot_obs(goal_deg=0.0, target=None, kind=C.NONE, second=None, second_kind=C.NONE):
-    """An ego observation (4 rays with velocity, 2 target slots) of own ship at her design
-    speed, with a target ``(x ahead, y to starboard, vx, vy)`` [m, m/s relative] latched
-    as ``kind`` (and another, ``second``, as ``second_kind``)."""
+def _pilot_obs(goal_deg=0.0, target=None, kind=C.NONE, second=None, second_kind=C.NONE, list_range=120.0):
+    """An ego observation (4 rays with velocity, 2 target slots, a target list reaching
+    ``list_range`` [m]) of own ship at her design speed, with a target ``(x ahead, y to
+    starboard, vx, vy)`` [m, m/s relative] latched as ``kind`` (and another, ``second``,
+    as ``second_kind``)."""
     obs = np.zeros(8 + 8 + 2 * 12, np.float32)
     obs[:8] = [0.5, np.cos(np.radians(goal_deg)), np.sin(np.radians(goal_deg)), 1.0, 0.0, 0.0, 0.7, 0.0]
     for slot, (t, k) in enumerate(((target, kind), (second, second_kind))):
         if t is not None:
             x, y, vx, vy = t
             at = 16 + 12 * slot
-            obs[at : at + 7] = [1.0, x / 120.0, y / 120.0, vx / 2.0, vy / 2.0, 1.0, 0.0]
+            obs[at : at + 7] = [1.0, x / list_range, y / list_range, vx / 2.0, vy / 2.0, 1.0, 0.0]
             if k != C.NONE:
                 obs[at + 7 + k - 1] = 1.0
     return jnp.asarray(obs)[None]
 
 
-def _pilot_rudder(obs, carry=None, **options):
+def _pilot_rudder(obs, carry=None, list_range=120.0, **options):
     from usv_jax.agents.colreg_pilot import ColregPilot
 
-    pilot = ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, cruise_throttle=0.7, **options)
+    pilot = ColregPilot(4, True, 2, list_range, 2.0, 4.0, 0.5, cruise_throttle=0.7, **options)
     reset = jnp.array([carry is None])
     carry, action = pilot.act(None, pilot.init_carry(1) if carry is None else carry, obs, reset)
     throttle = float(action[0, 0]) / 0.7
@@ -830,6 +831,23 @@ def test_the_colreg_pilot_gives_way_to_starboard_and_stands_on_until_extremis():
     assert abs(rudder) <= 2.0 * np.radians(4.0) + 1e-6
     # ... until the target is within the extremis range: then turn, never to port.
     assert _pilot_rudder(_pilot_obs(30.0, (14.0, -14.0, -2.0, 2.0), C.STAND_ON), carry)[0] > 0.5
+
+
+def test_a_pilot_with_foresight_gives_way_to_a_target_the_checks_have_not_yet_classified():
+    """anticipate_m: with a target list reaching 200 m, a ship dead ahead at 150 m and
+    closing at 4 m/s (head-on by geometry, but beyond the checks' 120 m, so not latched)
+    is left to the goal by the plain pilot and given way to, to starboard, by the one that
+    classifies it itself out to 200 m, which keeps that type while the target is ahead."""
+    far = _pilot_obs(0.0, (150.0, 0.0, -4.0, 0.0), list_range=200.0)
+    assert abs(_pilot_rudder(far, list_range=200.0)[0]) < 1e-3
+    rudder, carry = _pilot_rudder(far, list_range=200.0, anticipate_m=200.0)
+    assert rudder > 0.5 and int(carry.mode[0]) == 1 and int(carry.foreseen[0, 0]) == C.HEAD_ON
+    # After the turn the CPA (25 m to port) is no risk any more; the type is kept until past.
+    off = _pilot_obs(0.0, (140.0, -25.0, -4.0, 0.0), list_range=200.0)
+    _, carry = _pilot_rudder(off, carry, list_range=200.0, anticipate_m=200.0)
+    assert int(carry.foreseen[0, 0]) == C.HEAD_ON and int(carry.mode[0]) == 1
+    with pytest.raises(ValueError, match=r"ColregPilot.anticipate_m=-1.0 is invalid"):
+        _pilot_rudder(far, anticipate_m=-1.0)
 
 
 def test_the_rule17_first_pilot_stands_on_before_it_gives_way_until_a_deadline():

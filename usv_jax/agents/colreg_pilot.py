@@ -34,6 +34,13 @@ risk comes within ``deadline_m``, or one to give way to within ``give_way_deadli
 give-way turn under way is first made readily apparent (``min_turn_deg`` off its origin).
 :data:`PILOTS` names the two (``PPOConfig.teacher``).
 
+With ``anticipate_m`` > 0 the pilot also classifies, itself, the targets the env has not
+latched yet (the checks' classifier on the observed geometry, reaching ``anticipate_m``
+instead of 120 m; latched in the carry until the target is past), and acts on those
+encounters as on the latched ones; it needs a target list reaching that far
+(``USVEnv(target_range=...)``).  Tried on the validation suites (no gain: the fourth round
+of ``experiments/colreg_pilot_tune.py``); off by default.
+
 With ``steering="course"`` (``for_env`` takes the env's ``USVEnv.steering``) the action's
 second entry is the set course itself, relative to the goal's bearing in units of
 ``course_range`` (the env's ``USVEnv.course_range``; the env's autopilot, with the same
@@ -131,6 +138,7 @@ class PilotCarry:
     ref: jax.Array  # [n] the set course of the current manoeuvre [rad, same frame as psi]
     origin: jax.Array  # [n] the heading the current manoeuvre began at [rad, same frame]
     mode: jax.Array  # [n] int32: 0 seeking the goal, 1 giving way, 2 standing on
+    foreseen: jax.Array  # [n, K] int32: the pilot's own encounter types (``anticipate_m``), latched
 
 
 class ColregPilot:
@@ -162,6 +170,7 @@ class ColregPilot:
         steering: str = "rudder",
         target_obs: str = "ais_encounter",
         course_range: float = COURSE_RANGE,
+        anticipate_m: float = 0.0,
     ):
         if target_obs not in PILOT_TARGET_OBS:
             raise ValueError(f"ColregPilot.target_obs={target_obs!r} is invalid: choose one of {PILOT_TARGET_OBS}")
@@ -180,6 +189,10 @@ class ColregPilot:
             raise ValueError(f"ColregPilot.steering={steering!r} is invalid: choose one of {STEERING}")
         self.steering = steering
         self.course_range = float(course_range)  # the env's set course of the action +1 [rad]
+        if not (isinstance(anticipate_m, (int, float)) and anticipate_m >= 0.0):
+            raise ValueError(f"ColregPilot.anticipate_m={anticipate_m!r} is invalid: metres >= 0 (0: off)")
+        # The checks' thresholds, with the classifier reaching anticipate_m instead of range_max.
+        self.foresight = colreg.ColregParams(range_max=float(anticipate_m)) if anticipate_m > 0.0 else None
         if not self.extremis_speeds or min(self.extremis_speeds) < 0.0:
             raise ValueError(
                 f"ColregPilot.extremis_speeds={extremis_speeds!r} is invalid: "
@@ -216,7 +229,7 @@ class ColregPilot:
 
     def init_carry(self, n: int) -> PilotCarry:
         z = jnp.zeros((n,), jnp.float32)
-        return PilotCarry(z, z, z, z, jnp.zeros((n,), jnp.int32))
+        return PilotCarry(z, z, z, z, jnp.zeros((n,), jnp.int32), jnp.zeros((n, self.n_targets), jnp.int32))
 
     def targets(self, obs):
         """:func:`read_targets` of one observation, without the heading entry."""
@@ -227,6 +240,18 @@ class ColregPilot:
         psi = c.psi + 0.5 * (c.yaw + yaw) * self.u0 / self.length * self.dt
         seen, rng, p, v_rel, kind = self.targets(obs)
         own = obs[3:5] * self.u0  # (u, v) [m/s], body frame
+        foreseen = c.foreseen
+        if self.foresight is not None:
+            # Encounters foreseen before the env latches them (its classifier reaches
+            # range_max): the same classification, in the body frame (it is rotation
+            # invariant), out to anticipate_m, latched until the target is past.  A give-way
+            # turn then begins early, and a stand-on hold before another target's turn
+            # would have to be cut short at its entry (Rule 8: early, substantial action).
+            v_ts = v_rel + own
+            g = colreg.geometry(jnp.zeros(2), 0.0, own, p, jnp.arctan2(v_ts[:, 1], v_ts[:, 0]), v_ts)
+            fresh = jnp.where(seen, colreg.classify(g, self.foresight), colreg.NONE)
+            foreseen = jnp.where(seen, colreg.latch(c.foreseen, fresh, colreg.passed(g, c.foreseen)), colreg.NONE)
+            kind = jnp.where(kind != colreg.NONE, kind, foreseen)
         # Candidate courses relative to the heading (and speeds, as fractions of the
         # cruise), and each target's CPA under each.
         theta = jnp.linspace(-0.5 * np.pi, 0.5 * np.pi, self.candidates)
@@ -311,7 +336,8 @@ class ColregPilot:
             steer = course_action(set_course - psi, goal, self.course_range)
         else:
             steer = jnp.clip(SEEK_GAIN * colreg.wrap(set_course - psi) - YAW_DAMPING * yaw, -1.0, 1.0)
-        return PilotCarry(psi, yaw, set_course, origin, mode.astype(jnp.int32)), jnp.stack([throttle, steer])
+        carry = PilotCarry(psi, yaw, set_course, origin, mode.astype(jnp.int32), foreseen.astype(jnp.int32))
+        return carry, jnp.stack([throttle, steer])
 
     def act(self, params, carry: PilotCarry, obs, reset, env_state=None):
         """(carry, action [n, 2]) for observations ``obs`` [n, D]; ``reset`` [n] marks the
@@ -319,6 +345,10 @@ class ColregPilot:
         ``env_state`` (what a teacher in a rollout is also given) are unused."""
         del params, env_state
         zero = self.init_carry(obs.shape[0])
-        carry = jax.tree.map(lambda z, c: jnp.where(reset, z, c), zero, carry)
+
+        def restart(z, c):  # reset [n] against a leaf [n, ...]
+            return jnp.where(reset.reshape(reset.shape + (1,) * (c.ndim - 1)), z, c)
+
+        carry = jax.tree.map(restart, zero, carry)
         carry = carry.replace(yaw=jnp.where(reset, obs[:, 5], carry.yaw))  # no turn before the first step
         return jax.vmap(self._one)(carry, obs)
