@@ -130,6 +130,12 @@ REWARDS = {
     "colreg_kickstart_held_converging_extremis_sow_yield": COLREG_REWARD
     + RULE17_HELD_EXTREMIS_SOW
     + ("env.target_yield=0.5",),
+    # The stand-on weight's setting trained on 512 scenarios instead of 64: above it over
+    # four validation seeds (100-103: 47.0 against 46.25; colreg_kickstart_tune.py), the
+    # first pick by the four-seed rule.
+    "colreg_kickstart_held_converging_extremis_sow_pool512": COLREG_REWARD
+    + RULE17_HELD_EXTREMIS_SOW
+    + ("env.pool_size=512",),
 }
 # Settings probed on the validation suites and not picked (colreg_kickstart_tune.py): never
 # trained as study pieces by default (``--rewards`` names them to train one anyway).
@@ -153,6 +159,8 @@ SETTING_NOTES = {
     "steps where own ship stands on (`agent.teacher_stand_on_weight=10`)",
     "colreg_kickstart_held_converging_extremis_sow_yield": "that setting with half the training targets the rules "
     "ask to manoeuvre doing so (`env.target_yield=0.5`; never on the held-out suites)",
+    "colreg_kickstart_held_converging_extremis_sow_pool512": "the stand-on weight's setting trained on 512 "
+    "scenarios instead of 64 (`env.pool_size=512`)",
 }
 # Pieces trained on another family than SCENARIO: ``colreg_converging`` (1-3 targets that
 # all meet own ship at one point at one time, in random directions: the construction of
@@ -166,6 +174,7 @@ PIECE_SCENARIO = {
     "colreg_kickstart_held_converging_extremis": "colreg_converging",
     "colreg_kickstart_held_converging_extremis_sow": "colreg_converging",
     "colreg_kickstart_held_converging_extremis_sow_yield": "colreg_converging",
+    "colreg_kickstart_held_converging_extremis_sow_pool512": "colreg_converging",
 }
 
 
