@@ -105,6 +105,12 @@ again with the next pair of seeds (``--seed 102``, the same commands; files in
 total by 2.5-3.5 here: two seeds cannot rank settings 1.5 apart.  The weight 30 and three
 times the imitation weight with seeds 102-103 (files in ``seeds_102_103/``): 45.0 and 43.5,
 over four seeds 44.75 and 44.0, under the weight 10's 46.25.
+From here a setting is sailed with both pairs and picked when its four-seed mean passes the
+best so far (46.25).  The weight 10 on 512 training scenarios instead of 64 (``--setting
+colreg_kickstart_held_converging_extremis_sow --field env.pool_size --values 512``, then
+``--seed 102``; files in ``extremis_sow_pool_512/`` and ``seeds_102_103/extremis_sow_pool_512/``,
+2026-12-24, 12 min each): 45.5 (25.0 + 20.5) and 48.5 (27.0 + 21.5), four seeds 47.0, with
+fewer collisions: the study's piece ``colreg_kickstart_held_converging_extremis_sow_pool512``.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
