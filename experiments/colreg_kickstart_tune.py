@@ -119,7 +119,8 @@ trained on its family), ``--field`` and ``--values`` (the values tried), ``--als
 overrides, the same for every value), ``--algo`` (``lstm_ppo``, the default, or ``ppo``), ``--suites``
 (validation suites only; the first one is evaluated during training, the others after),
 ``--seed`` (the first of the two training seeds, 100 by default: another pair measures how
-far a setting's score moves with its seeds):
+far a setting's score moves with its seeds; a pair other than 100-101 writes to
+``<field>_<value>_seeds_<seed>_<seed + 1>``, so the same ``--out`` holds both pairs):
 
     python experiments/colreg_kickstart_tune.py --out runs/coef_val --setting colreg_kickstart_held_converging \
         --field agent.teacher_coef --values 1,4 --suites colreg_converging_val,colreg_mixed_val
@@ -159,7 +160,8 @@ def main():
     sets = protocol.sweep_config(algos=(algo,), overrides=study).overrides_for(algo)
     name = args.field.split(".")[-1].removeprefix("teacher_")
     for value in args.values.split(","):
-        out = os.path.join(args.out, f"{name}_{value}")
+        pair = "" if args.seed == 100 else f"_seeds_{args.seed}_{args.seed + 1}"
+        out = os.path.join(args.out, f"{name}_{value}{pair}")
         cmd = [
             *(sys.executable, "-m", "usv_jax.cli", "train", "--algo", algo),
             *("--scenario", colreg_study.train_scenario(args.setting)),
