@@ -111,6 +111,9 @@ colreg_kickstart_held_converging_extremis_sow --field env.pool_size --values 512
 ``--seed 102``; files in ``extremis_sow_pool_512/`` and ``seeds_102_103/extremis_sow_pool_512/``,
 2026-12-24, 12 min each): 45.5 (25.0 + 20.5) and 48.5 (27.0 + 21.5), four seeds 47.0, with
 fewer collisions: the study's piece ``colreg_kickstart_held_converging_extremis_sow_pool512``.
+The same on 2,048 scenarios (``--values 2048``; files in ``extremis_sow_pool_2048/`` and
+``seeds_102_103/extremis_sow_pool_2048/``, 20 min each): 46.0 (24.5 + 21.5) and 47.5 (26.0 +
+21.5), four seeds 46.75, under 47.0: not picked.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
