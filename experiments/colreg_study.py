@@ -136,6 +136,12 @@ REWARDS = {
     "colreg_kickstart_held_converging_extremis_sow_pool512": COLREG_REWARD
     + RULE17_HELD_EXTREMIS_SOW
     + ("env.pool_size=512",),
+    # That setting trained for 4M env steps per seed instead of the study's 2M (the override
+    # wins over the sweep's budget): above it over the four validation seeds (47.5 against
+    # 47.0; colreg_kickstart_tune.py --field agent.total_steps).
+    "colreg_kickstart_held_converging_extremis_sow_pool512_4m": COLREG_REWARD
+    + RULE17_HELD_EXTREMIS_SOW
+    + ("env.pool_size=512", "agent.total_steps=4000000"),
 }
 # Settings probed on the validation suites and not picked (colreg_kickstart_tune.py): never
 # trained as study pieces by default (``--rewards`` names them to train one anyway).
@@ -161,6 +167,8 @@ SETTING_NOTES = {
     "ask to manoeuvre doing so (`env.target_yield=0.5`; never on the held-out suites)",
     "colreg_kickstart_held_converging_extremis_sow_pool512": "the stand-on weight's setting trained on 512 "
     "scenarios instead of 64 (`env.pool_size=512`)",
+    "colreg_kickstart_held_converging_extremis_sow_pool512_4m": "that setting trained for 4,000,000 env steps "
+    "per seed instead of 2,000,000 (`agent.total_steps=4000000`)",
 }
 # Pieces trained on another family than SCENARIO: ``colreg_converging`` (1-3 targets that
 # all meet own ship at one point at one time, in random directions: the construction of
@@ -175,6 +183,7 @@ PIECE_SCENARIO = {
     "colreg_kickstart_held_converging_extremis_sow": "colreg_converging",
     "colreg_kickstart_held_converging_extremis_sow_yield": "colreg_converging",
     "colreg_kickstart_held_converging_extremis_sow_pool512": "colreg_converging",
+    "colreg_kickstart_held_converging_extremis_sow_pool512_4m": "colreg_converging",
 }
 
 
