@@ -114,6 +114,12 @@ fewer collisions: the study's piece ``colreg_kickstart_held_converging_extremis_
 The same on 2,048 scenarios (``--values 2048``; files in ``extremis_sow_pool_2048/`` and
 ``seeds_102_103/extremis_sow_pool_2048/``, 20 min each): 46.0 (24.5 + 21.5) and 47.5 (26.0 +
 21.5), four seeds 46.75, under 47.0: not picked.
+The 512 scenarios trained for 4,000,000 env steps per seed (``--setting
+colreg_kickstart_held_converging_extremis_sow_pool512 --field agent.total_steps --values
+4000000``, both pairs; files in ``extremis_sow_pool_512_steps_4m/`` and
+``seeds_102_103/extremis_sow_pool_512_steps_4m/``, 24 min each): 47.0 (25.5 + 21.5) and 48.0
+(27.0 + 21.0), four seeds 47.5 against 47.0: the study's piece
+``colreg_kickstart_held_converging_extremis_sow_pool512_4m``.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
