@@ -25,40 +25,24 @@ import json
 import os
 import sys
 
-import jax
-import jax.numpy as jnp
-
 sys.path.insert(0, os.path.dirname(__file__))
 
 import colreg_study  # noqa: E402
-import protocol  # noqa: E402
 
 from usv_jax import bench, machine  # noqa: E402
-from usv_jax.agents.common import run_updates  # noqa: E402
 
 SETTING = "colreg_kickstart_held_converging_extremis_sow"
+SCENARIO = colreg_study.train_scenario(SETTING)
 
 
 def study_sets(pool: int) -> list:
     """The study's overrides of the LSTM-PPO piece of :data:`SETTING`, with ``pool`` scenarios."""
-    study = protocol.study_overrides(("lstm_ppo",)) + colreg_study.TRAFFIC_ENV + colreg_study.REWARDS[SETTING]
-    sets = protocol.sweep_config(algos=("lstm_ppo",), overrides=study).overrides_for("lstm_ppo")
-    return [*sets, f"env.pool_size={pool}", "env.scenario=colreg_converging"]
+    return [*colreg_study.piece_overrides(SETTING, "lstm_ppo"), f"env.pool_size={pool}", f"env.scenario={SCENARIO}"]
 
 
-def train_side_with_metrics(pool: int, updates: int) -> bench.Side:
-    """``updates`` updates of the piece's config at ``pool`` scenarios, the metrics summed
-    into the carried state so that they are computed."""
-    side, compile_s, algo, _ = bench.train_side("lstm_ppo", 256, "colreg_converging", 1, study_sets(pool))
-
-    def step(carry):
-        state, acc = carry
-        state, metrics = run_updates(algo, state, updates)
-        return state, acc + sum(jnp.sum(m) for m in jax.tree.leaves(metrics))
-
-    init = (side.state, jnp.float32(0.0))
-    compiled = jax.jit(step).lower(init).compile()
-    return bench.Side(compiled, init, updates * algo.steps_per_update, compile_s)
+def train_side(pool: int, updates: int) -> bench.Side:
+    """``updates`` updates of the piece's config at ``pool`` scenarios, its metrics kept."""
+    return bench.train_side("lstm_ppo", 256, SCENARIO, updates, study_sets(pool), keep_metrics=True)[0]
 
 
 def env_side(pool: int) -> bench.Side:
@@ -80,7 +64,7 @@ def main():
     pools = [int(p) for p in args.pools.split(",")]
     report = {"machine": machine.info(), "rows": {}}
     print(machine.describe(report["machine"]))
-    for kind, make in (("env", env_side), ("train", lambda p: train_side_with_metrics(p, args.updates))):
+    for kind, make in (("env", env_side), ("train", lambda p: train_side(p, args.updates))):
         sides = {p: make(p) for p in pools}
         windows = bench.timed_windows(sides, args.seconds, args.repeats)
         for p in pools:

@@ -86,7 +86,6 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(__file__))
 import colreg_standon  # noqa: E402
 import colreg_study  # noqa: E402
-import protocol  # noqa: E402
 
 from usv_jax import evaluation  # noqa: E402
 from usv_jax.agents import ppo  # noqa: E402
@@ -106,8 +105,7 @@ def config(pool_size: int | None, steering: str = "rudder", course_range_deg: fl
     """The study's LSTM-PPO run of :data:`SETTING` without its teacher, steering by
     ``steering``; ``pool_size``: the training pool's scenarios (None: the family's default)."""
     algo = "lstm_ppo"
-    study = protocol.study_overrides((algo,)) + colreg_study.TRAFFIC_ENV + colreg_study.REWARDS[SETTING]
-    sets = protocol.sweep_config(algos=(algo,), overrides=study).overrides_for(algo)
+    sets = colreg_study.piece_overrides(SETTING, algo)
     return apply_overrides(
         TrainConfig(),
         [

@@ -164,9 +164,7 @@ def main():
     if any(not s.endswith("_val") for s in suites):
         raise SystemExit(f"--suites={args.suites}: validation suites (*_val) only")
     algo = args.algo
-    # The overrides the study's sweep gives this algorithm (its "lstm_ppo:agent.x=y" items resolved).
-    study = protocol.study_overrides((algo,)) + colreg_study.TRAFFIC_ENV + colreg_study.REWARDS[args.setting]
-    sets = protocol.sweep_config(algos=(algo,), overrides=study).overrides_for(algo)
+    sets = colreg_study.piece_overrides(args.setting, algo)
     name = args.field.split(".")[-1].removeprefix("teacher_")
     for value in args.values.split(","):
         pair = "" if args.seed == 100 else f"_seeds_{args.seed}_{args.seed + 1}"

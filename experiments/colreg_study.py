@@ -192,6 +192,17 @@ def train_scenario(reward: str) -> str:
     return PIECE_SCENARIO.get(reward, SCENARIO)
 
 
+def study_overrides(reward: str, algo: str) -> tuple:
+    """The sweep overrides of ``reward``'s ``algo`` piece (``algo:field=value`` items unresolved)."""
+    return protocol.study_overrides((algo,)) + TRAFFIC_ENV + REWARDS[reward]
+
+
+def piece_overrides(reward: str, algo: str) -> list:
+    """The overrides the study's sweep gives ``reward``'s ``algo`` piece, its
+    ``algo:field=value`` items resolved: what a run outside the sweep passes to ``--set``."""
+    return protocol.sweep_config(algos=(algo,), overrides=study_overrides(reward, algo)).overrides_for(algo)
+
+
 # The pieces with a teacher, for KICKSTART_ALGOS only.
 TEACHER_REWARDS = tuple(r for r, sets in REWARDS.items() if any(o.startswith("agent.teacher=") for o in sets))
 # Target vessels move, so every study run also sees each ray's obstacle velocity, and the
@@ -225,7 +236,7 @@ def train_piece(args, reward: str, algo: str) -> str:
         scenarios=(scenario,),
         seeds=args.seeds,
         total_steps=int(args.total_steps),
-        overrides=protocol.study_overrides((algo,)) + TRAFFIC_ENV + REWARDS[reward],
+        overrides=study_overrides(reward, algo),
     )
     sweep(cfg, out, verbose=not args.quiet, report=False)
     return run_dir(out, scenario, algo)

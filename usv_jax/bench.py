@@ -153,10 +153,15 @@ def bench_env(scenario: str, batch_sizes, steps: int = 50, seconds: float = 5.0,
     return rows
 
 
-def train_side(algo_name: str, boats: int, scenario: str = "paper_simple", updates: int = 3, overrides=()):
+def train_side(
+    algo_name: str, boats: int, scenario: str = "paper_simple", updates: int = 3, overrides=(), keep_metrics=False
+):
     """A :class:`Side` of ``updates`` full training updates (rollout + learning) of
     ``algo_name``'s preset (plus ``overrides``, ``agent.field=value``) at ``boats`` boats,
-    one seed, compiled ahead.  Returns (side, compile seconds, algorithm, config)."""
+    one seed, compiled ahead.  ``keep_metrics``: the updates' metrics are summed into the
+    carried state, as the host loop keeps them, so that XLA cannot drop work only they
+    need (the side's state is then ``(train state, sum)``).  Returns (side, compile
+    seconds, algorithm, config)."""
     from usv_jax.agents.common import run_updates
     from usv_jax.training import config as C
 
@@ -173,10 +178,20 @@ def train_side(algo_name: str, boats: int, scenario: str = "paper_simple", updat
     env, env_params = cfg.env.make()
     algo = C.make_algorithm(cfg, env, env_params)
     state = jax.jit(algo.init)(jax.random.key(0))
+
+    def updates_only(state):
+        return run_updates(algo, state, updates)[0]
+
+    def updates_and_metrics(carry):
+        state, acc = carry
+        state, metrics = run_updates(algo, state, updates)
+        return state, acc + sum(jnp.sum(m) for m in jax.tree.leaves(metrics))
+
+    step, state = (updates_and_metrics, (state, jnp.float32(0.0))) if keep_metrics else (updates_only, state)
     t0 = time.perf_counter()
-    fn = jax.jit(lambda s: run_updates(algo, s, updates)[0]).lower(state).compile()
+    fn = jax.jit(step).lower(state).compile()
     compile_s = time.perf_counter() - t0
-    return Side(fn, state, updates * algo.steps_per_update), compile_s, algo, cfg
+    return Side(fn, state, updates * algo.steps_per_update, compile_s), compile_s, algo, cfg
 
 
 def bench_train(
