@@ -867,6 +867,15 @@ def test_the_rule17_first_pilot_stands_on_before_it_gives_way_until_a_deadline()
     late = _pilot_obs(0.0, stand_on, C.STAND_ON, (21.0, 21.0, -2.0, -2.0), C.GIVE_WAY)
     rudder, carry = _pilot_rudder(late, carry, **rule17)
     assert rudder > 0.5 and int(carry.mode[0]) == 1
+    # The late variant (give-way deadline 20 m) still holds there, 30 m off, and turns to
+    # starboard once the ship to give way to is within 20 m.
+    rule17_late = PILOTS["colreg_pilot_rule17_late"]
+    rudder, carry = _pilot_rudder(both, **rule17_late)
+    rudder, carry = _pilot_rudder(late, carry, **rule17_late)
+    assert abs(rudder) <= 2.0 * np.radians(4.0) + 1e-6 and int(carry.mode[0]) == 2
+    closer = _pilot_obs(0.0, stand_on, C.STAND_ON, (13.0, 13.0, -2.0, -2.0), C.GIVE_WAY)
+    rudder, carry = _pilot_rudder(closer, carry, **rule17_late)
+    assert rudder > 0.5 and int(carry.mode[0]) == 1
     with pytest.raises(ValueError, match=r"ColregPilot.extremis_speeds=\(-0.5,\) is invalid"):
         _pilot_rudder(late, extremis_speeds=(-0.5,))
 

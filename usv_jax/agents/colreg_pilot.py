@@ -32,7 +32,7 @@ every target ahead widest) even when another asks it to give way, and the give-w
 waits until every stand-on target is within ``extremis_m`` or past, unless a target at
 risk comes within ``deadline_m``, or one to give way to within ``give_way_deadline_m``; a
 give-way turn under way is first made readily apparent (``min_turn_deg`` off its origin).
-:data:`PILOTS` names the two (``PPOConfig.teacher``).
+:data:`PILOTS` names the variants (``PPOConfig.teacher``).
 
 With ``anticipate_m`` > 0 the pilot also classifies, itself, the targets the env has not
 latched yet (the checks' classifier on the observed geometry, reaching ``anticipate_m``
@@ -85,9 +85,16 @@ PILOT_TARGET_OBS = (
 # were the pick on colreg_converging_val + colreg_mixed_val (most episodes passed and
 # compliant over both, among the variants with success >= 0.9 on both: 51 of 100, the
 # default pilot 44), never on a test suite.
+# ``colreg_pilot_rule17_late`` waits for a target to give way to until it is within 20 m,
+# as for any target at risk: the variant of that pick's tuning with the most episodes passed
+# and compliant (54 of 100), left out of the pick by its success of 0.84 on
+# colreg_mixed_val; as a teacher it shows a student, whose own return keeps it safe, the
+# stand-on hold in a crossing from both sides (a give-way turn at 35 m breaks Rule 17(a)
+# for a target standing on at the same range).
 PILOTS = {
     "colreg_pilot": {},
     "colreg_pilot_rule17": {"rule17_first": True, "deadline_m": 20.0, "give_way_deadline_m": 35.0},
+    "colreg_pilot_rule17_late": {"rule17_first": True, "deadline_m": 20.0, "give_way_deadline_m": 20.0},
 }
 
 
