@@ -120,6 +120,12 @@ colreg_kickstart_held_converging_extremis_sow_pool512 --field agent.total_steps 
 ``seeds_102_103/extremis_sow_pool_512_steps_4m/``, 24 min each): 47.0 (25.5 + 21.5) and 48.0
 (27.0 + 21.0), four seeds 47.5 against 47.0: the study's piece
 ``colreg_kickstart_held_converging_extremis_sow_pool512_4m``.
+That piece with the stand-on-first pilot giving way only within 20 m while it stands on
+for another target (``--setting colreg_kickstart_held_converging_extremis_sow_pool512_4m --field
+agent.teacher --values colreg_pilot_rule17_late``, both pairs; files in
+``extremis_sow_pool_512_4m_teacher_rule17_late/`` and ``seeds_102_103/...``, 2026-12-25, 23 min
+each): 48.0 (26.5 + 21.5) and 50.5 (28.5 + 22.0), four seeds 49.25 against 47.5: the study's
+piece ``colreg_kickstart_held_converging_extremis_sow_pool512_4m_late``.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 

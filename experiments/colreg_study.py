@@ -142,6 +142,12 @@ REWARDS = {
     "colreg_kickstart_held_converging_extremis_sow_pool512_4m": COLREG_REWARD
     + RULE17_HELD_EXTREMIS_SOW
     + ("env.pool_size=512", "agent.total_steps=4000000"),
+    # That setting with the stand-on-first pilot waiting for a target to give way to until
+    # it is within 20 m (colreg_pilot_rule17_late; the later override wins): above it over
+    # the four validation seeds (49.25 against 47.5; colreg_kickstart_tune.py --field agent.teacher).
+    "colreg_kickstart_held_converging_extremis_sow_pool512_4m_late": COLREG_REWARD
+    + RULE17_HELD_EXTREMIS_SOW
+    + ("env.pool_size=512", "agent.total_steps=4000000", "agent.teacher=colreg_pilot_rule17_late"),
 }
 # Settings probed on the validation suites and not picked (colreg_kickstart_tune.py): never
 # trained as study pieces by default (``--rewards`` names them to train one anyway).
@@ -169,6 +175,8 @@ SETTING_NOTES = {
     "scenarios instead of 64 (`env.pool_size=512`)",
     "colreg_kickstart_held_converging_extremis_sow_pool512_4m": "that setting trained for 4,000,000 env steps "
     "per seed instead of 2,000,000 (`agent.total_steps=4000000`)",
+    "colreg_kickstart_held_converging_extremis_sow_pool512_4m_late": "that setting with the pilot giving way "
+    "only within 20 m of a target while it stands on for another (`agent.teacher=colreg_pilot_rule17_late`)",
 }
 # Pieces trained on another family than SCENARIO: ``colreg_converging`` (1-3 targets that
 # all meet own ship at one point at one time, in random directions: the construction of
@@ -184,6 +192,7 @@ PIECE_SCENARIO = {
     "colreg_kickstart_held_converging_extremis_sow_yield": "colreg_converging",
     "colreg_kickstart_held_converging_extremis_sow_pool512": "colreg_converging",
     "colreg_kickstart_held_converging_extremis_sow_pool512_4m": "colreg_converging",
+    "colreg_kickstart_held_converging_extremis_sow_pool512_4m_late": "colreg_converging",
 }
 
 
