@@ -37,6 +37,11 @@ episode less on each than with the 120 m list); classifying out to 140, 160 or 2
 0.22 / 0.19-0.23).  The late-entry drifts it was meant for stay (``colreg_converging_val``
 episodes 19, 21 and 36 still leave the course 1-3 steps after entry): they begin while the
 pilot turns for an off-bow goal at the start, and the risk only appears with that turn.
+The fifth round (``--round 5 --json experiments/results/colreg/pilot_tuning_round5.json``,
+2026-12-25, 2-core AMD EPYC, 1.4 min): ``colreg_pilot_rule17_late`` with the deadline for
+any target at risk at 20 (itself), 17.5, 15 and 12.5 m: 54 each (28 + 26; success 0.94-0.96 /
+0.84, stand-on compliance 0.25-0.28 / 0.35), so the validation suites do not tell these
+apart and none is eligible by the success rule.
 """
 
 from __future__ import annotations
@@ -104,6 +109,14 @@ ROUNDS = {
     # encounter before the checks begin it: the give-way turn is made early and the
     # stand-on hold begins before the entry.  The first row is the pick with the longer list.
     "4": [RULE17, *(RULE17 | {"anticipate_m": a} for a in (140.0, 160.0, 200.0))],
+    # The late give-way pilot (``colreg_pilot_rule17_late``) with a nearer deadline for any
+    # target at risk: on ``imazu`` it was seen to turn for a stand-on target in extremis at
+    # 16.7 m (its 20 m deadline) while another stand-on target was 27 m off (Rule 17(a)
+    # still binding), so how near that deadline may come before passes turn unsafe.
+    "5": [
+        PILOTS["colreg_pilot_rule17_late"] | options
+        for options in ({}, {"deadline_m": 17.5}, {"deadline_m": 15.0}, {"deadline_m": 12.5})
+    ],
 }
 
 
