@@ -969,3 +969,28 @@ def test_the_pilot_reads_a_target_list_with_the_heading_entry_alike():
     np.testing.assert_array_equal(actions[0], actions[3])
     with pytest.raises(ValueError, match=r"ColregPilot.target_obs='ais' is invalid"):
         ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, target_obs="ais")
+
+
+def test_the_imazu_drift_reader_finds_where_a_stand_on_course_was_left():
+    """experiments/imazu_stand_on_drift.py on hand-made tracks of Imazu case 4 (one target
+    crossing from port: own ship stands on): a straight track holds the course (and meets
+    the target: unsafe); one that turns 10 deg to starboard at 10 s, 59 m from it, has
+    left its course there (Rule 17(a))."""
+    import importlib.util
+    import os
+
+    path = os.path.join(os.path.dirname(__file__), "..", "experiments", "imazu_stand_on_drift.py")
+    spec = importlib.util.spec_from_file_location("imazu_stand_on_drift", path)
+    drift = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(drift)
+
+    dt, t = 0.5, np.arange(200) * 0.5
+    straight = np.stack([2.0 * t, 0.0 * t], -1)
+    (line,) = drift.encounters(straight, 4, dt, C.ColregParams())
+    assert line.startswith("target 0: stand_on from 0.0 s") and "unsafe" in line and "course left" not in line
+    heading = np.where(t < 10.0, 0.0, np.radians(10.0))
+    turned = np.cumsum(np.stack([2.0 * dt * np.cos(heading), 2.0 * dt * np.sin(heading)], -1), 0) - [2.0 * dt, 0.0]
+    (line,) = drift.encounters(turned, 4, dt, C.ColregParams())
+    assert "course_not_held" in line and "+10 deg" in line
+    left_at = float(line.split("course left at ")[1].split(" s")[0])
+    assert 9.0 <= left_at <= 10.5
