@@ -974,7 +974,7 @@ def test_the_pilot_reads_a_target_list_with_the_heading_entry_alike():
 def test_the_imazu_drift_reader_finds_where_a_stand_on_course_was_left():
     """experiments/imazu_stand_on_drift.py on hand-made tracks of Imazu case 4 (one target
     crossing from port: own ship stands on): a straight track holds the course (and meets
-    the target: unsafe); one that turns 10 deg to starboard at 10 s, 59 m from it, has
+    the target: unsafe); one that turns 10 deg to starboard at 10 s, 61 m from it, has
     left its course there (Rule 17(a))."""
     import importlib.util
     import os
