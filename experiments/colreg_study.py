@@ -104,6 +104,8 @@ RULE17_HELD_EXTREMIS = (
 )
 # With the imitation weighted 10 times on the steps where own ship stands on.
 RULE17_HELD_EXTREMIS_SOW = (*RULE17_HELD_EXTREMIS, "agent.teacher_stand_on_weight=10")
+# 512 training scenarios for 4M env steps per seed (the override wins over the sweep's budget).
+POOL512_4M = ("env.pool_size=512", "agent.total_steps=4000000")
 REWARDS = {
     "paper": (),
     "colreg": COLREG_REWARD,
@@ -139,15 +141,14 @@ REWARDS = {
     # That setting trained for 4M env steps per seed instead of the study's 2M (the override
     # wins over the sweep's budget): above it over the four validation seeds (47.5 against
     # 47.0; colreg_kickstart_tune.py --field agent.total_steps).
-    "colreg_kickstart_held_converging_extremis_sow_pool512_4m": COLREG_REWARD
-    + RULE17_HELD_EXTREMIS_SOW
-    + ("env.pool_size=512", "agent.total_steps=4000000"),
+    "colreg_kickstart_held_converging_extremis_sow_pool512_4m": COLREG_REWARD + RULE17_HELD_EXTREMIS_SOW + POOL512_4M,
     # That setting with the stand-on-first pilot waiting for a target to give way to until
     # it is within 20 m (colreg_pilot_rule17_late; the later override wins): above it over
     # the four validation seeds (49.25 against 47.5; colreg_kickstart_tune.py --field agent.teacher).
     "colreg_kickstart_held_converging_extremis_sow_pool512_4m_late": COLREG_REWARD
     + RULE17_HELD_EXTREMIS_SOW
-    + ("env.pool_size=512", "agent.total_steps=4000000", "agent.teacher=colreg_pilot_rule17_late"),
+    + POOL512_4M
+    + ("agent.teacher=colreg_pilot_rule17_late",),
 }
 # Settings probed on the validation suites and not picked (colreg_kickstart_tune.py): never
 # trained as study pieces by default (``--rewards`` names them to train one anyway).

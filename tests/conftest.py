@@ -1,8 +1,10 @@
+import importlib.util
 import os
 import shutil
 import tempfile
 
 import jax
+import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
@@ -21,6 +23,20 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
 jax.config.update("jax_compilation_cache_dir", _CACHE)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+@pytest.fixture
+def experiment():
+    """A loader of the scripts in ``experiments/`` by name (the folder is no package)."""
+
+    def load(name: str):
+        path = os.path.join(os.path.dirname(__file__), "..", "experiments", f"{name}.py")
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+
+    return load
 
 
 def pytest_sessionfinish(session, exitstatus):

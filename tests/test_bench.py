@@ -65,18 +65,13 @@ def test_timed_windows_last_at_least_the_asked_seconds_when_later_calls_run_fast
     assert 50 < r["median"] < 110
 
 
-def test_the_profile_summary_counts_each_op_s_own_time_once(tmp_path):
+def test_the_profile_summary_counts_each_op_s_own_time_once(tmp_path, experiment):
     """experiments/profile_update.py: an event's self time is its duration less the events
     nested in it on the same thread; threads are summed, not nested in one another."""
     import gzip
-    import importlib.util
     import json
-    import os
 
-    path = os.path.join(os.path.dirname(__file__), "..", "experiments", "profile_update.py")
-    spec = importlib.util.spec_from_file_location("profile_update", path)
-    profile_update = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(profile_update)
+    profile_update = experiment("profile_update")
 
     def ev(name, ts, dur, tid=1):
         return {"ph": "X", "name": name, "ts": ts, "dur": dur, "pid": 1, "tid": tid}

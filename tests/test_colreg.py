@@ -971,19 +971,12 @@ def test_the_pilot_reads_a_target_list_with_the_heading_entry_alike():
         ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, target_obs="ais")
 
 
-def test_the_imazu_drift_reader_finds_where_a_stand_on_course_was_left():
+def test_the_imazu_drift_reader_finds_where_a_stand_on_course_was_left(experiment):
     """experiments/imazu_stand_on_drift.py on hand-made tracks of Imazu case 4 (one target
     crossing from port: own ship stands on): a straight track holds the course (and meets
     the target: unsafe); one that turns 10 deg to starboard at 10 s, 61 m from it, has
     left its course there (Rule 17(a))."""
-    import importlib.util
-    import os
-
-    path = os.path.join(os.path.dirname(__file__), "..", "experiments", "imazu_stand_on_drift.py")
-    spec = importlib.util.spec_from_file_location("imazu_stand_on_drift", path)
-    drift = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(drift)
-
+    drift = experiment("imazu_stand_on_drift")
     dt, t = 0.5, np.arange(200) * 0.5
     straight = np.stack([2.0 * t, 0.0 * t], -1)
     (line,) = drift.encounters(straight, 4, dt, C.ColregParams())
