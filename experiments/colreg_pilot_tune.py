@@ -42,6 +42,16 @@ The fifth round (``--round 5 --json experiments/results/colreg/pilot_tuning_roun
 any target at risk at 20 (itself), 17.5, 15 and 12.5 m: 54 each (28 + 26; success 0.94-0.96 /
 0.84, stand-on compliance 0.25-0.28 / 0.35), so the validation suites do not tell these
 apart and none is eligible by the success rule.
+The sixth round (``--round 6 --json experiments/results/colreg/pilot_tuning_round6.json``,
+2026-12-25, 2-core AMD EPYC, 2.5 min): the stand-on hold with the yaw damped 2, 4 or 8 times
+(``hold_damping``): ``colreg_pilot_rule17`` 51 each (no change); ``colreg_pilot_rule17_late``
+54, 54, 55, 55 (one more on ``colreg_mixed_val``, its stand-on compliance 0.39 against
+0.35; success 0.96 / 0.84-0.86).  The late-entry drifts stay: they leave the course one step
+after entry, faster than any rudder stops the turn.  The late pilot damped 4 times is
+``colreg_pilot_rule17_late_damped``, a teacher to try (``colreg_kickstart_tune.py``).
+The seventh round (``--round 7 --json experiments/results/colreg/pilot_tuning_round7.json``,
+3 min): turning for the goal gently (``seek_limit_deg`` 5, 10, 20) so that an entry finds
+less yaw: 47-48 (rule17) and 49-52 (late) of 100, success down to 0.78-0.88: rejected.
 """
 
 from __future__ import annotations
@@ -116,6 +126,27 @@ ROUNDS = {
     "5": [
         PILOTS["colreg_pilot_rule17_late"] | options
         for options in ({}, {"deadline_m": 17.5}, {"deadline_m": 15.0}, {"deadline_m": 12.5})
+    ],
+    # Stopping the yaw at a stand-on entry (``hold_damping``): stand-on encounters that
+    # begin while the pilot turns (for an off-bow goal, or back to it after giving way) are
+    # judged from the heading at entry, and with the course autopilot's damping the turn
+    # under way carries the heading past the 5 deg the checks allow (colreg_converging_val
+    # episodes 19, 21 and 36, round 4).  Both named stand-on-first pilots, damped 1
+    # (themselves), 2, 4 and 8 times.
+    "6": [
+        PILOTS[name] | ({"hold_damping": d} if d > 1.0 else {})
+        for name in ("colreg_pilot_rule17", "colreg_pilot_rule17_late")
+        for d in (1.0, 2.0, 4.0, 8.0)
+    ],
+    # Turning for the goal gently (``seek_limit_deg``: the set course at most that far from
+    # the heading while no encounter binds), so that a stand-on encounter that begins in
+    # such a turn finds little yaw to stop (the drifts of round 6 one step after entry),
+    # with the yaw damped 1 and 4 times while the course is held.
+    "7": [
+        PILOTS[name] | {"seek_limit_deg": s} | ({"hold_damping": d} if d > 1.0 else {})
+        for name in ("colreg_pilot_rule17", "colreg_pilot_rule17_late")
+        for s in (5.0, 10.0, 20.0)
+        for d in (1.0, 4.0)
     ],
 }
 

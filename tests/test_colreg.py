@@ -880,6 +880,29 @@ def test_the_rule17_first_pilot_stands_on_before_it_gives_way_until_a_deadline()
         _pilot_rudder(late, extremis_speeds=(-0.5,))
 
 
+def test_a_damped_pilot_stops_a_turn_under_way_when_it_begins_to_stand_on():
+    """hold_damping: a stand-on encounter (the crossing from port of the test above) that
+    begins while own ship yaws to starboard (r L / U0 = 0.1) is judged from the heading at
+    entry, so the pilot damped 4 times counters the yaw with 3 x 0.1 more port rudder than
+    the plain one, and the same as the plain one where it seeks the goal; seek_limit_deg
+    caps the course error of a turn for the goal (5 deg: a rudder of 2 x 5 deg in radians)."""
+    from usv_jax.agents.colreg_pilot import PILOTS
+
+    stand_on = _pilot_obs(0.0, (50.0, -50.0, -2.0, 2.0), C.STAND_ON)
+    stand_on = stand_on.at[0, 5].set(0.1)
+    plain, carry = _pilot_rudder(stand_on)
+    damped, carry_damped = _pilot_rudder(stand_on, **PILOTS["colreg_pilot_rule17_late_damped"])
+    assert int(carry.mode[0]) == 2 and int(carry_damped.mode[0]) == 2
+    assert damped == pytest.approx(plain - 0.3, abs=1e-5) and damped < 0.0
+    seeking = _pilot_obs(0.0).at[0, 5].set(0.1)
+    assert _pilot_rudder(seeking, hold_damping=4.0)[0] == pytest.approx(_pilot_rudder(seeking)[0])
+    assert _pilot_rudder(_pilot_obs(30.0), seek_limit_deg=5.0)[0] == pytest.approx(2.0 * np.radians(5.0), abs=1e-5)
+    with pytest.raises(ValueError, match=r"ColregPilot.hold_damping=0.5 is invalid"):
+        _pilot_rudder(seeking, hold_damping=0.5)
+    with pytest.raises(ValueError, match=r"ColregPilot.seek_limit_deg=0.0 is invalid"):
+        _pilot_rudder(seeking, seek_limit_deg=0.0)
+
+
 def test_a_pilot_steering_a_course_sets_the_course_the_rudder_pilot_steers_for():
     from usv_jax.agents.colreg_pilot import ColregPilot
     from usv_jax.dynamics.actuators import COURSE_GAIN

@@ -91,10 +91,19 @@ PILOT_TARGET_OBS = (
 # colreg_mixed_val; as a teacher it shows a student, whose own return keeps it safe, the
 # stand-on hold in a crossing from both sides (a give-way turn at 35 m breaks Rule 17(a)
 # for a target standing on at the same range).
+# ``colreg_pilot_rule17_late_damped`` is that pilot with the yaw damped 4 times while it holds
+# a stand-on course (``hold_damping``): 55 of 100 on the same suites (stand-on compliance on
+# colreg_mixed_val 0.39 against 0.35), the sixth round of experiments/colreg_pilot_tune.py.
 PILOTS = {
     "colreg_pilot": {},
     "colreg_pilot_rule17": {"rule17_first": True, "deadline_m": 20.0, "give_way_deadline_m": 35.0},
     "colreg_pilot_rule17_late": {"rule17_first": True, "deadline_m": 20.0, "give_way_deadline_m": 20.0},
+    "colreg_pilot_rule17_late_damped": {
+        "rule17_first": True,
+        "deadline_m": 20.0,
+        "give_way_deadline_m": 20.0,
+        "hold_damping": 4.0,
+    },
 }
 
 
@@ -178,6 +187,8 @@ class ColregPilot:
         target_obs: str = "ais_encounter",
         course_range: float = COURSE_RANGE,
         anticipate_m: float = 0.0,
+        hold_damping: float = YAW_DAMPING,
+        seek_limit_deg: float = 90.0,
     ):
         if target_obs not in PILOT_TARGET_OBS:
             raise ValueError(f"ColregPilot.target_obs={target_obs!r} is invalid: choose one of {PILOT_TARGET_OBS}")
@@ -200,6 +211,15 @@ class ColregPilot:
             raise ValueError(f"ColregPilot.anticipate_m={anticipate_m!r} is invalid: metres >= 0 (0: off)")
         # The checks' thresholds, with the classifier reaching anticipate_m instead of range_max.
         self.foresight = colreg.ColregParams(range_max=float(anticipate_m)) if anticipate_m > 0.0 else None
+        if not (isinstance(hold_damping, (int, float)) and hold_damping >= YAW_DAMPING):
+            raise ValueError(
+                f"ColregPilot.hold_damping={hold_damping!r} is invalid: a yaw damping >= {YAW_DAMPING} "
+                "(rudder per unit of r L / U0; the course autopilot's)"
+            )
+        self.hold_damping = float(hold_damping)
+        if not (isinstance(seek_limit_deg, (int, float)) and 0.0 < seek_limit_deg <= 90.0):
+            raise ValueError(f"ColregPilot.seek_limit_deg={seek_limit_deg!r} is invalid: degrees in (0, 90]")
+        self.seek_limit = float(seek_limit_deg) * _DEG
         if not self.extremis_speeds or min(self.extremis_speeds) < 0.0:
             raise ValueError(
                 f"ColregPilot.extremis_speeds={extremis_speeds!r} is invalid: "
@@ -335,14 +355,20 @@ class ColregPilot:
         set_course = jnp.where(
             giving_way,
             course[jnp.argmax(gw_score)],
-            jnp.where(standing, jnp.where(at_risk, so_course, origin), psi + goal),
+            jnp.where(
+                standing, jnp.where(at_risk, so_course, origin), psi + jnp.clip(goal, -self.seek_limit, self.seek_limit)
+            ),
         )
         throttle = self.cruise * jnp.where(act_now, so_speed, 1.0)
         mode = jnp.where(giving_way, 1, jnp.where(standing, 2, 0))
         if self.steering == "course":  # the set course, from the goal's bearing (psi + goal)
             steer = course_action(set_course - psi, goal, self.course_range)
         else:
-            steer = jnp.clip(SEEK_GAIN * colreg.wrap(set_course - psi) - YAW_DAMPING * yaw, -1.0, 1.0)
+            # Holding a stand-on course (Rule 17(a), before action is due), the yaw is damped
+            # hold_damping times: an encounter that begins during a turn is judged from the
+            # heading at its entry, so the turn under way must stop at once.
+            damping = jnp.where(standing & ~extremis, self.hold_damping, YAW_DAMPING)
+            steer = jnp.clip(SEEK_GAIN * colreg.wrap(set_course - psi) - damping * yaw, -1.0, 1.0)
         carry = PilotCarry(psi, yaw, set_course, origin, mode.astype(jnp.int32), foreseen.astype(jnp.int32))
         return carry, jnp.stack([throttle, steer])
 
