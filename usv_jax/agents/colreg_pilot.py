@@ -93,7 +93,8 @@ PILOT_TARGET_OBS = (
 # for a target standing on at the same range).
 # ``colreg_pilot_rule17_late_damped`` is that pilot with the yaw damped 4 times while it holds
 # a stand-on course (``hold_damping``): 55 of 100 on the same suites (stand-on compliance on
-# colreg_mixed_val 0.39 against 0.35), the sixth round of experiments/colreg_pilot_tune.py.
+# colreg_mixed_val 0.39 against 0.35), the sixth round of experiments/colreg_pilot_tune.py;
+# as a teacher its students tie the late pilot's on the four validation seeds (49.25 each).
 PILOTS = {
     "colreg_pilot": {},
     "colreg_pilot_rule17": {"rule17_first": True, "deadline_m": 20.0, "give_way_deadline_m": 35.0},
