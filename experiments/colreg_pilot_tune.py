@@ -148,6 +148,14 @@ ROUNDS = {
         for s in (5.0, 10.0, 20.0)
         for d in (1.0, 4.0)
     ],
+    # Seeking the goal only on courses that pass every target ahead clear_m off
+    # (``seek_clear``): the stand-on encounters that begin inside a turn back to the goal
+    # (round 6) begin because that turn creates the risk.
+    "8": [
+        PILOTS[name] | options
+        for name in ("colreg_pilot_rule17", "colreg_pilot_rule17_late")
+        for options in ({}, {"seek_clear": True}, {"seek_clear": True, "hold_damping": 4.0})
+    ],
 }
 
 

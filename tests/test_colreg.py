@@ -901,6 +901,8 @@ def test_a_damped_pilot_stops_a_turn_under_way_when_it_begins_to_stand_on():
         _pilot_rudder(seeking, hold_damping=0.5)
     with pytest.raises(ValueError, match=r"ColregPilot.seek_limit_deg=0.0 is invalid"):
         _pilot_rudder(seeking, seek_limit_deg=0.0)
+    with pytest.raises(ValueError, match=r"ColregPilot.hold_damping=4.0 is invalid with steering='course'"):
+        _pilot_rudder(seeking, hold_damping=4.0, steering="course")
 
 
 def test_a_pilot_steering_a_course_sets_the_course_the_rudder_pilot_steers_for():

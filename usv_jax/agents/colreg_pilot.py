@@ -47,6 +47,14 @@ second entry is the set course itself, relative to the goal's bearing in units o
 gains, turns it into the rudder), so a held course is a constant action for a student to
 imitate; the manoeuvres are the same.
 
+With ``hold_damping`` above the course autopilot's yaw damping (1), a rudder-steering pilot
+damps its yaw that many times while it holds a stand-on course before action is due (an
+encounter is judged from the heading at its entry, so a turn under way then must stop);
+``seek_limit_deg`` caps the course error of a turn for the goal.  Both were tried on the
+validation suites (the sixth and seventh rounds of ``experiments/colreg_pilot_tune.py``):
+neither keeps the course of an encounter that begins inside a turn, which drifts past the
+checks' 5 deg within one control period; off by default.
+
 The propeller otherwise holds ``cruise_throttle`` (the env's start revolutions: a
 stand-on vessel keeps her speed).  Pure and jittable, with the evaluator's policy
 interface (``init_carry``, ``act``), so ``usv_jax.evaluation.evaluate_params`` judges it by
@@ -190,6 +198,7 @@ class ColregPilot:
         anticipate_m: float = 0.0,
         hold_damping: float = YAW_DAMPING,
         seek_limit_deg: float = 90.0,
+        seek_clear: bool = False,
     ):
         if target_obs not in PILOT_TARGET_OBS:
             raise ValueError(f"ColregPilot.target_obs={target_obs!r} is invalid: choose one of {PILOT_TARGET_OBS}")
@@ -207,6 +216,11 @@ class ColregPilot:
         if steering not in STEERING:
             raise ValueError(f"ColregPilot.steering={steering!r} is invalid: choose one of {STEERING}")
         self.steering = steering
+        if steering == "course" and hold_damping != YAW_DAMPING:
+            raise ValueError(
+                f"ColregPilot.hold_damping={hold_damping!r} is invalid with steering='course': "
+                f"the env's autopilot damps the yaw ({YAW_DAMPING}); use steering='rudder'"
+            )
         self.course_range = float(course_range)  # the env's set course of the action +1 [rad]
         if not (isinstance(anticipate_m, (int, float)) and anticipate_m >= 0.0):
             raise ValueError(f"ColregPilot.anticipate_m={anticipate_m!r} is invalid: metres >= 0 (0: off)")
@@ -221,6 +235,7 @@ class ColregPilot:
         if not (isinstance(seek_limit_deg, (int, float)) and 0.0 < seek_limit_deg <= 90.0):
             raise ValueError(f"ColregPilot.seek_limit_deg={seek_limit_deg!r} is invalid: degrees in (0, 90]")
         self.seek_limit = float(seek_limit_deg) * _DEG
+        self.seek_clear = bool(seek_clear)
         if not self.extremis_speeds or min(self.extremis_speeds) < 0.0:
             raise ValueError(
                 f"ColregPilot.extremis_speeds={extremis_speeds!r} is invalid: "
@@ -353,12 +368,17 @@ class ColregPilot:
         pick = jnp.argmax(so_score)
         so_speed, so_course = speeds[pick // self.candidates], course[pick % self.candidates]
         act_now = standing & at_risk
+        seek = psi + jnp.clip(goal, -self.seek_limit, self.seek_limit)
+        if self.seek_clear:
+            # Seeking the goal, the course nearest it that passes every target ahead at
+            # least clear_m off: a turn back to the goal does not itself create the risk of
+            # an encounter that begins inside it (judged from the heading at its entry).
+            seek_ok = jnp.all(clear_c | ~ahead[None], -1)
+            seek = jnp.where(jnp.any(seek_ok), course[jnp.argmax(jnp.where(seek_ok, -off_goal, -jnp.inf))], seek)
         set_course = jnp.where(
             giving_way,
             course[jnp.argmax(gw_score)],
-            jnp.where(
-                standing, jnp.where(at_risk, so_course, origin), psi + jnp.clip(goal, -self.seek_limit, self.seek_limit)
-            ),
+            jnp.where(standing, jnp.where(at_risk, so_course, origin), seek),
         )
         throttle = self.cruise * jnp.where(act_now, so_speed, 1.0)
         mode = jnp.where(giving_way, 1, jnp.where(standing, 2, 0))
