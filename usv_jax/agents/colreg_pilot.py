@@ -103,6 +103,8 @@ PILOT_TARGET_OBS = (
 # a stand-on course (``hold_damping``): 55 of 100 on the same suites (stand-on compliance on
 # colreg_mixed_val 0.39 against 0.35), the sixth round of experiments/colreg_pilot_tune.py;
 # as a teacher its students tie the late pilot's on the four validation seeds (49.25 each).
+# ``colreg_pilot_rule17_late_clear`` seeks the goal only on courses that pass every target
+# ahead clear_m off (``seek_clear``): 56 of 100, the eighth round.
 PILOTS = {
     "colreg_pilot": {},
     "colreg_pilot_rule17": {"rule17_first": True, "deadline_m": 20.0, "give_way_deadline_m": 35.0},
@@ -112,6 +114,12 @@ PILOTS = {
         "deadline_m": 20.0,
         "give_way_deadline_m": 20.0,
         "hold_damping": 4.0,
+    },
+    "colreg_pilot_rule17_late_clear": {
+        "rule17_first": True,
+        "deadline_m": 20.0,
+        "give_way_deadline_m": 20.0,
+        "seek_clear": True,
     },
 }
 

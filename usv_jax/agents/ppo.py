@@ -90,7 +90,7 @@ class PPOConfig(UpdateBudget):
         "none",
         "a teacher whose actions the policy also imitates (kickstarting): none, or a pilot of "
         "usv_jax.agents.colreg_pilot.PILOTS (colreg_pilot, colreg_pilot_rule17, colreg_pilot_rule17_late, "
-        "colreg_pilot_rule17_late_damped), or "
+        "colreg_pilot_rule17_late_damped, colreg_pilot_rule17_late_clear), or "
         "colreg_plans (usv_jax.agents.plan_teacher: the plan of each pool scenario, from teacher_plans), or "
         "init_policy (the policy of init_policy, frozen: fine-tuning that stays near its start)",
     )
