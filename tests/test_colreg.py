@@ -905,6 +905,21 @@ def test_a_damped_pilot_stops_a_turn_under_way_when_it_begins_to_stand_on():
         _pilot_rudder(seeking, hold_damping=4.0, steering="course")
 
 
+def test_a_clear_seeking_pilot_turns_for_the_goal_only_on_courses_that_pass_targets_clear():
+    """seek_clear: with no encounter latched, the goal dead ahead and a ship 60 m dead ahead
+    closing at 4 m/s (its CPA 0 m on the goal's course), the plain pilot steers for the goal
+    (no rudder) and the clear-seeking one for the course nearest the goal that passes it at
+    least clear_m (25 m) off; a ship already passing wide leaves the goal's course alone."""
+    from usv_jax.agents.colreg_pilot import PILOTS
+
+    ahead = _pilot_obs(0.0, (60.0, 0.0, -4.0, 0.0))
+    assert abs(_pilot_rudder(ahead)[0]) < 1e-3
+    rudder, carry = _pilot_rudder(ahead, **PILOTS["colreg_pilot_rule17_late_clear"])
+    assert int(carry.mode[0]) == 0 and abs(rudder) > 0.3
+    wide = _pilot_obs(0.0, (60.0, 40.0, -4.0, 0.0))
+    assert abs(_pilot_rudder(wide, seek_clear=True)[0]) < 1e-3
+
+
 def test_a_pilot_steering_a_course_sets_the_course_the_rudder_pilot_steers_for():
     from usv_jax.agents.colreg_pilot import ColregPilot
     from usv_jax.dynamics.actuators import COURSE_GAIN
