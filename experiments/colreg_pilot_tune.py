@@ -52,6 +52,13 @@ after entry, faster than any rudder stops the turn.  The late pilot damped 4 tim
 The seventh round (``--round 7 --json experiments/results/colreg/pilot_tuning_round7.json``,
 3 min): turning for the goal gently (``seek_limit_deg`` 5, 10, 20) so that an entry finds
 less yaw: 47-48 (rule17) and 49-52 (late) of 100, success down to 0.78-0.88: rejected.
+The eighth round (``--round 8 --json experiments/results/colreg/pilot_tuning_round8.json``,
+2 min): seeking the goal only on courses that pass every target ahead 25 m off
+(``seek_clear``): ``colreg_pilot_rule17`` 51 -> 53 (success 0.90 / 0.90: the eligible pick
+of this round), damped as well 53; ``colreg_pilot_rule17_late`` 54 -> 56 (28 + 28, stand-on
+compliance on ``colreg_mixed_val`` 0.38 against 0.35; success 0.96 / 0.86), damped as well
+56: the most of any pilot variant.  The gain is on ``colreg_mixed_val`` alone; the late one
+with it is ``colreg_pilot_rule17_late_clear``, a teacher to try.
 """
 
 from __future__ import annotations

@@ -53,7 +53,11 @@ encounter is judged from the heading at its entry, so a turn under way then must
 ``seek_limit_deg`` caps the course error of a turn for the goal.  Both were tried on the
 validation suites (the sixth and seventh rounds of ``experiments/colreg_pilot_tune.py``):
 neither keeps the course of an encounter that begins inside a turn, which drifts past the
-checks' 5 deg within one control period; off by default.
+checks' 5 deg within one control period; off by default.  With ``seek_clear`` the pilot
+seeks the goal only on the course nearest it that passes every target ahead at least
+``clear_m`` off (any course if none does), so that its own turn back to the goal does not
+create the risk of an encounter that would begin inside that turn; two more of 100 on the
+validation suites (the eighth round), off by default.
 
 The propeller otherwise holds ``cruise_throttle`` (the env's start revolutions: a
 stand-on vessel keeps her speed).  Pure and jittable, with the evaluator's policy
