@@ -131,6 +131,10 @@ The same with that pilot's yaw damped 4 times while it holds a stand-on course
 ``extremis_sow_pool_512_4m_teacher_rule17_late_damped/`` and ``seeds_102_103/...``,
 2026-12-25, 38 min with the test suite beside it, then 20 min alone): 49.0 (26.5 + 22.5) and
 49.5 (26.5 + 23.0), four seeds 49.25, equal to the bar (the late pilot's 49.25): not picked.
+Seeking the goal clear of every target instead (``--values colreg_pilot_rule17_late_clear``;
+files in ``extremis_sow_pool_512_4m_teacher_rule17_late_clear/`` and ``seeds_102_103/...``,
+17 min each alone): 49.5 (26.5 + 23.0) and 51.0 (28.5 + 22.5), four seeds 50.25 against
+49.25: the study's piece ``colreg_kickstart_held_converging_extremis_sow_pool512_4m_late_clear``.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 

@@ -149,6 +149,13 @@ REWARDS = {
     + RULE17_HELD_EXTREMIS_SOW
     + POOL512_4M
     + ("agent.teacher=colreg_pilot_rule17_late",),
+    # That setting with the late pilot seeking the goal only on courses that pass every
+    # target ahead 25 m off (colreg_pilot_rule17_late_clear): four validation seeds 50.25
+    # against 49.25 (colreg_kickstart_tune.py --field agent.teacher).
+    "colreg_kickstart_held_converging_extremis_sow_pool512_4m_late_clear": COLREG_REWARD
+    + RULE17_HELD_EXTREMIS_SOW
+    + POOL512_4M
+    + ("agent.teacher=colreg_pilot_rule17_late_clear",),
 }
 # Settings probed on the validation suites and not picked (colreg_kickstart_tune.py): never
 # trained as study pieces by default (``--rewards`` names them to train one anyway).
@@ -178,6 +185,8 @@ SETTING_NOTES = {
     "per seed instead of 2,000,000 (`agent.total_steps=4000000`)",
     "colreg_kickstart_held_converging_extremis_sow_pool512_4m_late": "that setting with the pilot giving way "
     "only within 20 m of a target while it stands on for another (`agent.teacher=colreg_pilot_rule17_late`)",
+    "colreg_kickstart_held_converging_extremis_sow_pool512_4m_late_clear": "that setting with the pilot seeking the "
+    "goal only on courses that pass every target ahead 25 m off (`agent.teacher=colreg_pilot_rule17_late_clear`)",
 }
 # Pieces trained on another family than SCENARIO: ``colreg_converging`` (1-3 targets that
 # all meet own ship at one point at one time, in random directions: the construction of
@@ -194,6 +203,7 @@ PIECE_SCENARIO = {
     "colreg_kickstart_held_converging_extremis_sow_pool512": "colreg_converging",
     "colreg_kickstart_held_converging_extremis_sow_pool512_4m": "colreg_converging",
     "colreg_kickstart_held_converging_extremis_sow_pool512_4m_late": "colreg_converging",
+    "colreg_kickstart_held_converging_extremis_sow_pool512_4m_late_clear": "colreg_converging",
 }
 
 
