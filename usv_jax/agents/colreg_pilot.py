@@ -109,22 +109,13 @@ PILOT_TARGET_OBS = (
 # as a teacher its students tie the late pilot's on the four validation seeds (49.25 each).
 # ``colreg_pilot_rule17_late_clear`` seeks the goal only on courses that pass every target
 # ahead clear_m off (``seek_clear``): 56 of 100, the eighth round.
+_LATE = {"rule17_first": True, "deadline_m": 20.0, "give_way_deadline_m": 20.0}
 PILOTS = {
     "colreg_pilot": {},
     "colreg_pilot_rule17": {"rule17_first": True, "deadline_m": 20.0, "give_way_deadline_m": 35.0},
-    "colreg_pilot_rule17_late": {"rule17_first": True, "deadline_m": 20.0, "give_way_deadline_m": 20.0},
-    "colreg_pilot_rule17_late_damped": {
-        "rule17_first": True,
-        "deadline_m": 20.0,
-        "give_way_deadline_m": 20.0,
-        "hold_damping": 4.0,
-    },
-    "colreg_pilot_rule17_late_clear": {
-        "rule17_first": True,
-        "deadline_m": 20.0,
-        "give_way_deadline_m": 20.0,
-        "seek_clear": True,
-    },
+    "colreg_pilot_rule17_late": _LATE,
+    "colreg_pilot_rule17_late_damped": _LATE | {"hold_damping": 4.0},
+    "colreg_pilot_rule17_late_clear": _LATE | {"seek_clear": True},
 }
 
 
@@ -209,7 +200,7 @@ class ColregPilot:
         course_range: float = COURSE_RANGE,
         anticipate_m: float = 0.0,
         hold_damping: float = YAW_DAMPING,
-        seek_limit_deg: float = 90.0,
+        seek_limit_deg: float = 180.0,
         seek_clear: bool = False,
     ):
         if target_obs not in PILOT_TARGET_OBS:
@@ -228,11 +219,6 @@ class ColregPilot:
         if steering not in STEERING:
             raise ValueError(f"ColregPilot.steering={steering!r} is invalid: choose one of {STEERING}")
         self.steering = steering
-        if steering == "course" and hold_damping != YAW_DAMPING:
-            raise ValueError(
-                f"ColregPilot.hold_damping={hold_damping!r} is invalid with steering='course': "
-                f"the env's autopilot damps the yaw ({YAW_DAMPING}); use steering='rudder'"
-            )
         self.course_range = float(course_range)  # the env's set course of the action +1 [rad]
         if not (isinstance(anticipate_m, (int, float)) and anticipate_m >= 0.0):
             raise ValueError(f"ColregPilot.anticipate_m={anticipate_m!r} is invalid: metres >= 0 (0: off)")
@@ -243,9 +229,15 @@ class ColregPilot:
                 f"ColregPilot.hold_damping={hold_damping!r} is invalid: a yaw damping >= {YAW_DAMPING} "
                 "(rudder per unit of r L / U0; the course autopilot's)"
             )
+        if steering == "course" and hold_damping != YAW_DAMPING:
+            raise ValueError(
+                f"ColregPilot.hold_damping={hold_damping!r} is invalid with steering='course': "
+                f"the env's autopilot damps the yaw ({YAW_DAMPING}); use steering='rudder'"
+            )
         self.hold_damping = float(hold_damping)
-        if not (isinstance(seek_limit_deg, (int, float)) and 0.0 < seek_limit_deg <= 90.0):
-            raise ValueError(f"ColregPilot.seek_limit_deg={seek_limit_deg!r} is invalid: degrees in (0, 90]")
+        # The default, 180 deg, leaves the goal's bearing as it is (no cap).
+        if not (isinstance(seek_limit_deg, (int, float)) and 0.0 < seek_limit_deg <= 180.0):
+            raise ValueError(f"ColregPilot.seek_limit_deg={seek_limit_deg!r} is invalid: degrees in (0, 180]")
         self.seek_limit = float(seek_limit_deg) * _DEG
         self.seek_clear = bool(seek_clear)
         if not self.extremis_speeds or min(self.extremis_speeds) < 0.0:

@@ -89,8 +89,7 @@ class PPOConfig(UpdateBudget):
     teacher: str = static(
         "none",
         "a teacher whose actions the policy also imitates (kickstarting): none, or a pilot of "
-        "usv_jax.agents.colreg_pilot.PILOTS (colreg_pilot, colreg_pilot_rule17, colreg_pilot_rule17_late, "
-        "colreg_pilot_rule17_late_damped, colreg_pilot_rule17_late_clear), or "
+        "usv_jax.agents.colreg_pilot.PILOTS (by name; a bad name's error lists them), or "
         "colreg_plans (usv_jax.agents.plan_teacher: the plan of each pool scenario, from teacher_plans), or "
         "init_policy (the policy of init_policy, frozen: fine-tuning that stays near its start)",
     )
