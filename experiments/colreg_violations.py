@@ -13,7 +13,9 @@ its compliance per encounter type and the first failed check of each violation
 rows: entry, first heading drift past 5 deg, verdict) with the goal's bearing from own
 ship's heading at entry and at the drift, and which way she drifted: whether the pilot
 leaves its course by steering for an off-bow goal (its "no manoeuvre" is steering for the
-goal) or by a manoeuvre.
+goal) or by a manoeuvre.  Each suite's line also counts the episodes where own ship both
+stands on for one target and must manoeuvre for another (:func:`conflicts`), and how many
+of them were passed compliantly.
 
 Result (2026-12-22, 2-core AMD EPYC, 5 min; the third tuning round's planner): of 48
 violations, 23 + 11 stand-on and 13 overtaken ``course_not_held``, and one head-on
@@ -86,6 +88,24 @@ def stand_on_summary(rows) -> dict:
     }
 
 
+# Encounter types that oblige own ship to keep course and speed, and those that oblige her
+# to manoeuvre (``summarise``'s per-episode ``types`` names).
+KEEP = ("stand_on", "overtaken")
+GIVE = ("head_on", "give_way", "overtaking")
+
+
+def conflicts(per_episode) -> dict:
+    """Episodes (``summarise``'s ``per_episode``) in which own ship both stands on for one
+    target and must manoeuvre for another (Imazu cases 10, 11, 16, 19 and 21 are of this
+    kind): how many, how many passed, and how many passed with every encounter compliant."""
+    mixed = [e for e in per_episode if set(e["types"]) & set(KEEP) and set(e["types"]) & set(GIVE)]
+    return {
+        "episodes": len(mixed),
+        "passed": sum(bool(e["passed"]) for e in mixed),
+        "passed_and_compliant": sum(bool(e["passed"] and e["compliant"]) for e in mixed),
+    }
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
@@ -113,8 +133,9 @@ def main():
         m = evaluation.summarise(episodes)
         shown = {k: round(v, 3) for k, v in m.items() if k.startswith("compliance")}
         violations = {k: v for k, v in m["violations"].items() if v}
-        print(suite, json.dumps(shown), json.dumps(violations), flush=True)
-        result["suites"][suite] = {"compliance": shown, "violations": violations}
+        both = conflicts(m["per_episode"])
+        print(suite, json.dumps(shown), json.dumps(violations), "stand on and give way:", json.dumps(both), flush=True)
+        result["suites"][suite] = {"compliance": shown, "violations": violations, "conflicts": both}
         if args.stand_on:
             rows = stand_on_rows(episodes, env)
             result["suites"][suite]["stand_on_encounters"] = rows

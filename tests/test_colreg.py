@@ -1011,6 +1011,21 @@ def test_the_pilot_reads_a_target_list_with_the_heading_entry_alike():
         ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, target_obs="ais")
 
 
+def test_the_violation_report_counts_episodes_that_stand_on_and_give_way_at_once(experiment):
+    """experiments/colreg_violations.py's conflict count: an episode is a conflict when it
+    latched a type that keeps course (stand-on, overtaken) and one that manoeuvres
+    (head-on, give-way, overtaking); no-encounter entries and single-duty episodes are not."""
+    report = experiment("colreg_violations")
+    episodes = [
+        {"types": ["stand_on", "give_way"], "passed": True, "compliant": True},
+        {"types": ["overtaken", "head_on", "none"], "passed": True, "compliant": False},
+        {"types": ["none", "stand_on", "overtaking"], "passed": False, "compliant": False},
+        {"types": ["stand_on", "stand_on"], "passed": True, "compliant": True},
+        {"types": ["give_way", "head_on", "none"], "passed": True, "compliant": True},
+    ]
+    assert report.conflicts(episodes) == {"episodes": 3, "passed": 2, "passed_and_compliant": 1}
+
+
 def test_the_imazu_drift_reader_finds_where_a_stand_on_course_was_left(experiment):
     """experiments/imazu_stand_on_drift.py on hand-made tracks of Imazu case 4 (one target
     crossing from port: own ship stands on): a straight track holds the course (and meets
