@@ -88,17 +88,20 @@ def stand_on_summary(rows) -> dict:
     }
 
 
-# Encounter types that oblige own ship to keep course and speed, and those that oblige her
-# to manoeuvre (``summarise``'s per-episode ``types`` names).
-KEEP = ("stand_on", "overtaken")
-GIVE = ("head_on", "give_way", "overtaking")
+def both_duties(types) -> bool:
+    """Whether an episode's latched encounter types (``colreg.ENCOUNTERS`` names) oblige own
+    ship to keep course and speed for one target (``colreg.stands_on``) and to manoeuvre
+    for another (any other type but none)."""
+    kinds = np.array([colreg.ENCOUNTERS.index(t) for t in types], np.int32)
+    keep = colreg.stands_on(kinds)
+    return bool(keep.any() and (~keep & (kinds != colreg.NONE)).any())
 
 
 def conflicts(per_episode) -> dict:
     """Episodes (``summarise``'s ``per_episode``) in which own ship both stands on for one
     target and must manoeuvre for another (Imazu cases 10, 11, 16, 19 and 21 are of this
     kind): how many, how many passed, and how many passed with every encounter compliant."""
-    mixed = [e for e in per_episode if set(e["types"]) & set(KEEP) and set(e["types"]) & set(GIVE)]
+    mixed = [e for e in per_episode if both_duties(e["types"])]
     return {
         "episodes": len(mixed),
         "passed": sum(bool(e["passed"]) for e in mixed),
