@@ -71,6 +71,7 @@ import time
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 import colreg_study  # noqa: E402
@@ -78,6 +79,7 @@ import colreg_study  # noqa: E402
 from usv_jax import evaluation  # noqa: E402
 from usv_jax.agents.colreg_pilot import PILOTS, ColregPilot  # noqa: E402
 from usv_jax.training.runs import write_json  # noqa: E402
+from usv_jax.world import colreg  # noqa: E402
 
 SUITES = ("colreg_converging_val", "colreg_mixed_val")
 METRICS = ("success_rate", "passed_rate", "compliance_rate", "compliance_stand_on")
@@ -163,7 +165,63 @@ ROUNDS = {
         for name in ("colreg_pilot_rule17", "colreg_pilot_rule17_late")
         for options in ({}, {"seek_clear": True}, {"seek_clear": True, "hold_damping": 4.0})
     ],
+    # The conflicts (own ship stands on for one target while another asks her to give way:
+    # ``conflicts``): the clear-seeking late pilot gives way once a target at risk is within
+    # 20 m, though the stand-on target may still be beyond the checks' 25 m, where Rule 17(a)
+    # still binds.  So how near the give-way turn may wait (both deadlines lowered
+    # together: round 5 lowered only the one for any target, and a give-way target still
+    # ended the hold at 20 m), and, the other way, an earlier give-way deadline.
+    "9": [
+        PILOTS["colreg_pilot_rule17_late_clear"] | options
+        for options in (
+            {},
+            {"deadline_m": 17.5, "give_way_deadline_m": 17.5},
+            {"deadline_m": 15.0, "give_way_deadline_m": 15.0},
+            {"deadline_m": 12.5, "give_way_deadline_m": 12.5},
+            {"give_way_deadline_m": 25.0},
+            {"give_way_deadline_m": 30.0},
+        )
+    ],
+    # Round 9's conflict episodes on the validation suites: most "course not held" begin with
+    # another target (often one own ship overtakes) 17-19 m off, inside the 20 m deadline,
+    # whose predicted CPA is under clear_m (25 m) though above the safe distance (10 m).  So
+    # a nearer CPA for such an emergency (``emergency_m``), with the deadlines as they are
+    # and lowered.
+    "10": [
+        PILOTS["colreg_pilot_rule17_late_clear"] | options
+        for e in (20.0, 15.0, 12.5)
+        for options in ({"emergency_m": e}, {"emergency_m": e, "deadline_m": 15.0, "give_way_deadline_m": 15.0})
+    ],
+    # Round 10 changed nothing: those targets would pass under the safe distance (7 m in
+    # colreg_converging_val episode 0, one own ship overtakes).  So the hold slows to the
+    # band's slowest speed while a target at risk asks her to give way (``hold_slow``),
+    # reaching it later; with the deadlines as they are and at 17.5 m.
+    "11": [
+        PILOTS["colreg_pilot_rule17_late_clear"] | {"hold_slow": True} | options
+        for options in ({}, {"deadline_m": 17.5, "give_way_deadline_m": 17.5})
+    ],
 }
+
+
+def both_duties(types) -> bool:
+    """Whether an episode's latched encounter types (``colreg.ENCOUNTERS`` names) oblige own
+    ship to keep course and speed for one target (``colreg.stands_on``) and to manoeuvre
+    for another (any other type but none)."""
+    kinds = np.array([colreg.ENCOUNTERS.index(t) for t in types], np.int32)
+    keep = colreg.stands_on(kinds)
+    return bool(keep.any() and (~keep & (kinds != colreg.NONE)).any())
+
+
+def conflicts(per_episode) -> dict:
+    """Episodes (``summarise``'s ``per_episode``) in which own ship both stands on for one
+    target and must manoeuvre for another (Imazu cases 10, 11, 16, 19 and 21 are of this
+    kind): how many, how many passed, and how many passed with every encounter compliant."""
+    mixed = [e for e in per_episode if both_duties(e["types"])]
+    return {
+        "episodes": len(mixed),
+        "passed": sum(bool(e["passed"]) for e in mixed),
+        "passed_and_compliant": sum(bool(e["passed"] and e["compliant"]) for e in mixed),
+    }
 
 
 def sail_variants(make_pilot, variants, envs, episodes: int = 50) -> list:
@@ -179,18 +237,24 @@ def sail_variants(make_pilot, variants, envs, episodes: int = 50) -> list:
             pilot = make_pilot(env, params, **options)
             (episodes_,) = evaluation.evaluate_params(pilot, {"unused": jnp.zeros(1)}, env, params, episodes)
             m = evaluation.summarise(episodes_)
-            row[suite] = {k: m[k] for k in METRICS} | {"passed_and_compliant": m["passed_and_compliant"]}
+            both = conflicts(m["per_episode"])
+            row[suite] = {k: m[k] for k in METRICS} | {
+                "passed_and_compliant": m["passed_and_compliant"],
+                "conflicts": both,
+            }
             row["passed_and_compliant"] += m["passed_and_compliant"]
+            row["conflicts_passed_and_compliant"] = (
+                row.get("conflicts_passed_and_compliant", 0) + both["passed_and_compliant"]
+            )
         rows.append(row)
         cells = " | ".join(
             f"{row[s]['success_rate']:.2f} {row[s]['passed_rate']:.2f} {row[s]['compliance_rate']:.3f} "
-            f"{row[s]['compliance_stand_on']:.3f} {row[s]['passed_and_compliant']}"
+            f"{row[s]['compliance_stand_on']:.3f} {row[s]['passed_and_compliant']} "
+            f"{row[s]['conflicts']['passed_and_compliant']}/{row[s]['conflicts']['episodes']}"
             for s in envs
         )
-        print(
-            f"{json.dumps(options)} | {cells} | {row['passed_and_compliant']} ({time.perf_counter() - t0:.0f} s)",
-            flush=True,
-        )
+        total = f"{row['passed_and_compliant']} (conflicts {row['conflicts_passed_and_compliant']})"
+        print(f"{json.dumps(options)} | {cells} | {total} ({time.perf_counter() - t0:.0f} s)", flush=True)
     return rows
 
 
@@ -217,7 +281,10 @@ def main():
     variants = pool if args.only is None else [pool[int(i)] for i in args.only.split(",")]
     rows = sail_variants(ColregPilot.for_env, variants, envs)
     pick = best_eligible(rows, SUITES, args.min_success)
-    print("columns per suite: success, passed, compliance, stand-on compliance, passed and compliant")
+    print(
+        "columns per suite: success, passed, compliance, stand-on compliance, passed and compliant, "
+        "conflict episodes passed and compliant / conflict episodes"
+    )
     chosen = json.dumps(pick["options"]) if pick else "none (no variant is eligible)"
     print(f"pick (success >= {args.min_success} on both): {chosen}")
     if args.json:

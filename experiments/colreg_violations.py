@@ -40,6 +40,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 import colreg_pilot_tune  # noqa: E402
 import colreg_standon  # noqa: E402
 import colreg_study  # noqa: E402
+from colreg_pilot_tune import conflicts  # noqa: E402
 
 from usv_jax import evaluation  # noqa: E402
 from usv_jax.training.runs import read_json, write_json  # noqa: E402
@@ -85,27 +86,6 @@ def stand_on_summary(rows) -> dict:
         ],
         "drift_to_starboard": sum(r["drift_side"] > 0 for r in bad),
         "goal_off_the_bow_at_entry": sum(abs(r["goal_bearing_at_entry_deg"]) > 2.0 for r in bad),
-    }
-
-
-def both_duties(types) -> bool:
-    """Whether an episode's latched encounter types (``colreg.ENCOUNTERS`` names) oblige own
-    ship to keep course and speed for one target (``colreg.stands_on``) and to manoeuvre
-    for another (any other type but none)."""
-    kinds = np.array([colreg.ENCOUNTERS.index(t) for t in types], np.int32)
-    keep = colreg.stands_on(kinds)
-    return bool(keep.any() and (~keep & (kinds != colreg.NONE)).any())
-
-
-def conflicts(per_episode) -> dict:
-    """Episodes (``summarise``'s ``per_episode``) in which own ship both stands on for one
-    target and must manoeuvre for another (Imazu cases 10, 11, 16, 19 and 21 are of this
-    kind): how many, how many passed, and how many passed with every encounter compliant."""
-    mixed = [e for e in per_episode if both_duties(e["types"])]
-    return {
-        "episodes": len(mixed),
-        "passed": sum(bool(e["passed"]) for e in mixed),
-        "passed_and_compliant": sum(bool(e["passed"] and e["compliant"]) for e in mixed),
     }
 
 

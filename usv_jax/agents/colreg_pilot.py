@@ -109,6 +109,10 @@ PILOT_TARGET_OBS = (
 # as a teacher its students tie the late pilot's on the four validation seeds (49.25 each).
 # ``colreg_pilot_rule17_late_clear`` seeks the goal only on courses that pass every target
 # ahead clear_m off (``seek_clear``): 56 of 100, the eighth round.
+# ``colreg_pilot_rule17_late_slow`` is that pilot holding a stand-on course at the band's
+# slowest speed while a target at risk asks it to give way (``hold_slow``), both deadlines
+# at 17.5 m: 58 of 100, 13 of the 44 conflict episodes (the clear pilot 11), the eleventh
+# round; success 0.94 / 0.84.
 _LATE = {"rule17_first": True, "deadline_m": 20.0, "give_way_deadline_m": 20.0}
 PILOTS = {
     "colreg_pilot": {},
@@ -116,6 +120,8 @@ PILOTS = {
     "colreg_pilot_rule17_late": _LATE,
     "colreg_pilot_rule17_late_damped": _LATE | {"hold_damping": 4.0},
     "colreg_pilot_rule17_late_clear": _LATE | {"seek_clear": True},
+    "colreg_pilot_rule17_late_slow": _LATE
+    | {"seek_clear": True, "hold_slow": True, "deadline_m": 17.5, "give_way_deadline_m": 17.5},
 }
 
 
@@ -202,6 +208,8 @@ class ColregPilot:
         hold_damping: float = YAW_DAMPING,
         seek_limit_deg: float = 180.0,
         seek_clear: bool = False,
+        emergency_m: float | None = None,
+        hold_slow: bool = False,
     ):
         if target_obs not in PILOT_TARGET_OBS:
             raise ValueError(f"ColregPilot.target_obs={target_obs!r} is invalid: choose one of {PILOT_TARGET_OBS}")
@@ -240,6 +248,17 @@ class ColregPilot:
             raise ValueError(f"ColregPilot.seek_limit_deg={seek_limit_deg!r} is invalid: degrees in (0, 180]")
         self.seek_limit = float(seek_limit_deg) * _DEG
         self.seek_clear = bool(seek_clear)
+        # None: a target is a danger that ends the stand-on hold when it would pass closer than
+        # clear_m (the risk the pilot gives way for), as before the option existed.
+        emergency_m = clear_m if emergency_m is None else emergency_m
+        if not (isinstance(emergency_m, (int, float)) and 0.0 < emergency_m <= clear_m):
+            raise ValueError(
+                f"ColregPilot.emergency_m={emergency_m!r} is invalid: metres in (0, clear_m={clear_m}] (None: clear_m)"
+            )
+        self.emergency = float(emergency_m)
+        self.hold_slow = bool(hold_slow)
+        if self.hold_slow and not self.rule17_first:
+            raise ValueError("ColregPilot.hold_slow=True is invalid without rule17_first=True (it slows the hold)")
         if not self.extremis_speeds or min(self.extremis_speeds) < 0.0:
             raise ValueError(
                 f"ColregPilot.extremis_speeds={extremis_speeds!r} is invalid: "
@@ -328,8 +347,12 @@ class ColregPilot:
             # (the give-way turn waits until every such target is in extremis or past),
             # unless some target at risk comes within deadline_m.  A give-way turn under
             # way is finished first (until it is min_turn off its origin: readily apparent).
-            emergency = jnp.any(ahead & risky & (rng < self.deadline)) | jnp.any(
-                must_act & risky & (rng < self.give_way_deadline)
+            # A danger is a CPA under emergency_m (clear_m unless set nearer): a target that
+            # would pass between it and clear_m does not end the hold (Rule 17(a) binds while
+            # the stand-on target is beyond the extremis range; Rule 13 asks only to keep clear).
+            danger = dcpa < self.emergency
+            emergency = jnp.any(ahead & danger & (rng < self.deadline)) | jnp.any(
+                must_act & danger & (rng < self.give_way_deadline)
             )
             apparent = (c.mode != 1) | (jnp.abs(colreg.wrap(psi - c.origin)) >= self.min_turn)
             holding = jnp.any(stands & (rng >= self.extremis)) & ~emergency & apparent
@@ -385,6 +408,13 @@ class ColregPilot:
             jnp.where(standing, jnp.where(at_risk, so_course, origin), seek),
         )
         throttle = self.cruise * jnp.where(act_now, so_speed, 1.0)
+        if self.hold_slow:
+            # Holding for a stand-on target while another at risk asks her to give way, the
+            # slowest speed of the stand-on band: the give-way target (often one she
+            # overtakes) is then reached later, so the hold may last until the stand-on
+            # target is within the extremis range (Rule 17(a) allows the band's change).
+            waiting = holding & jnp.any(must_act & risky)
+            throttle = jnp.where(waiting, self.cruise * min(STAND_ON_SPEEDS), throttle)
         mode = jnp.where(giving_way, 1, jnp.where(standing, 2, 0))
         if self.steering == "course":  # the set course, from the goal's bearing (psi + goal)
             steer = course_action(set_course - psi, goal, self.course_range)
