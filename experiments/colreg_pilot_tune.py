@@ -59,6 +59,20 @@ of this round), damped as well 53; ``colreg_pilot_rule17_late`` 54 -> 56 (28 + 2
 compliance on ``colreg_mixed_val`` 0.38 against 0.35; success 0.96 / 0.86), damped as well
 56: the most of any pilot variant.  The gain is on ``colreg_mixed_val`` alone; the late one
 with it is ``colreg_pilot_rule17_late_clear``, a teacher to try.
+Each row now also counts the conflict episodes (own ship stands on for one target while
+another asks her to give way, :func:`conflicts`: 14 of ``colreg_converging_val`` and 30 of
+``colreg_mixed_val``) passed and compliant.  The ninth round (``--round 9 --json
+experiments/results/colreg/pilot_tuning_round9.json``, 2026-12-25, 2-core AMD EPYC, 1.6 min):
+``colreg_pilot_rule17_late_clear`` 56 (11 of the 44 conflicts); both deadlines at 17.5, 15 or
+12.5 m: 57 each (12; success 0.92-0.94 / 0.82-0.86); the give-way deadline at 25 or 30 m: 54
+(9).  The tenth (``--round 10``, 2 min): a nearer CPA for the emergency that ends the hold
+(``emergency_m`` 20, 15, 12.5) changes nothing (56 and 57 as without): the targets that end
+it would pass under the safe distance (7 m in ``colreg_converging_val`` episode 0).  The
+eleventh (``--round 11 --json experiments/results/colreg/pilot_tuning_round11.json``, 1 min):
+holding at the band's slowest speed while a target at risk asks for a give-way turn
+(``hold_slow``): 57 (12), with both deadlines at 17.5 m 58 (30 + 28; 13 of the conflicts,
+stand-on compliance 0.33 / 0.33; success 0.94 / 0.84): ``colreg_pilot_rule17_late_slow``, a
+teacher to try; none is eligible by the success rule.
 """
 
 from __future__ import annotations

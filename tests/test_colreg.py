@@ -920,6 +920,38 @@ def test_a_clear_seeking_pilot_turns_for_the_goal_only_on_courses_that_pass_targ
     assert abs(_pilot_rudder(wide, seek_clear=True)[0]) < 1e-3
 
 
+def test_a_pilot_may_hold_a_stand_on_course_slower_and_past_a_target_that_passes_clear():
+    """hold_slow: standing on for a ship crossing from port (57 m off) while one crossing
+    from starboard (80 m off, its CPA under clear_m) asks to give way, the late pilot holds
+    at the speed that passes widest (here the cruise) and the slow-holding one at the
+    band's slowest (-15%).  emergency_m: a ship own ship overtakes, 19 m off and within the
+    late pilot's 20 m deadline, that would pass 15 m off (above the 10 m safe distance, under
+    clear_m) ends the late pilot's hold, but not the hold of one whose emergency is a CPA
+    under 12.5 m; one that would pass 8 m off ends both."""
+    from usv_jax.agents.colreg_pilot import PILOTS, ColregPilot
+
+    late = PILOTS["colreg_pilot_rule17_late"]
+    stand_on = (50.0, -50.0, -2.0, 2.0)
+
+    def throttle_and_mode(obs, **options):
+        pilot = ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, cruise_throttle=0.7, **(late | options))
+        carry, action = pilot.act(None, pilot.init_carry(1), obs, jnp.array([True]))
+        return round(float(action[0, 0]) / 0.7, 4), int(carry.mode[0])
+
+    waiting = _pilot_obs(0.0, (38.0, -43.0, -2.0, 1.8), C.STAND_ON, (65.0, 47.0, -0.5, -0.5), C.GIVE_WAY)
+    assert throttle_and_mode(waiting) == (1.0, 2)
+    assert throttle_and_mode(waiting, hold_slow=True) == (0.85, 2)
+    alongside = _pilot_obs(0.0, stand_on, C.STAND_ON, (12.0, 15.0, -1.0, 0.0), C.OVERTAKING)
+    assert throttle_and_mode(alongside)[1] == 1
+    assert throttle_and_mode(alongside, emergency_m=12.5)[1] == 2
+    close = _pilot_obs(0.0, stand_on, C.STAND_ON, (12.0, 8.0, -1.0, 0.0), C.OVERTAKING)
+    assert throttle_and_mode(close, emergency_m=12.5)[1] == 1
+    with pytest.raises(ValueError, match=r"ColregPilot.emergency_m=30.0 is invalid: metres in \(0, clear_m=25.0\]"):
+        ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, emergency_m=30.0)
+    with pytest.raises(ValueError, match=r"ColregPilot.hold_slow=True is invalid without rule17_first=True"):
+        ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, hold_slow=True)
+
+
 def test_a_pilot_steering_a_course_sets_the_course_the_rudder_pilot_steers_for():
     from usv_jax.agents.colreg_pilot import ColregPilot
     from usv_jax.dynamics.actuators import COURSE_GAIN

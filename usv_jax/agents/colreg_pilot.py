@@ -57,7 +57,13 @@ checks' 5 deg within one control period; off by default.  With ``seek_clear`` th
 seeks the goal only on the course nearest it that passes every target ahead at least
 ``clear_m`` off (any course if none does), so that its own turn back to the goal does not
 create the risk of an encounter that would begin inside that turn; two more of 100 on the
-validation suites (the eighth round), off by default.
+validation suites (the eighth round), off by default.  ``emergency_m`` (with
+``rule17_first``) is the predicted CPA under which a target within a deadline ends the
+stand-on hold (``clear_m`` by default, the risk the pilot gives way for); ``hold_slow`` holds
+a stand-on course at the band's slowest speed while a target at risk asks for a give-way
+turn, so that it is reached later and the hold may last until the stand-on target is in
+extremis (the tenth and eleventh rounds: the first changes nothing, the second two more of
+100 with the deadlines at 17.5 m); off by default.
 
 The propeller otherwise holds ``cruise_throttle`` (the env's start revolutions: a
 stand-on vessel keeps her speed).  Pure and jittable, with the evaluator's policy
