@@ -135,6 +135,11 @@ Seeking the goal clear of every target instead (``--values colreg_pilot_rule17_l
 files in ``extremis_sow_pool_512_4m_teacher_rule17_late_clear/`` and ``seeds_102_103/...``,
 17 min each alone): 49.5 (26.5 + 23.0) and 51.0 (28.5 + 22.5), four seeds 50.25 against
 49.25: the study's piece ``colreg_kickstart_held_converging_extremis_sow_pool512_4m_late_clear``.
+The slow-holding pilot (``--values colreg_pilot_rule17_late_slow``, 58 of 100 where the clear
+one has 56; files in ``extremis_sow_pool_512_4m_teacher_rule17_late_slow/`` and
+``seeds_102_103/...``, 2026-12-25, 27 min with a test beside it, then 23 min alone): 50.0
+(27.0 + 23.0; success 0.78, 0.84 / 0.96, 0.92) and 50.5 (28.0 + 22.5; collisions 0.12, 0.08
+on ``colreg_converging_val``), four seeds 50.25, equal to the bar (50.25): not picked.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 

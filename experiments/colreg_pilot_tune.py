@@ -72,7 +72,18 @@ eleventh (``--round 11 --json experiments/results/colreg/pilot_tuning_round11.js
 holding at the band's slowest speed while a target at risk asks for a give-way turn
 (``hold_slow``): 57 (12), with both deadlines at 17.5 m 58 (30 + 28; 13 of the conflicts,
 stand-on compliance 0.33 / 0.33; success 0.94 / 0.84): ``colreg_pilot_rule17_late_slow``, a
-teacher to try; none is eligible by the success rule.
+teacher to try; none is eligible by the success rule.  The twelfth (``--round 12 --json
+experiments/results/colreg/pilot_tuning_round12.json``, 1.3 min): the hold passing widest the
+targets that ask for a give-way turn (``hold_for_give_way``) instead of every target ahead:
+57 and 58, no change, because the candidate courses are 5 deg apart from the heading and the
+band of 4 deg about the origin holds one or two of them (the hold chose mostly a speed).
+The thirteenth (``--round 13 --json experiments/results/colreg/pilot_tuning_round13.json``,
+2.5 min): 5 or 9 more courses spanning the band (``band_courses``): the clear pilot 56
+either way, its success up from 0.96 / 0.86 to 0.98 / 0.94-0.96 (the eligible pick of the
+round: the slow pilot with 9, 57); the slow pilot with them and ``hold_for_give_way`` 60
+(31 + 29; 14 of the 44 conflicts; success 0.96 / 0.88; stand-on compliance 0.36 / 0.36),
+with 5 or 9 alike, the most of any pilot variant: ``colreg_pilot_rule17_late_band`` (with 5),
+a teacher to try.
 """
 
 from __future__ import annotations
@@ -213,6 +224,27 @@ ROUNDS = {
     "11": [
         PILOTS["colreg_pilot_rule17_late_clear"] | {"hold_slow": True} | options
         for options in ({}, {"deadline_m": 17.5, "give_way_deadline_m": 17.5})
+    ],
+    # Round 11's pilot still leaves most stand-on courses in the conflicts for a ship it
+    # overtakes (16 m off when the hold ends, the stand-on target 30-56 m off): its band
+    # passed the targets ahead widest, and the stand-on target, on a collision course, set
+    # that minimum.  So the band passing widest the targets that ask for a give-way turn
+    # (``hold_for_give_way``), with and without the slow hold.
+    "12": [
+        PILOTS[name] | {"hold_for_give_way": True} | options
+        for name in ("colreg_pilot_rule17_late_clear", "colreg_pilot_rule17_late_slow")
+        for options in ({}, {"hold_slow": False} if name.endswith("slow") else {"hold_slow": True})
+    ],
+    # Round 12 changed nothing, and the reason: the candidate courses are 5 deg apart from
+    # the present heading, so the hold's 4 deg band about the origin holds one or two
+    # (with the heading on the origin, the origin alone) and the hold chooses mostly a
+    # speed.  So band_courses more courses spanning the band about the origin, with and
+    # without hold_for_give_way.
+    "13": [
+        PILOTS[name] | {"band_courses": b} | options
+        for name in ("colreg_pilot_rule17_late_clear", "colreg_pilot_rule17_late_slow")
+        for b in (5, 9)
+        for options in ({}, {"hold_for_give_way": True})
     ],
 }
 

@@ -540,7 +540,7 @@ def test_bad_agent_config_names_the_field():
         match=r"PPOConfig.teacher='expert' is invalid: choose one of "
         r"\('none', 'colreg_pilot', 'colreg_pilot_rule17', 'colreg_pilot_rule17_late', "
         r"'colreg_pilot_rule17_late_damped', 'colreg_pilot_rule17_late_clear', "
-        r"'colreg_pilot_rule17_late_slow', 'colreg_plans', 'init_policy'\)",
+        r"'colreg_pilot_rule17_late_slow', 'colreg_pilot_rule17_late_band', 'colreg_plans', 'init_policy'\)",
     ):
         ppo.PPOConfig(teacher="expert")
     with pytest.raises(ValueError, match="PPOConfig.teacher_anneal"):

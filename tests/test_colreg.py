@@ -952,6 +952,34 @@ def test_a_pilot_may_hold_a_stand_on_course_slower_and_past_a_target_that_passes
         ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, hold_slow=True)
 
 
+def test_a_pilot_with_band_courses_holds_a_stand_on_course_off_the_origin_within_the_band():
+    """band_courses: standing on for a ship crossing from port while own ship overtakes one
+    35 m ahead, 5 m to starboard (port), the late pilot's candidate grid (5 deg apart) leaves
+    it the origin alone, and 5 more courses across the 4 deg band let it hold 4 deg to port
+    (starboard), away from the ship ahead; passing widest the targets that ask for a
+    give-way turn (hold_for_give_way) it also slows to the band's -15% there, where the
+    widest pass of both ships is at +15%."""
+    from usv_jax.agents.colreg_pilot import PILOTS, ColregPilot
+
+    late = PILOTS["colreg_pilot_rule17_late"]
+
+    def hold(side, **options):
+        obs = _pilot_obs(0.0, (50.0, -50.0, -2.0, 2.0), C.STAND_ON, (35.0, 5.0 * side, -1.0, 0.0), C.OVERTAKING)
+        pilot = ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, cruise_throttle=0.7, **(late | options))
+        carry, action = pilot.act(None, pilot.init_carry(1), obs, jnp.array([True]))
+        assert int(carry.mode[0]) == 2
+        return round(float(np.degrees(carry.ref[0] - carry.origin[0])), 3), round(float(action[0, 0]) / 0.7, 4)
+
+    assert hold(1)[0] == 0.0 and hold(-1)[0] == 0.0
+    assert hold(1, band_courses=5)[0] == pytest.approx(-4.0)
+    assert hold(-1, band_courses=5) == (pytest.approx(4.0), 1.15)
+    assert hold(-1, band_courses=5, hold_for_give_way=True) == (pytest.approx(4.0), 0.85)
+    with pytest.raises(ValueError, match=r"ColregPilot.band_courses=-1 is invalid"):
+        ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, band_courses=-1)
+    with pytest.raises(ValueError, match=r"ColregPilot.hold_for_give_way=True is invalid without rule17_first"):
+        ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, hold_for_give_way=True)
+
+
 def test_a_pilot_steering_a_course_sets_the_course_the_rudder_pilot_steers_for():
     from usv_jax.agents.colreg_pilot import ColregPilot
     from usv_jax.dynamics.actuators import COURSE_GAIN

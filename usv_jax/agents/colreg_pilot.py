@@ -63,7 +63,12 @@ stand-on hold (``clear_m`` by default, the risk the pilot gives way for); ``hold
 a stand-on course at the band's slowest speed while a target at risk asks for a give-way
 turn, so that it is reached later and the hold may last until the stand-on target is in
 extremis (the tenth and eleventh rounds: the first changes nothing, the second two more of
-100 with the deadlines at 17.5 m); off by default.
+100 with the deadlines at 17.5 m); ``hold_for_give_way`` chooses that hold's course and speed
+by the widest pass of the targets that ask for a give-way turn (not of every target ahead:
+the stand-on target on its collision course otherwise sets the minimum), and
+``band_courses`` adds that many courses spanning the hold's band about the encounter's
+origin to the grid (whose courses, 5 deg apart from the heading, leave one or two in the
+band); together with ``hold_slow``, 60 of 100 (the thirteenth round); off by default.
 
 The propeller otherwise holds ``cruise_throttle`` (the env's start revolutions: a
 stand-on vessel keeps her speed).  Pure and jittable, with the evaluator's policy
@@ -119,6 +124,11 @@ PILOT_TARGET_OBS = (
 # slowest speed while a target at risk asks it to give way (``hold_slow``), both deadlines
 # at 17.5 m: 58 of 100, 13 of the 44 conflict episodes (the clear pilot 11), the eleventh
 # round; success 0.94 / 0.84.
+# ``colreg_pilot_rule17_late_band`` is that pilot choosing its stand-on hold among 5 more
+# courses spanning the 4 deg band about the encounter's origin (``band_courses``; the grid's
+# are 5 deg apart from the present heading) and passing widest the targets that ask it to
+# give way (``hold_for_give_way``): 60 of 100, 14 of the 44 conflicts, success 0.96 / 0.88,
+# the thirteenth round.
 _LATE = {"rule17_first": True, "deadline_m": 20.0, "give_way_deadline_m": 20.0}
 PILOTS = {
     "colreg_pilot": {},
@@ -128,6 +138,15 @@ PILOTS = {
     "colreg_pilot_rule17_late_clear": _LATE | {"seek_clear": True},
     "colreg_pilot_rule17_late_slow": _LATE
     | {"seek_clear": True, "hold_slow": True, "deadline_m": 17.5, "give_way_deadline_m": 17.5},
+    "colreg_pilot_rule17_late_band": _LATE
+    | {
+        "seek_clear": True,
+        "hold_slow": True,
+        "deadline_m": 17.5,
+        "give_way_deadline_m": 17.5,
+        "band_courses": 5,
+        "hold_for_give_way": True,
+    },
 }
 
 
@@ -216,6 +235,8 @@ class ColregPilot:
         seek_clear: bool = False,
         emergency_m: float | None = None,
         hold_slow: bool = False,
+        hold_for_give_way: bool = False,
+        band_courses: int = 0,
     ):
         if target_obs not in PILOT_TARGET_OBS:
             raise ValueError(f"ColregPilot.target_obs={target_obs!r} is invalid: choose one of {PILOT_TARGET_OBS}")
@@ -265,6 +286,14 @@ class ColregPilot:
         self.hold_slow = bool(hold_slow)
         if self.hold_slow and not self.rule17_first:
             raise ValueError("ColregPilot.hold_slow=True is invalid without rule17_first=True (it slows the hold)")
+        self.hold_for_give_way = bool(hold_for_give_way)
+        if not (isinstance(band_courses, int) and band_courses >= 0):
+            raise ValueError(f"ColregPilot.band_courses={band_courses!r} is invalid: an int >= 0 (0: off)")
+        self.band_courses = band_courses
+        if self.hold_for_give_way and not self.rule17_first:
+            raise ValueError(
+                "ColregPilot.hold_for_give_way=True is invalid without rule17_first=True (it steers the hold)"
+            )
         if not self.extremis_speeds or min(self.extremis_speeds) < 0.0:
             raise ValueError(
                 f"ColregPilot.extremis_speeds={extremis_speeds!r} is invalid: "
@@ -334,10 +363,14 @@ class ColregPilot:
         speeds = jnp.asarray(speed_list)
         in_band_speeds = np.arange(len(speed_list)) < len(STAND_ON_SPEEDS)
         extremis_speeds = in_band_speeds if shared else ~in_band_speeds
-        cos, sin = jnp.cos(theta), jnp.sin(theta)
-        own_c = jnp.stack([cos * own[0] - sin * own[1], sin * own[0] + cos * own[1]], -1)  # [C, 2]
-        v_c = (v_rel + own)[None, None] - speeds[:, None, None, None] * own_c[None, :, None, :]  # [S, C, K, 2]
-        tcpa_c, dcpa_all = colreg.cpa_ahead(p, v_c)  # [S, C, K]
+
+        def cpa_grid(theta):  # each target's (TCPA, DCPA) [S, C, K] under courses theta [C]
+            cos, sin = jnp.cos(theta), jnp.sin(theta)
+            own_c = jnp.stack([cos * own[0] - sin * own[1], sin * own[0] + cos * own[1]], -1)  # [C, 2]
+            v_c = (v_rel + own)[None, None] - speeds[:, None, None, None] * own_c[None, :, None, :]  # [S, C, K, 2]
+            return colreg.cpa_ahead(p, v_c)
+
+        tcpa_c, dcpa_all = cpa_grid(theta)  # [S, C, K]
         dcpa_c, tcpa_1 = dcpa_all[CRUISE], tcpa_c[CRUISE]  # at the present speed
         clear_c = (dcpa_c >= self.clear) | (tcpa_1 <= 0.0)  # [C, K]
         tcpa, dcpa = colreg.cpa_ahead(p, v_rel)
@@ -390,16 +423,31 @@ class ColregPilot:
             extremis = standing & ~holding & at_risk
         else:
             extremis = jnp.any(stands & (rng < self.extremis) & risky)
-        so_clear = jnp.min(jnp.where(watch, dcpa_all, jnp.inf), -1)  # [S, C]
-        band = jnp.abs(course - origin) <= self.hold_deg
+        if self.hold_for_give_way:
+            # Holding while a target at risk asks her to give way, the band's course and speed
+            # are those that pass that target widest: the stand-on target (whose CPA the band
+            # cannot move much) would otherwise set the minimum, and the 4 deg held for a
+            # minute moves the pass of a ship she overtakes by metres.
+            watch = jnp.where(holding & jnp.any(must_act & risky), must_act, watch)
+        so_courses, so_dcpa = course, dcpa_all
+        if self.band_courses:
+            # The grid's courses are 5 deg apart from the present heading, so the band of
+            # hold_deg (4 deg) about the origin holds one or two of them; band_courses more
+            # span the band about the origin itself.
+            band_theta = colreg.wrap(origin - psi) + jnp.linspace(-self.hold_deg, self.hold_deg, self.band_courses)
+            so_courses = jnp.concatenate([course, psi + band_theta])
+            so_dcpa = jnp.concatenate([dcpa_all, cpa_grid(band_theta)[1]], axis=1)
+        so_clear = jnp.min(jnp.where(watch, so_dcpa, jnp.inf), -1)  # [S, C]
+        band = jnp.abs(colreg.wrap(so_courses - origin)) <= self.hold_deg + 1e-6
         allowed = jnp.where(
             extremis,
-            (starboard_of_origin >= self.extremis_turn)[None] & extremis_speeds[:, None],
+            (so_courses - origin >= self.extremis_turn)[None] & extremis_speeds[:, None],
             band[None] & in_band_speeds[:, None],
         )
         so_score = jnp.where(allowed, so_clear, -1e6).reshape(-1)
         pick = jnp.argmax(so_score)
-        so_speed, so_course = speeds[pick // self.candidates], course[pick % self.candidates]
+        n_so = so_courses.shape[0]
+        so_speed, so_course = speeds[pick // n_so], so_courses[pick % n_so]
         act_now = standing & at_risk
         seek = psi + jnp.clip(goal, -self.seek_limit, self.seek_limit)
         if self.seek_clear:
