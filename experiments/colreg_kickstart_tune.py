@@ -140,6 +140,11 @@ one has 56; files in ``extremis_sow_pool_512_4m_teacher_rule17_late_slow/`` and
 ``seeds_102_103/...``, 2026-12-25, 27 min with a test beside it, then 23 min alone): 50.0
 (27.0 + 23.0; success 0.78, 0.84 / 0.96, 0.92) and 50.5 (28.0 + 22.5; collisions 0.12, 0.08
 on ``colreg_converging_val``), four seeds 50.25, equal to the bar (50.25): not picked.
+The band pilot (``--values colreg_pilot_rule17_late_band``, 60 of 100; files in
+``extremis_sow_pool_512_4m_teacher_rule17_late_band/`` and ``seeds_102_103/...``, 21 and 22
+min alone): 48.0 (24.0 + 24.0; success 0.96, 0.92 / 0.92, 0.98; stand-on compliance 0.27,
+0.11 / 0.24, 0.18) and 50.5 (27.0 + 23.5), four seeds 49.25 against 50.25: not picked.  The
+teacher's four more episodes on the validation suites did not reach its students.
 
     python experiments/colreg_kickstart_tune.py --out runs/kick_val
 
