@@ -277,7 +277,7 @@ def sail_variants(make_pilot, variants, envs, episodes: int = 50) -> list:
     suites; each row printed as it comes, with its seconds."""
     rows = []
     for options in variants:
-        row = {"options": options, "passed_and_compliant": 0}
+        row = {"options": options, "passed_and_compliant": 0, "conflicts_passed_and_compliant": 0}
         t0 = time.perf_counter()
         for suite, (env, params) in envs.items():
             pilot = make_pilot(env, params, **options)
@@ -289,9 +289,7 @@ def sail_variants(make_pilot, variants, envs, episodes: int = 50) -> list:
                 "conflicts": both,
             }
             row["passed_and_compliant"] += m["passed_and_compliant"]
-            row["conflicts_passed_and_compliant"] = (
-                row.get("conflicts_passed_and_compliant", 0) + both["passed_and_compliant"]
-            )
+            row["conflicts_passed_and_compliant"] += both["passed_and_compliant"]
         rows.append(row)
         cells = " | ".join(
             f"{row[s]['success_rate']:.2f} {row[s]['passed_rate']:.2f} {row[s]['compliance_rate']:.3f} "

@@ -14,8 +14,8 @@ rows: entry, first heading drift past 5 deg, verdict) with the goal's bearing fr
 ship's heading at entry and at the drift, and which way she drifted: whether the pilot
 leaves its course by steering for an off-bow goal (its "no manoeuvre" is steering for the
 goal) or by a manoeuvre.  Each suite's line also counts the episodes where own ship both
-stands on for one target and must manoeuvre for another (:func:`conflicts`), and how many
-of them were passed compliantly.
+stands on for one target and must manoeuvre for another (``colreg_pilot_tune.conflicts``),
+and how many of them were passed compliantly.
 
 Result (2026-12-22, 2-core AMD EPYC, 5 min; the third tuning round's planner): of 48
 violations, 23 + 11 stand-on and 13 overtaken ``course_not_held``, and one head-on
@@ -40,7 +40,6 @@ sys.path.insert(0, os.path.dirname(__file__))
 import colreg_pilot_tune  # noqa: E402
 import colreg_standon  # noqa: E402
 import colreg_study  # noqa: E402
-from colreg_pilot_tune import conflicts  # noqa: E402
 
 from usv_jax import evaluation  # noqa: E402
 from usv_jax.training.runs import read_json, write_json  # noqa: E402
@@ -116,7 +115,7 @@ def main():
         m = evaluation.summarise(episodes)
         shown = {k: round(v, 3) for k, v in m.items() if k.startswith("compliance")}
         violations = {k: v for k, v in m["violations"].items() if v}
-        both = conflicts(m["per_episode"])
+        both = colreg_pilot_tune.conflicts(m["per_episode"])
         print(suite, json.dumps(shown), json.dumps(violations), "stand on and give way:", json.dumps(both), flush=True)
         result["suites"][suite] = {"compliance": shown, "violations": violations, "conflicts": both}
         if args.stand_on:

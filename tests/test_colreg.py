@@ -803,12 +803,18 @@ def _pilot_obs(goal_deg=0.0, target=None, kind=C.NONE, second=None, second_kind=
     return jnp.asarray(obs)[None]
 
 
-def _pilot_rudder(obs, carry=None, list_range=120.0, **options):
+def _pilot_act(obs, carry=None, list_range=120.0, **options):
+    """(carry, action) of a pilot for :func:`_pilot_obs`'s layout (cruise throttle 0.7), a
+    fresh episode unless ``carry`` is given."""
     from usv_jax.agents.colreg_pilot import ColregPilot
 
     pilot = ColregPilot(4, True, 2, list_range, 2.0, 4.0, 0.5, cruise_throttle=0.7, **options)
     reset = jnp.array([carry is None])
-    carry, action = pilot.act(None, pilot.init_carry(1) if carry is None else carry, obs, reset)
+    return pilot.act(None, pilot.init_carry(1) if carry is None else carry, obs, reset)
+
+
+def _pilot_rudder(obs, carry=None, list_range=120.0, **options):
+    carry, action = _pilot_act(obs, carry, list_range, **options)
     throttle = float(action[0, 0]) / 0.7
     # The cruise propeller speed, or one within Rule 17's 20% band standing on.
     assert throttle == pytest.approx(1.0) or (carry.mode[0] == 2 and abs(throttle - 1.0) < 0.2), throttle
@@ -934,8 +940,7 @@ def test_a_pilot_may_hold_a_stand_on_course_slower_and_past_a_target_that_passes
     stand_on = (50.0, -50.0, -2.0, 2.0)
 
     def throttle_and_mode(obs, **options):
-        pilot = ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, cruise_throttle=0.7, **(late | options))
-        carry, action = pilot.act(None, pilot.init_carry(1), obs, jnp.array([True]))
+        carry, action = _pilot_act(obs, **(late | options))
         return round(float(action[0, 0]) / 0.7, 4), int(carry.mode[0])
 
     waiting = _pilot_obs(0.0, (38.0, -43.0, -2.0, 1.8), C.STAND_ON, (65.0, 47.0, -0.5, -0.5), C.GIVE_WAY)
@@ -965,8 +970,7 @@ def test_a_pilot_with_band_courses_holds_a_stand_on_course_off_the_origin_within
 
     def hold(side, **options):
         obs = _pilot_obs(0.0, (50.0, -50.0, -2.0, 2.0), C.STAND_ON, (35.0, 5.0 * side, -1.0, 0.0), C.OVERTAKING)
-        pilot = ColregPilot(4, True, 2, 120.0, 2.0, 4.0, 0.5, cruise_throttle=0.7, **(late | options))
-        carry, action = pilot.act(None, pilot.init_carry(1), obs, jnp.array([True]))
+        carry, action = _pilot_act(obs, **(late | options))
         assert int(carry.mode[0]) == 2
         return round(float(np.degrees(carry.ref[0] - carry.origin[0])), 3), round(float(action[0, 0]) / 0.7, 4)
 
@@ -1072,10 +1076,11 @@ def test_the_pilot_reads_a_target_list_with_the_heading_entry_alike():
 
 
 def test_the_violation_report_counts_episodes_that_stand_on_and_give_way_at_once(experiment):
-    """experiments/colreg_violations.py's conflict count: an episode is a conflict when it
-    latched a type that keeps course (stand-on, overtaken) and one that manoeuvres
-    (head-on, give-way, overtaking); no-encounter entries and single-duty episodes are not."""
-    report = experiment("colreg_violations")
+    """The conflict count of experiments/colreg_pilot_tune.py (colreg_violations.py prints it
+    too): an episode is a conflict when it latched a type that keeps course (stand-on,
+    overtaken) and one that manoeuvres (head-on, give-way, overtaking); no-encounter entries
+    and single-duty episodes are not."""
+    report = experiment("colreg_pilot_tune")
     episodes = [
         {"types": ["stand_on", "give_way"], "passed": True, "compliant": True},
         {"types": ["overtaken", "head_on", "none"], "passed": True, "compliant": False},

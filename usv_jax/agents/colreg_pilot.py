@@ -287,13 +287,13 @@ class ColregPilot:
         if self.hold_slow and not self.rule17_first:
             raise ValueError("ColregPilot.hold_slow=True is invalid without rule17_first=True (it slows the hold)")
         self.hold_for_give_way = bool(hold_for_give_way)
-        if not (isinstance(band_courses, int) and band_courses >= 0):
-            raise ValueError(f"ColregPilot.band_courses={band_courses!r} is invalid: an int >= 0 (0: off)")
-        self.band_courses = band_courses
         if self.hold_for_give_way and not self.rule17_first:
             raise ValueError(
                 "ColregPilot.hold_for_give_way=True is invalid without rule17_first=True (it steers the hold)"
             )
+        if not (isinstance(band_courses, int) and band_courses >= 0):
+            raise ValueError(f"ColregPilot.band_courses={band_courses!r} is invalid: an int >= 0 (0: off)")
+        self.band_courses = band_courses
         if not self.extremis_speeds or min(self.extremis_speeds) < 0.0:
             raise ValueError(
                 f"ColregPilot.extremis_speeds={extremis_speeds!r} is invalid: "
@@ -396,6 +396,9 @@ class ColregPilot:
             apparent = (c.mode != 1) | (jnp.abs(colreg.wrap(psi - c.origin)) >= self.min_turn)
             holding = jnp.any(stands & (rng >= self.extremis)) & ~emergency & apparent
             giving_way = jnp.any(must_act) & ~holding
+            # Holding while a target at risk asks for a give-way turn (hold_slow,
+            # hold_for_give_way act on it).
+            waiting = holding & jnp.any(must_act & risky)
             watch = ahead  # standing on, pass every target ahead widest
         else:
             giving_way = jnp.any(must_act)
@@ -428,7 +431,7 @@ class ColregPilot:
             # are those that pass that target widest: the stand-on target (whose CPA the band
             # cannot move much) would otherwise set the minimum, and the 4 deg held for a
             # minute moves the pass of a ship she overtakes by metres.
-            watch = jnp.where(holding & jnp.any(must_act & risky), must_act, watch)
+            watch = jnp.where(waiting, must_act, watch)
         so_courses, so_dcpa = course, dcpa_all
         if self.band_courses:
             # The grid's courses are 5 deg apart from the present heading, so the band of
@@ -467,7 +470,6 @@ class ColregPilot:
             # slowest speed of the stand-on band: the give-way target (often one she
             # overtakes) is then reached later, so the hold may last until the stand-on
             # target is within the extremis range (Rule 17(a) allows the band's change).
-            waiting = holding & jnp.any(must_act & risky)
             throttle = jnp.where(waiting, self.cruise * min(STAND_ON_SPEEDS), throttle)
         mode = jnp.where(giving_way, 1, jnp.where(standing, 2, 0))
         if self.steering == "course":  # the set course, from the goal's bearing (psi + goal)
