@@ -244,7 +244,9 @@ def piece_dir(root: str, reward: str, algo: str) -> str:
     return run_dir(os.path.join(root, reward), train_scenario(reward), algo)
 
 
-def train_piece(args, reward: str, algo: str) -> str:
+def train_piece(args, reward: str, algo: str, extra=()) -> str:
+    """Train ``reward``'s ``algo`` piece under ``args.out``; ``extra``: overrides added to
+    the study's (``keep_policies=true`` for colreg_checkpoints.py), none for the study."""
     # One sweep directory per piece: a sweep directory keeps one set of overrides, and the
     # pieces' overrides differ by algorithm.
     if reward != "paper" and not COLREG_REWARD:
@@ -256,7 +258,7 @@ def train_piece(args, reward: str, algo: str) -> str:
         scenarios=(scenario,),
         seeds=args.seeds,
         total_steps=int(args.total_steps),
-        overrides=study_overrides(reward, algo),
+        overrides=study_overrides(reward, algo) + tuple(extra),
     )
     sweep(cfg, out, verbose=not args.quiet, report=False)
     return run_dir(out, scenario, algo)

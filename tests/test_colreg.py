@@ -1107,3 +1107,26 @@ def test_the_imazu_drift_reader_finds_where_a_stand_on_course_was_left(experimen
     assert "course_not_held" in line and "+10 deg" in line
     left_at = float(line.split("course left at ")[1].split(" s")[0])
     assert 9.0 <= left_at <= 10.5
+
+
+def test_the_checkpoint_pick_takes_the_most_validation_passes_and_the_later_of_equals(experiment):
+    """experiments/colreg_checkpoints.py's rule: per seed, the update with the most episodes
+    passed and compliant summed over the validation suites; of equals the later one, so
+    the final policy stays unless an earlier one is strictly better."""
+    pick = experiment("colreg_checkpoints").picks
+
+    def row(update, seed, suite, n):
+        return {"update": update, "seed": seed, "suite": suite, "passed_and_compliant": n}
+
+    rows = [
+        row(16, 0, "a", 20), row(16, 0, "b", 10), row(32, 0, "a", 12), row(32, 0, "b", 18),
+        row(48, 0, "a", 15), row(48, 0, "b", 10),
+        row(16, 1, "a", 25), row(16, 1, "b", 26), row(32, 1, "a", 20), row(32, 1, "b", 20),
+        row(48, 1, "a", 24), row(48, 1, "b", 20),
+    ]  # fmt: skip
+    assert pick(rows) == {
+        0: {"update": 32, "validation": 30, "final_update": 48, "final_validation": 25},
+        1: {"update": 16, "validation": 51, "final_update": 48, "final_validation": 44},
+    }
+    tie = [row(16, 0, "a", 30), row(32, 0, "a", 30)]
+    assert pick(tie)[0]["update"] == 32

@@ -45,7 +45,7 @@ FULL_RUN_GROUP = pytest.mark.xdist_group("training_full_run")
 @pytest.fixture(scope="module")
 def full_run(tmp_path_factory):
     out = str(tmp_path_factory.mktemp("runs") / "full")
-    summary = train(tiny_config(), out, verbose=False)
+    summary = train(tiny_config(keep_policies=True), out, verbose=False)
     return out, summary
 
 
@@ -437,6 +437,32 @@ def test_a_full_disk_gives_one_line(tmp_path, capsys, monkeypatch):
     assert main(["train", "--algo", "ppo", "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "No space left on device" in err[0] and "config.json" in err[0], err
+
+
+@FULL_RUN_GROUP
+def test_kept_policies_hold_every_evaluation_and_reload_to_its_success(full_run):
+    """keep_policies: every evaluation's policies, one directory per update of
+    eval_curve.csv, each evaluating again to that row's success; the last one is the final
+    state's."""
+    import csv
+
+    from usv_jax import evaluation
+
+    out, _ = full_run
+    with open(os.path.join(out, "eval_curve.csv")) as f:
+        rows = list(csv.DictReader(f))
+    cfg, algo, updates, load = evaluation.kept_policies(out)
+    assert updates == sorted({int(r["update"]) for r in rows}) and len(updates) == 3
+    env, env_params = cfg.env.make_eval(cfg.suite)
+    evaluate = evaluation.make_evaluator(algo, env, env_params, cfg.eval_episodes)
+    for u in updates:
+        success = [evaluation.summarise(e)["success_rate"] for e in evaluate(load(u))]
+        assert success == [float(r["success_rate"]) for r in rows if int(r["update"]) == u], u
+    _, _, state = load_run(out)
+    for a, b in zip(jax.tree.leaves(load(updates[-1])), jax.tree.leaves(algo.params_of(state))):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    with pytest.raises(ValueError, match="keep_policies=true"):
+        evaluation.kept_policies(os.path.join(os.path.dirname(out), "nothing_kept"))
 
 
 def test_each_seeds_best_evaluation_is_kept_and_reloads_to_its_success(full_run):

@@ -352,6 +352,8 @@ def _save_eval_history(out_dir, update, env_steps, per_seed, n_tracks: int = 8):
 
 
 BEST_DIR = "best"  # in a run directory: seed<i>.msgpack and best.json, written by EvalCallback
+# In a run with keep_policies: update_XXXXXX/seed<i>.msgpack, every evaluation's policies.
+POLICIES_DIR = "policies"
 
 
 def best_rows(rows) -> dict:
@@ -363,21 +365,52 @@ def best_rows(rows) -> dict:
     return best
 
 
+def _save_policies(directory: str, params) -> None:
+    """``directory``/seed<i>.msgpack: the policy of each seed of ``params`` (seed axis first)."""
+    os.makedirs(directory, exist_ok=True)
+    for s in range(jax.tree.leaves(params)[0].shape[0]):
+        start_policy.save(
+            os.path.join(directory, f"seed{s}.msgpack"), jax.tree.map(lambda x, s=s: np.asarray(x[s]), params)
+        )
+
+
+def _load_policies(directory: str, seeds: int, like, field: str):
+    """The policies :func:`_save_policies` wrote, stacked on a leading seed axis, checked
+    against ``like`` (the run's own stacked parameters)."""
+    per_seed = [
+        start_policy.load(
+            os.path.join(directory, f"seed{s}.msgpack"), jax.tree.map(lambda x, s=s: x[s], like), field=field
+        )
+        for s in range(seeds)
+    ]
+    return jax.tree.map(lambda *x: jnp.stack(x), *per_seed)
+
+
 def best_params(run_dir: str):
     """(config, algorithm, per-seed policy parameters stacked on a leading axis, best.json)
     of the best evaluation of each seed of the run in ``run_dir``."""
     cfg, algo, state = runs.load_run(run_dir)
-    like = algo.params_of(state)
     info = runs.read_json(os.path.join(run_dir, BEST_DIR, "best.json"))
-    per_seed = [
-        start_policy.load(
-            os.path.join(run_dir, BEST_DIR, f"seed{s}.msgpack"),
-            jax.tree.map(lambda x, s=s: x[s], like),
-            field="best policy",
-        )
-        for s in range(cfg.seeds)
-    ]
-    return cfg, algo, jax.tree.map(lambda *x: jnp.stack(x), *per_seed), info
+    params = _load_policies(os.path.join(run_dir, BEST_DIR), cfg.seeds, algo.params_of(state), "best policy")
+    return cfg, algo, params, info
+
+
+def kept_policies(run_dir: str):
+    """(config, algorithm, the updates, a loader) of a run trained with ``keep_policies``:
+    ``load(update)`` gives the per-seed policy parameters (stacked on a leading axis) of
+    the evaluation after that update.  The updates are sorted; the loader reads one
+    evaluation at a time, so a long run's history need not fit in memory at once."""
+    root = os.path.join(run_dir, POLICIES_DIR)
+    if not os.path.isdir(root):
+        raise ValueError(f"run_dir={run_dir!r} has no {POLICIES_DIR}/: train it with keep_policies=true")
+    cfg, algo, state = runs.load_run(run_dir)
+    updates = sorted(int(d.split("_")[1]) for d in os.listdir(root) if d.startswith("update_"))
+    like = algo.params_of(state)
+
+    def load(update: int):
+        return _load_policies(os.path.join(root, f"update_{update:06d}"), cfg.seeds, like, "kept policy")
+
+    return cfg, algo, updates, load
 
 
 class EvalCallback(Callback):
@@ -414,6 +447,9 @@ class EvalCallback(Callback):
         ]
         run.meta["eval_rows"] = run.meta["eval_rows"] + rows
         _save_eval_history(run.out_dir, chunk.update, chunk.env_steps, self.last_episodes)
+        if run.cfg.keep_policies:
+            params = run.algo.params_of(run.state)
+            _save_policies(os.path.join(run.out_dir, POLICIES_DIR, f"update_{chunk.update:06d}"), params)
         self._keep_best(run, rows)
         runs.append_rows(self.path, list(rows[0]), [list(r.values()) for r in rows])
         success = float(np.mean([r["success_rate"] for r in rows]))

@@ -238,6 +238,11 @@ class TrainConfig:
     eval_every: int = _field(2, "chunks between held-out evaluations (0: only at the end)")
     eval_suite: str | None = _field(None, "held-out suite; default: the one named like the scenario")
     eval_episodes: int = _field(50, "held-out episodes per evaluation")
+    keep_policies: bool = _field(
+        False,
+        "also save every seed's policy at every held-out evaluation (policies/update_XXXXXX/), "
+        "to choose a checkpoint afterwards on other suites (usv_jax.evaluation.kept_policies)",
+    )
     checkpoint_every: int = _field(5, "chunks between checkpoints (and always at the end)")
     shard: bool = _field(True, "with several devices, split seeds or boats over them")
     tensorboard: bool = _field(False, "also write the metrics as TensorBoard scalars (extra 'tensorboard')")
