@@ -365,10 +365,11 @@ def best_rows(rows) -> dict:
     return best
 
 
-def _save_policies(directory: str, params) -> None:
-    """``directory``/seed<i>.msgpack: the policy of each seed of ``params`` (seed axis first)."""
+def _save_policies(directory: str, params, seeds=None) -> None:
+    """``directory``/seed<i>.msgpack: the policy of each seed of ``params`` (seed axis
+    first), or of those in ``seeds`` only."""
     os.makedirs(directory, exist_ok=True)
-    for s in range(jax.tree.leaves(params)[0].shape[0]):
+    for s in range(jax.tree.leaves(params)[0].shape[0]) if seeds is None else seeds:
         start_policy.save(
             os.path.join(directory, f"seed{s}.msgpack"), jax.tree.map(lambda x, s=s: np.asarray(x[s]), params)
         )
@@ -448,8 +449,8 @@ class EvalCallback(Callback):
         run.meta["eval_rows"] = run.meta["eval_rows"] + rows
         _save_eval_history(run.out_dir, chunk.update, chunk.env_steps, self.last_episodes)
         if run.cfg.keep_policies:
-            params = run.algo.params_of(run.state)
-            _save_policies(os.path.join(run.out_dir, POLICIES_DIR, f"update_{chunk.update:06d}"), params)
+            kept = os.path.join(run.out_dir, POLICIES_DIR, f"update_{chunk.update:06d}")
+            _save_policies(kept, run.algo.params_of(run.state))
         self._keep_best(run, rows)
         runs.append_rows(self.path, list(rows[0]), [list(r.values()) for r in rows])
         success = float(np.mean([r["success_rate"] for r in rows]))
@@ -465,13 +466,8 @@ class EvalCallback(Callback):
         ]
         if not better:
             return  # best/ already holds this history's best
-        params = run.algo.params_of(run.state)
         best_dir = os.path.join(run.out_dir, BEST_DIR)
-        os.makedirs(best_dir, exist_ok=True)
-        for s in better:
-            start_policy.save(
-                os.path.join(best_dir, f"seed{s}.msgpack"), jax.tree.map(lambda x, s=s: np.asarray(x[s]), params)
-            )
+        _save_policies(best_dir, run.algo.params_of(run.state), better)
         best = best_rows(run.meta["eval_rows"])
         runs.write_json(
             os.path.join(best_dir, "best.json"),
