@@ -52,12 +52,17 @@ EPISODES = 50
 RESULTS = os.path.join(colreg_study.RESULTS, "checkpoints")
 
 
+def piece_run(out: str, reward: str, algo: str) -> str:
+    """The run directory of ``reward``'s ``algo`` piece under ``out``, as train_piece lays it out."""
+    return colreg_study.run_dir(os.path.join(out, reward, algo), colreg_study.train_scenario(reward), algo)
+
+
 def train(out: str, reward: str, algo: str, quiet: bool) -> str:
     """The piece, with every evaluation's policies kept (a finished one is not retrained)."""
     args = types.SimpleNamespace(
         out=out, seeds=colreg_study.SEEDS, total_steps=colreg_study.protocol.TOTAL_STEPS, quiet=quiet
     )
-    src = colreg_study.piece_dir(out, reward, algo)
+    src = piece_run(out, reward, algo)
     if os.path.exists(os.path.join(src, "summary.json")):
         return src
     return colreg_study.train_piece(args, reward, algo, extra=("keep_policies=true",))

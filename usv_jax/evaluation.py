@@ -399,13 +399,21 @@ def best_params(run_dir: str):
 def kept_policies(run_dir: str):
     """(config, algorithm, the updates, a loader) of a run trained with ``keep_policies``:
     ``load(update)`` gives the per-seed policy parameters (stacked on a leading axis) of
-    the evaluation after that update.  The updates are sorted; the loader reads one
+    the evaluation after that update.  The updates are sorted, those with every seed's
+    policy only (so it may read a run in progress); the loader reads one
     evaluation at a time, so a long run's history need not fit in memory at once."""
     root = os.path.join(run_dir, POLICIES_DIR)
     if not os.path.isdir(root):
         raise ValueError(f"run_dir={run_dir!r} has no {POLICIES_DIR}/: train it with keep_policies=true")
     cfg, algo, state = runs.load_run(run_dir)
-    updates = sorted(int(d.split("_")[1]) for d in os.listdir(root) if d.startswith("update_"))
+    # Only evaluations with every seed's file: one being written (a run in progress, or
+    # killed during the write and not yet resumed) is left out.
+    updates = sorted(
+        int(d.split("_")[1])
+        for d in os.listdir(root)
+        if d.startswith("update_")
+        and all(os.path.exists(os.path.join(root, d, f"seed{s}.msgpack")) for s in range(cfg.seeds))
+    )
     like = algo.params_of(state)
 
     def load(update: int):
