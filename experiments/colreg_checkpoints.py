@@ -25,6 +25,16 @@ found there is not sailed again.  Results: ``experiments/results/colreg/checkpoi
 
     python experiments/colreg_checkpoints.py --out runs/colreg_checkpoints \\
         [--reward colreg_kickstart_held_converging_extremis_sow_pool512_4m_late_clear]
+
+``picks.json`` also says how the retrained run differs from the table's piece (config
+fields, and per seed the first chunk whose training metrics differ).
+
+Result (2026-12-25, 2-core AMD EPYC, CPU family 26; experiments/COLREG_STUDY.md has the
+rest): the clear pilot's LSTM-PPO piece, 31 evaluations a seed; picks at 53, 54, 51, 56 and
+54 of 100 on the validation suites (final policies 48, 52, 51, 46, 47); on ``imazu`` the
+picks pass 18.7 cases and 14.7 compliantly (IQM; per seed 18/13, 19/15, 19/16, 22/19,
+17/11), the same run's final policies 18.3 and 15.0 (17/14, 19/15, 19/16, 20/16, 17/13),
+and the table's piece (trained on another CPU, same config and teacher) 21.7 and 17.7.
 """
 
 from __future__ import annotations
@@ -33,6 +43,7 @@ import argparse
 import csv
 import json
 import os
+import shutil
 import sys
 import types
 
@@ -43,7 +54,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 import colreg_study  # noqa: E402
 
 from usv_jax import evaluation  # noqa: E402
-from usv_jax.training.runs import write_json  # noqa: E402
+from usv_jax.training.runs import read_json, write_json  # noqa: E402
 
 REWARD = "colreg_kickstart_held_converging_extremis_sow_pool512_4m_late_clear"
 ALGO = "lstm_ppo"
@@ -149,6 +160,32 @@ def sail_picks(src: str, chosen: dict, dest: str) -> dict:
     }
 
 
+def against_table(src: str, piece: str) -> dict:
+    """How the retrained run ``src`` differs from the table's piece ``piece``: the config
+    fields that differ, and per seed the first chunk whose training metrics differ (None:
+    the same to the last digit throughout, as on the machine that trained it)."""
+
+    def flat(d, prefix=""):
+        out = {}
+        for k, v in d.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+        return out
+
+    mine, theirs = (flat(read_json(os.path.join(d, "config.json"))) for d in (src, piece))
+    fields = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
+    rows = []
+    for d in (src, piece):
+        with open(os.path.join(d, "metrics.csv")) as f:
+            rows.append(list(csv.DictReader(f)))
+    first = {}
+    for a, b in zip(*rows):
+        same = all(a[k] == b[k] for k in a if k != "wall_s")
+        if not same and a["seed"] not in first:
+            first[a["seed"]] = int(a["chunk"])
+    seeds = sorted({int(r["seed"]) for r in rows[0]})
+    return {"config_fields_differing": fields, "first_differing_chunk": [first.get(str(s)) for s in seeds]}
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/colreg_checkpoints")
@@ -167,7 +204,10 @@ def main():
     # piece need not be the table's bit for bit: a teacher's tie can break another way).
     last = {s: {"update": c["final_update"]} for s, c in chosen.items()}
     imazu_last = sail_picks(src, last, os.path.join(results, "final"))
-    table = colreg_study.per_seed(colreg_study.piece_dir(colreg_study.RESULTS, args.reward, args.algo), "imazu")
+    for f in colreg_study.KEPT:  # the retrained run's config, summary and curves
+        shutil.copy2(os.path.join(src, f), os.path.join(results, "final", f))
+    piece = colreg_study.piece_dir(colreg_study.RESULTS, args.reward, args.algo)
+    table = colreg_study.per_seed(piece, "imazu")
     out = {
         "piece": args.reward,
         "algo": args.algo,
@@ -177,6 +217,7 @@ def main():
         "imazu_picked": imazu,
         "imazu_final": imazu_last,
         "imazu_table_piece": {k: table[k].astype(int).tolist() for k in ("passed", "passed_and_compliant")},
+        "retrain_against_table_piece": against_table(src, piece),
     }
     write_json(os.path.join(results, "picks.json"), out)
     print(json.dumps(out))
