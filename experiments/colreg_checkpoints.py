@@ -68,15 +68,14 @@ def piece_run(out: str, reward: str, algo: str) -> str:
     return colreg_study.run_dir(os.path.join(out, reward, algo), colreg_study.train_scenario(reward), algo)
 
 
-def train(out: str, reward: str, algo: str, quiet: bool) -> str:
-    """The piece, with every evaluation's policies kept (a finished one is not retrained)."""
-    args = types.SimpleNamespace(
-        out=out, seeds=colreg_study.SEEDS, total_steps=colreg_study.protocol.TOTAL_STEPS, quiet=quiet
-    )
+def train(out: str, reward: str, algo: str, quiet: bool, seed: int = 0, seeds: int = colreg_study.SEEDS) -> str:
+    """The piece, with every evaluation's policies kept (a finished one is not retrained);
+    ``seed``: the base seed (0: the study's seeds; another gives ``seeds`` new ones)."""
+    args = types.SimpleNamespace(out=out, seeds=seeds, total_steps=colreg_study.protocol.TOTAL_STEPS, quiet=quiet)
     src = piece_run(out, reward, algo)
     if os.path.exists(os.path.join(src, "summary.json")):
         return src
-    return colreg_study.train_piece(args, reward, algo, extra=("keep_policies=true",))
+    return colreg_study.train_piece(args, reward, algo, extra=("keep_policies=true", f"seed={seed}"))
 
 
 def validation_rows(src: str, path: str) -> list:
@@ -191,23 +190,24 @@ def main():
     ap.add_argument("--out", default="runs/colreg_checkpoints")
     ap.add_argument("--reward", default=REWARD, choices=sorted(colreg_study.REWARDS))
     ap.add_argument("--algo", default=ALGO, choices=colreg_study.KICKSTART_ALGOS)
+    ap.add_argument("--seed", type=int, default=0, help="base seed (0: the study piece's seeds, retrained)")
+    ap.add_argument("--seeds", type=int, default=colreg_study.SEEDS)
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args()
-    src = train(args.out, args.reward, args.algo, args.quiet)
-    results = os.path.join(RESULTS, args.reward, args.algo)
+    src = train(args.out, args.reward, args.algo, args.quiet, args.seed, args.seeds)
+    retrain = args.seed == 0 and args.seeds == colreg_study.SEEDS  # the table's piece again
+    results = os.path.join(RESULTS, args.reward, args.algo, *(() if retrain else (f"seed_{args.seed}",)))
     os.makedirs(results, exist_ok=True)
     rows = validation_rows(src, os.path.join(results, "validation.csv"))
     chosen = picks(rows)
     print(json.dumps({"picks": chosen}), flush=True)
     imazu = sail_picks(src, chosen, results)
     # The same run's final policies, the row the pick is measured against (a retrained
-    # piece need not be the table's bit for bit: a teacher's tie can break another way).
+    # piece need not be the table's bit for bit: another CPU rounds differently).
     last = {s: {"update": c["final_update"]} for s, c in chosen.items()}
     imazu_last = sail_picks(src, last, os.path.join(results, "final"))
     for f in colreg_study.KEPT:  # the retrained run's config, summary and curves
         shutil.copy2(os.path.join(src, f), os.path.join(results, "final", f))
-    piece = colreg_study.piece_dir(colreg_study.RESULTS, args.reward, args.algo)
-    table = colreg_study.per_seed(piece, "imazu")
     out = {
         "piece": args.reward,
         "algo": args.algo,
@@ -216,9 +216,13 @@ def main():
         "picks": {str(s): c for s, c in chosen.items()},
         "imazu_picked": imazu,
         "imazu_final": imazu_last,
-        "imazu_table_piece": {k: table[k].astype(int).tolist() for k in ("passed", "passed_and_compliant")},
-        "retrain_against_table_piece": against_table(src, piece),
+        "base_seed": args.seed,
     }
+    if retrain:
+        piece = colreg_study.piece_dir(colreg_study.RESULTS, args.reward, args.algo)
+        table = colreg_study.per_seed(piece, "imazu")
+        out["imazu_table_piece"] = {k: table[k].astype(int).tolist() for k in ("passed", "passed_and_compliant")}
+        out["retrain_against_table_piece"] = against_table(src, piece)
     write_json(os.path.join(results, "picks.json"), out)
     print(json.dumps(out))
 
