@@ -126,6 +126,10 @@ def test_config_round_trip_and_overrides():
         C.TrainConfig(seeds=0)
     with pytest.raises(ValueError, match="eval_suite"):
         C.TrainConfig(eval_suite="nowhere")
+    with pytest.raises(ValueError, match="TrainConfig.keep_policies='yes' is invalid: must be true or false"):
+        C.TrainConfig(keep_policies="yes")
+    with pytest.raises(ValueError, match="keep_policies"):
+        C.apply_overrides(cfg, ["keep_policies=maybe"])
     for algo in C.ALGOS:
         assert C.preset(algo).agent.total_steps > 0
 

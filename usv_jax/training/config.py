@@ -260,6 +260,9 @@ class TrainConfig:
         if self.log_every is not None:
             V.integers("TrainConfig", self, ("log_every",))
         V.integers("TrainConfig", self, ("seed", "eval_every"), minimum=0)
+        for name in ("keep_policies", "shard", "tensorboard"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"TrainConfig.{name}={getattr(self, name)!r} is invalid: must be true or false")
         suite = self.suite
         if suite is not None and suite not in scn.EVAL_SUITES:
             raise ValueError(f"TrainConfig.eval_suite={suite!r} is unknown: choose one of {sorted(scn.EVAL_SUITES)}")
