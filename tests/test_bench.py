@@ -93,3 +93,20 @@ def test_the_profile_summary_counts_each_op_s_own_time_once(tmp_path, experiment
     assert profile_update.group("copy_add_fusion") == "other fusions (elementwise)"  # a fusion, not a copy
     assert profile_update.group("copy.3") == "copies, transposes, concatenations"
     assert profile_update.group("$api.py:1 block_until_ready") is None
+
+
+def test_the_machine_id_names_cpu_family_model_and_vector_extension():
+    """Every figure names its CPU; the model name alone ("AMD EPYC") hides CPUs that round
+    differently, so the id adds family, model and the widest vector extension."""
+    from usv_jax import machine
+
+    zen5 = "processor\t: 0\nvendor_id\t: AuthenticAMD\ncpu family\t: 26\nmodel\t\t: 2\nmodel name\t: AMD EPYC\n"
+    zen5 += "flags\t\t: fpu sse2 avx2 avx512f avx512bw\n\nprocessor\t: 1\ncpu family\t: 99\n"
+    assert machine.cpu_id(zen5) == "family 26 model 2, AVX-512"
+    assert machine.cpu_id("cpu family\t: 23\nmodel\t\t: 49\nflags\t\t: sse2 avx2\n") == "family 23 model 49, AVX2"
+    assert machine.cpu_id("") == ""
+    m = {"jax": "0.10.2", "cpu": "AMD EPYC", "cpu_count": 2}
+    assert machine.describe(m) == "jax 0.10.2, AMD EPYC (2 cores)"  # a file written before cpu_id
+    assert machine.describe({**m, "cpu_id": "family 26 model 2, AVX-512"}) == (
+        "jax 0.10.2, AMD EPYC, family 26 model 2, AVX-512 (2 cores)"
+    )

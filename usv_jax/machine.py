@@ -1,4 +1,4 @@
-"""What ran a benchmark or a training run: JAX version and backend, devices, CPU model."""
+"""What ran a benchmark or a training run: JAX version and backend, devices, CPU model and id."""
 
 from __future__ import annotations
 
@@ -17,6 +17,28 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+def cpu_id(cpuinfo: str | None = None) -> str:
+    """``family F model M`` and the widest x86 vector extension (``AVX-512``, ``AVX2``) of
+    the first processor in ``cpuinfo`` (default: /proc/cpuinfo's text; empty where there
+    is none): two CPUs of one model name (every "AMD EPYC") can round a matmul
+    differently, so a run that is not reproduced bit for bit elsewhere can be traced to
+    the CPU that ran it."""
+    if cpuinfo is None:
+        try:
+            with open("/proc/cpuinfo") as f:
+                cpuinfo = f.read()
+        except OSError:
+            return ""
+    fields = {}
+    for line in cpuinfo.split("\n\n", 1)[0].splitlines():
+        key, _, value = line.partition(":")
+        fields.setdefault(key.strip(), value.strip())
+    flags = set(fields.get("flags", "").split())
+    isa = "AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags else ""
+    family = f"family {fields['cpu family']} model {fields.get('model', '?')}" if "cpu family" in fields else ""
+    return ", ".join(p for p in (family, isa) if p)
+
+
 def info() -> dict:
     import jax
 
@@ -25,6 +47,7 @@ def info() -> dict:
         "backend": jax.default_backend(),
         "devices": [str(d) for d in jax.devices()],
         "cpu": cpu_model(),
+        "cpu_id": cpu_id(),
         "cpu_count": os.cpu_count(),
         "python": platform.python_version(),
     }
@@ -33,4 +56,5 @@ def info() -> dict:
 def describe(m: dict | None = None) -> str:
     """``jax X, CPU model (N cores)``: the line every benchmark prints beside its figures."""
     m = info() if m is None else m
-    return f"jax {m['jax']}, {m['cpu']} ({m['cpu_count']} cores)"
+    cpu = f"{m['cpu']}, {m['cpu_id']}" if m.get("cpu_id") else m["cpu"]  # older files have no cpu_id
+    return f"jax {m['jax']}, {cpu} ({m['cpu_count']} cores)"
