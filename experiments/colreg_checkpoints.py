@@ -35,6 +35,9 @@ rest): the clear pilot's LSTM-PPO piece, 31 evaluations a seed; picks at 53, 54,
 picks pass 18.7 cases and 14.7 compliantly (IQM; per seed 18/13, 19/15, 19/16, 22/19,
 17/11), the same run's final policies 18.3 and 15.0 (17/14, 19/15, 19/16, 20/16, 17/13),
 and the table's piece (trained on another CPU, same config and teacher) 21.7 and 17.7.
+Three new seeds (``--seed 1 --seeds 3``): picks 15/12, 22/16, 19/15, final policies 21/16,
+18/13, 20/15; over the eight seeds the picks average 14.6 compliant cases, the final
+policies 14.75.
 """
 
 from __future__ import annotations
