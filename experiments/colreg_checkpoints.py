@@ -57,6 +57,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 import colreg_study  # noqa: E402
 
 from usv_jax import evaluation  # noqa: E402
+from usv_jax.training import runs  # noqa: E402
 from usv_jax.training.runs import read_json, write_json  # noqa: E402
 
 REWARD = "colreg_kickstart_held_converging_extremis_sow_pool512_4m_late_clear"
@@ -81,15 +82,16 @@ def train(out: str, reward: str, algo: str, quiet: bool, seed: int = 0, seeds: i
     return colreg_study.train_piece(args, reward, algo, extra=("keep_policies=true", f"seed={seed}"))
 
 
-def validation_rows(src: str, path: str) -> list:
-    """Every kept policy's passed-and-compliant count per seed on each validation suite,
-    appended to ``path`` (CSV) as each update's are sailed; updates already there are kept."""
+def validation_rows(kept, path: str) -> list:
+    """Every kept policy's passed-and-compliant count per seed on each validation suite
+    (``kept``: what :func:`usv_jax.evaluation.kept_policies` returns), appended to ``path``
+    (CSV) as each update's are sailed; updates already there are kept."""
     done = []
     if os.path.exists(path):
         with open(path) as f:
             done = list(csv.DictReader(f))
     seen = {int(r["update"]) for r in done}
-    cfg, algo, updates, load = evaluation.kept_policies(src)
+    cfg, algo, updates, load = kept
     evaluators = {}
     fields = ("update", "seed", "suite", "passed", "passed_and_compliant", "success_rate", "compliance_rate")
     for u in (u for u in updates if u not in seen):
@@ -110,12 +112,7 @@ def validation_rows(src: str, path: str) -> list:
                         "compliance_rate": round(summary["compliance_rate"], 4),
                     }
                 )
-        new = not os.path.exists(path)
-        with open(path, "a", newline="") as f:
-            w = csv.DictWriter(f, fields)
-            if new:
-                w.writeheader()
-            w.writerows(rows)
+        runs.append_rows(path, fields, [[r[k] for k in fields] for r in rows])
         done += rows
         score = [sum(r["passed_and_compliant"] for r in rows if r["seed"] == s) for s in range(cfg.seeds)]
         print(f"update {u}: passed and compliant over {'+'.join(VALIDATION)} per seed {score}", flush=True)
@@ -139,10 +136,12 @@ def picks(rows: list) -> dict:
     return out
 
 
-def sail_picks(src: str, chosen: dict, dest: str) -> dict:
+def sail_picks(kept, chosen: dict, dest: str, evaluators: dict) -> dict:
     """The picked policies (one update per seed) on every test suite, files into ``dest``
-    as a study piece's; returns per seed the Imazu cases passed and passed compliantly."""
-    cfg, algo, _, load = evaluation.kept_policies(src)
+    as a study piece's; returns per seed the Imazu cases passed and passed compliantly.
+    ``evaluators`` (suite -> (env, evaluator)) is filled on the first call and reused, so
+    the picks and the final policies share one compiled program per suite."""
+    cfg, algo, _, load = kept
     by_update = {u: load(u) for u in sorted({c["update"] for c in chosen.values()})}
     params = jax.tree.map(
         lambda *x: jnp.stack(x),
@@ -150,9 +149,12 @@ def sail_picks(src: str, chosen: dict, dest: str) -> dict:
     )
     os.makedirs(dest, exist_ok=True)
     for suite in colreg_study.SUITES:
-        env, env_params = cfg.env.make_eval(suite)
-        imazu = suite == "imazu"
-        per_seed = evaluation.evaluate_params(algo, params, env, env_params, 22 if imazu else EPISODES, record=imazu)
+        if suite not in evaluators:
+            env, env_params = cfg.env.make_eval(suite)
+            imazu = suite == "imazu"
+            evaluators[suite] = env, evaluation.make_evaluator(algo, env, env_params, 22 if imazu else EPISODES, imazu)
+        env, evaluate = evaluators[suite]
+        per_seed = evaluate(params)
         result = evaluation.report(per_seed, env, suite, dest, suffix=f"_{suite}")
         print(f"{suite}: success {result['success_rate']:.3f}, compliance {result['compliance_rate']:.3f}", flush=True)
     seeds = colreg_study.per_seed(dest, "imazu")
@@ -201,14 +203,15 @@ def main():
     retrain = args.seed == 0 and args.seeds == colreg_study.SEEDS  # the table's piece again
     results = os.path.join(RESULTS, args.reward, args.algo, *(() if retrain else (f"seed_{args.seed}",)))
     os.makedirs(results, exist_ok=True)
-    rows = validation_rows(src, os.path.join(results, "validation.csv"))
+    kept, evaluators = evaluation.kept_policies(src), {}
+    rows = validation_rows(kept, os.path.join(results, "validation.csv"))
     chosen = picks(rows)
     print(json.dumps({"picks": chosen}), flush=True)
-    imazu = sail_picks(src, chosen, results)
+    imazu = sail_picks(kept, chosen, results, evaluators)
     # The same run's final policies, the row the pick is measured against (a retrained
     # piece need not be the table's bit for bit: another CPU rounds differently).
     last = {s: {"update": c["final_update"]} for s, c in chosen.items()}
-    imazu_last = sail_picks(src, last, os.path.join(results, "final"))
+    imazu_last = sail_picks(kept, last, os.path.join(results, "final"), evaluators)
     for f in colreg_study.KEPT:  # the retrained run's config, summary and curves
         shutil.copy2(os.path.join(src, f), os.path.join(results, "final", f))
     out = {
