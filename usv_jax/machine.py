@@ -6,15 +6,24 @@ import os
 import platform
 
 
+def _first_processor(cpuinfo: str | None = None) -> dict:
+    """The fields (name -> value) of the first processor in ``cpuinfo`` (default:
+    /proc/cpuinfo's text; {} where there is none)."""
+    if cpuinfo is None:
+        try:
+            with open("/proc/cpuinfo") as f:
+                cpuinfo = f.read()
+        except OSError:
+            return {}
+    fields = {}
+    for line in cpuinfo.split("\n\n", 1)[0].splitlines():
+        key, _, value = line.partition(":")
+        fields.setdefault(key.strip(), value.strip())
+    return fields
+
+
 def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
+    return _first_processor().get("model name") or platform.processor() or platform.machine()
 
 
 def cpu_id(cpuinfo: str | None = None) -> str:
@@ -23,16 +32,7 @@ def cpu_id(cpuinfo: str | None = None) -> str:
     is none): two CPUs of one model name (every "AMD EPYC") can round a matmul
     differently, so a run that is not reproduced bit for bit elsewhere can be traced to
     the CPU that ran it."""
-    if cpuinfo is None:
-        try:
-            with open("/proc/cpuinfo") as f:
-                cpuinfo = f.read()
-        except OSError:
-            return ""
-    fields = {}
-    for line in cpuinfo.split("\n\n", 1)[0].splitlines():
-        key, _, value = line.partition(":")
-        fields.setdefault(key.strip(), value.strip())
+    fields = _first_processor(cpuinfo)
     flags = set(fields.get("flags", "").split())
     isa = "AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags else ""
     family = f"family {fields['cpu family']} model {fields.get('model', '?')}" if "cpu family" in fields else ""
